@@ -1,0 +1,27 @@
+//! skelstream: temporally coherent curve skeletons from streams of animated
+//! point-cloud frames.
+//!
+//! A stream of [`Frame`]s (unorganized point sets of a moving, deforming
+//! object) goes in; one [`Skeleton`] per frame comes out as [`event::Event`]s.
+//! The method is "registration based propagation" of key-frame skeletons
+//! (see `README.md` and DESIGN.md).
+//!
+//! Lengths are in the input's units unless a doc comment says "fraction of
+//! the diagonal": every scale-dependent parameter is relative to the
+//! bounding-box diagonal of the frame.
+
+pub mod event;
+pub mod frame;
+pub mod gt;
+pub mod output;
+pub mod skeleton;
+
+/// A point in 3D space, in the input's units.
+pub type Point = nalgebra::Point3<f64>;
+/// A 3D vector.
+pub type Vector = nalgebra::Vector3<f64>;
+
+pub use event::{Event, Stage};
+pub use frame::Frame;
+pub use gt::GroundTruth;
+pub use skeleton::Skeleton;
