@@ -24,9 +24,15 @@ pub struct GroundTruth {
     /// before it appears). Empty means all active.
     #[serde(default)]
     pub active: Vec<Vec<bool>>,
-    /// Bounding-box diagonal of the whole sequence (input units): every
-    /// metric length is a fraction of it.
+    /// Bounding-box diagonal (input units): every metric length is a
+    /// fraction of it.
     pub diag: f64,
+    /// Extra bones `[a, b]` between joints that the parent tree cannot
+    /// express, such as the one closing a loop (a hand resting on a hip).
+    /// An addition to the DESIGN.md format: absent means none, and readers
+    /// that do not know it still read the tree.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub links: Vec<[usize; 2]>,
 }
 
 /// One ground-truth bone sample: a point on a bone, identified by the bone
@@ -34,9 +40,8 @@ pub struct GroundTruth {
 /// frame to frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BoneSample {
-    /// Index of the bone's child joint (the bone runs from `parents[joint]`
-    /// to `joint`).
-    pub joint: usize,
+    /// Index of the bone in [`GroundTruth::bones`].
+    pub bone: usize,
     /// Index of the sample along its bone, 0 at the parent joint.
     pub k: usize,
     /// Position in this frame.
@@ -115,6 +120,13 @@ impl GroundTruth {
                 self.active[f].len()
             ));
         }
+        if let Some(l) = self
+            .links
+            .iter()
+            .find(|l| l[0] >= n || l[1] >= n || l[0] == l[1])
+        {
+            return Err(format!("link {l:?} out of range"));
+        }
         if !(self.diag.is_finite() && self.diag > 0.0) {
             return Err(format!("diag must be positive, is {}", self.diag));
         }
@@ -132,25 +144,29 @@ impl GroundTruth {
         Point::new(x, y, z)
     }
 
-    /// Bones as `(parent, child)` joint pairs, in child order.
+    /// Bones as `(parent, child)` joint pairs: the parent tree in child
+    /// order, then the extra `links`.
     pub fn bones(&self) -> Vec<(usize, usize)> {
         self.parents
             .iter()
             .enumerate()
             .filter(|(_, &p)| p >= 0)
             .map(|(j, &p)| (p as usize, j))
+            .chain(self.links.iter().map(|&[a, b]| (a, b)))
             .collect()
     }
 
-    /// Number of joints that are leaves (no children) among the joints
-    /// active in frame `t` and attached to an active bone.
+    /// Whether bone `(a, b)` exists in frame `t` (both joints active).
+    pub fn bone_active(&self, t: usize, (a, b): (usize, usize)) -> bool {
+        self.is_active(t, a) && self.is_active(t, b)
+    }
+
+    /// Number of leaf joints in frame `t`: joints on exactly one active bone.
     pub fn leaf_count(&self, t: usize) -> usize {
         let n = self.joints.len();
-        let mut children = vec![0usize; n];
         let mut degree = vec![0usize; n];
         for (p, c) in self.bones() {
-            if self.is_active(t, p) && self.is_active(t, c) {
-                children[p] += 1;
+            if self.bone_active(t, (p, c)) {
                 degree[p] += 1;
                 degree[c] += 1;
             }
@@ -204,6 +220,7 @@ mod tests {
             ],
             active: vec![vec![true, true, true], vec![true, true, false]],
             diag: 2.0,
+            links: vec![],
         }
     }
 
