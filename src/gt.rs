@@ -176,12 +176,12 @@ impl GroundTruth {
 
     /// Samples along every active bone of frame `t`, about `step` apart
     /// (input units). The sample count of a bone is the same in every frame
-    /// (set by its longest length over the sequence), so `(joint, k)`
+    /// (set by its longest length over the sequence), so `(bone, k)`
     /// identifies one body point through time.
     pub fn bone_samples(&self, t: usize, step: f64) -> Vec<BoneSample> {
         let mut out = Vec::new();
-        for (p, c) in self.bones() {
-            if !(self.is_active(t, p) && self.is_active(t, c)) {
+        for (bone, (p, c)) in self.bones().into_iter().enumerate() {
+            if !self.bone_active(t, (p, c)) {
                 continue;
             }
             let n = self.samples_on_bone(p, c, step);
@@ -189,7 +189,7 @@ impl GroundTruth {
             for k in 0..n {
                 let u = k as f64 / (n - 1) as f64;
                 out.push(BoneSample {
-                    joint: c,
+                    bone,
                     k,
                     at: a + (b - a) * u,
                 });
