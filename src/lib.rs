@@ -13,6 +13,7 @@
 pub mod event;
 pub mod frame;
 pub mod gt;
+pub mod input;
 pub mod output;
 pub mod skeleton;
 
