@@ -10,10 +10,13 @@
 //! the diagonal": every scale-dependent parameter is relative to the
 //! bounding-box diagonal of the frame.
 
+pub mod baseline;
 pub mod event;
 pub mod frame;
+pub mod graph;
 pub mod gt;
 pub mod input;
+pub mod neighbors;
 pub mod output;
 pub mod skeleton;
 
