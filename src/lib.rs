@@ -11,6 +11,8 @@
 //! bounding-box diagonal of the frame.
 
 pub mod baseline;
+pub mod cli;
+pub mod config;
 pub mod event;
 pub mod frame;
 pub mod graph;
@@ -18,7 +20,10 @@ pub mod gt;
 pub mod input;
 pub mod neighbors;
 pub mod output;
+pub mod pipeline;
+pub mod progress;
 pub mod skeleton;
+pub mod window;
 
 /// A point in 3D space, in the input's units.
 pub type Point = nalgebra::Point3<f64>;

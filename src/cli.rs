@@ -1,0 +1,138 @@
+//! The command line: `run`, `synth`, `eval`, `demo`.
+//!
+//! Exit codes: 0 success; 1 the run finished but some frames failed (each
+//! has an `error` event); 2 usage error or a failure that stopped the
+//! command (unreadable ground truth, output that cannot be written).
+
+use crate::config::{Config, Mode};
+use crate::input::{FrameReader, ReadLimits};
+use crate::output::SkeletonFormat;
+use crate::pipeline::{run, Sink};
+use clap::{Args, Parser, Subcommand};
+use std::path::PathBuf;
+
+/// Temporally coherent curve skeletons from streams of animated point clouds.
+#[derive(Debug, Parser)]
+#[command(name = "skelstream", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+    /// Worker threads for the parallel inner loops (default: all cores).
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Extract one skeleton per frame from files, directories or stdin (`-`);
+    /// NDJSON events on stdout.
+    Run(RunArgs),
+}
+
+#[derive(Debug, Args)]
+struct RunArgs {
+    /// Frame files (.ply .xyz .obj .off), directories of them (natural
+    /// order), or `-` for a stream of concatenated PLY or blank-line
+    /// separated XYZ frames on stdin.
+    #[arg(required = true)]
+    inputs: Vec<String>,
+    /// Extractor. `baseline`: per-frame L1-median contraction + minimum
+    /// spanning tree + spur pruning, no temporal coherence.
+    #[arg(long, value_enum, default_value = "baseline")]
+    mode: Mode,
+    /// Also write one skeleton file per frame into this directory.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Format of the files written with --out.
+    #[arg(long, value_enum, default_value = "ply")]
+    out_format: SkeletonFormat,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Temporal window radius r (frame s sees frames s-r..s+r).
+    #[arg(long, default_value_t = 2)]
+    window: usize,
+    /// Largest vertex count a frame may declare.
+    #[arg(long, default_value_t = ReadLimits::default().max_points)]
+    max_points: u64,
+    /// Fewest valid points a frame needs.
+    #[arg(long, default_value_t = ReadLimits::default().min_points)]
+    min_points: usize,
+    /// Do not show a progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// Sets up logging on stderr: `RUST_LOG` if set, else `info` (or `warn`
+/// when a progress bar is drawn).
+fn init_logging() {
+    use std::io::IsTerminal;
+    let terminal = std::io::stderr().is_terminal();
+    let default = if terminal { "warn" } else { "info" };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(default));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(terminal)
+        .with_target(false)
+        .try_init();
+}
+
+/// Parses the arguments, runs the command, and returns the exit code.
+pub fn main() -> i32 {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            return if e.use_stderr() { 2 } else { 0 };
+        }
+    };
+    init_logging();
+    if let Some(n) = cli.threads {
+        if let Err(e) = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+        {
+            eprintln!("skelstream: cannot set up {n} threads: {e}");
+            return 2;
+        }
+    }
+    let result = match cli.command {
+        Command::Run(a) => cmd_run(a),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("skelstream: {e}");
+            2
+        }
+    }
+}
+
+fn cmd_run(a: RunArgs) -> Result<i32, String> {
+    let config = Config {
+        seed: a.seed,
+        window_radius: a.window,
+        mode: a.mode,
+        limits: ReadLimits {
+            max_points: a.max_points,
+            min_points: a.min_points,
+        },
+        ..Config::default()
+    };
+    let reader = FrameReader::new(&a.inputs, config.limits);
+    let sink = Sink {
+        events: Box::new(std::io::BufWriter::new(std::io::stdout())),
+        files: a.out.map(|d| (d, a.out_format)),
+        progress: !a.quiet,
+    };
+    let report = run(reader, &config, sink)?;
+    tracing::info!(
+        frames = report.frames,
+        errors = report.errors,
+        seconds = format!("{:.2}", report.seconds),
+        "done"
+    );
+    Ok(if report.errors > 0 { 1 } else { 0 })
+}
