@@ -18,6 +18,9 @@ pub enum Stage {
 }
 
 /// The skeleton of one frame, as written on the event stream.
+///
+/// Fields after `ids` are additions to DESIGN.md's schema: old readers
+/// ignore them, and a reader of this crate accepts events without them.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SkeletonEvent {
     /// 0-based arrival index of the frame.
@@ -32,6 +35,10 @@ pub struct SkeletonEvent {
     pub edges: Vec<[usize; 2]>,
     /// Persistent id of each node.
     pub ids: Vec<u64>,
+    /// Valid input points the frame had (added to the DESIGN.md schema, like
+    /// `loops` and `components`; readers that do not know it ignore it).
+    #[serde(default)]
+    pub points: usize,
     /// Independent cycles of the graph (`|E| - |V| + components`).
     /// Added to the DESIGN.md schema; readers that do not know it ignore it.
     #[serde(default)]
@@ -80,24 +87,19 @@ pub enum Event {
 
 impl SkeletonEvent {
     /// The event for `skeleton` of frame `frame`.
-    pub fn new(
-        frame: usize,
-        stage: Stage,
-        key: bool,
-        skeleton: &Skeleton,
-        warnings: Vec<String>,
-    ) -> Self {
+    pub fn new(frame: &crate::Frame, stage: Stage, key: bool, skeleton: &Skeleton) -> Self {
         let topo = skeleton.topology();
         SkeletonEvent {
-            frame,
+            frame: frame.index,
             stage,
             key,
             nodes: skeleton.nodes.iter().map(|p| [p.x, p.y, p.z]).collect(),
             edges: skeleton.edges.clone(),
             ids: skeleton.ids.clone(),
             loops: topo.loops,
+            points: frame.points.len(),
             components: topo.components,
-            warnings,
+            warnings: frame.warnings.clone(),
         }
     }
 
@@ -155,7 +157,8 @@ mod tests {
             vec![Point::new(0.0, 1.0, 2.0), Point::new(1.0, 1.0, 2.0)],
             vec![[0, 1]],
         );
-        let e = Event::Skeleton(SkeletonEvent::new(3, Stage::Final, true, &s, vec![]));
+        let f = crate::Frame::new(3, "t", vec![Point::origin(); 5]);
+        let e = Event::Skeleton(SkeletonEvent::new(&f, Stage::Final, true, &s));
         let mut buf = Vec::new();
         write_event(&mut buf, &e).unwrap();
         let line = String::from_utf8(buf.clone()).unwrap();

@@ -141,13 +141,7 @@ fn extract_stage(config: &Config, rx: Receiver<(Windowed, Instant)>, tx: Sender<
                     ms = t.elapsed().as_millis() as u64,
                     "skeleton"
                 );
-                Event::Skeleton(SkeletonEvent::new(
-                    frame.index,
-                    Stage::Final,
-                    false,
-                    &skeleton,
-                    frame.warnings.clone(),
-                ))
+                Event::Skeleton(SkeletonEvent::new(frame, Stage::Final, false, &skeleton))
             }
         };
         if tx
