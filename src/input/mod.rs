@@ -132,6 +132,9 @@ struct Stream {
     format: Format,
     /// Whether this is a stream of several frames (stdin) rather than a file.
     multi: bool,
+    /// Whether the last frame failed: the bytes up to the next frame are its
+    /// unread rest, already reported with it.
+    failed: bool,
 }
 
 /// Reads frames from a list of inputs (`-` for standard input, files,
@@ -287,6 +290,7 @@ impl FrameReader {
             taken: 0,
             format,
             multi,
+            failed: false,
         });
         None
     }
@@ -331,6 +335,7 @@ impl FrameReader {
             return None;
         };
         s.taken += 1;
+        s.failed = outcome.is_err();
         Some(match outcome {
             Ok((points, warnings)) => self.finish(source, points, warnings),
             Err(m) => self.error(source, m),
@@ -345,7 +350,8 @@ fn next_ply(s: &mut Stream, max_points: u64) -> Option<Result<(Vec<Point>, Vec<S
         Ok(k) => k,
         Err(e) => return Some(Err(format!("read error: {e}"))),
     };
-    let garbage = skipped.is_garbage().then(|| {
+    let after_failure = std::mem::take(&mut s.failed);
+    let garbage = (skipped.is_garbage() && !after_failure).then(|| {
         let first = String::from_utf8_lossy(skipped.first.as_deref().unwrap_or_default());
         format!(
             "{} bytes that are not a PLY frame at byte {} of {} (starting '{}')",
@@ -356,6 +362,7 @@ fn next_ply(s: &mut Stream, max_points: u64) -> Option<Result<(Vec<Point>, Vec<S
         )
     });
     if skipped.at_end {
+        // What remains is the unread rest of a failed frame, or garbage.
         return garbage.map(|g| Err(format!("no PLY frame where one was expected: {g}")));
     }
     let warnings: Vec<String> = garbage
