@@ -27,6 +27,36 @@ enum Command {
     /// Extract one skeleton per frame from files, directories or stdin (`-`);
     /// NDJSON events on stdout.
     Run(RunArgs),
+    /// Draw a frame's points and skeleton (three orthographic views,
+    /// junctions red, endpoints green) to PNG or SVG.
+    Render(RenderArgs),
+}
+
+#[derive(Debug, Args)]
+struct RenderArgs {
+    /// The frame file.
+    frame: String,
+    /// Output picture (.png or .svg).
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Take the skeleton from this NDJSON event file instead of computing it.
+    #[arg(long)]
+    events: Option<PathBuf>,
+    /// With --events: the frame index whose skeleton to draw.
+    #[arg(long, default_value_t = 0)]
+    index: usize,
+    /// With --events: which stage's skeleton to draw.
+    #[arg(long, value_enum, default_value = "final")]
+    stage: crate::event::Stage,
+    /// Extractor used when no --events is given.
+    #[arg(long, value_enum, default_value = "baseline")]
+    mode: Mode,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Pixels per view (the picture is 3 views wide).
+    #[arg(long, default_value_t = 500)]
+    size: u32,
 }
 
 #[derive(Debug, Args)]
@@ -100,6 +130,7 @@ pub fn main() -> i32 {
     }
     let result = match cli.command {
         Command::Run(a) => cmd_run(a),
+        Command::Render(a) => cmd_render(a),
     };
     match result {
         Ok(code) => code,
@@ -135,4 +166,55 @@ fn cmd_run(a: RunArgs) -> Result<i32, String> {
         "done"
     );
     Ok(if report.errors > 0 { 1 } else { 0 })
+}
+
+/// Reads the first frame of one input, or says why it cannot.
+fn read_one_frame(input: &str, limits: ReadLimits) -> Result<crate::Frame, String> {
+    match FrameReader::new(&[input.to_string()], limits).next() {
+        Some(Ok(f)) => Ok(f),
+        Some(Err(e)) => Err(format!("{}: {}", e.source, e.message)),
+        None => Err(format!("{input}: no frame")),
+    }
+}
+
+/// The skeleton of one frame by the extractor `mode`.
+fn extract(frame: &crate::Frame, config: &Config) -> crate::Skeleton {
+    crate::pipeline::extract_one(frame, config)
+}
+
+fn cmd_render(a: RenderArgs) -> Result<i32, String> {
+    let config = Config {
+        seed: a.seed,
+        mode: a.mode,
+        ..Config::default()
+    };
+    let frame = read_one_frame(&a.frame, config.limits)?;
+    let skeleton = match &a.events {
+        Some(path) => {
+            let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let events = crate::event::read_events(std::io::BufReader::new(file))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            events
+                .iter()
+                .filter_map(|e| match e {
+                    crate::Event::Skeleton(s) if s.frame == a.index && s.stage == a.stage => {
+                        Some(s.skeleton())
+                    }
+                    _ => None,
+                })
+                .next_back()
+                .ok_or_else(|| {
+                    format!(
+                        "{}: no {:?} skeleton for frame {}",
+                        path.display(),
+                        a.stage,
+                        a.index
+                    )
+                })?
+        }
+        None => extract(&frame, &config),
+    };
+    crate::render::render(&frame.points, Some(&skeleton), &a.output, a.size)?;
+    eprintln!("wrote {}", a.output.display());
+    Ok(0)
 }

@@ -22,6 +22,7 @@ pub mod neighbors;
 pub mod output;
 pub mod pipeline;
 pub mod progress;
+pub mod render;
 pub mod skeleton;
 pub mod window;
 

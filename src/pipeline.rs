@@ -127,13 +127,7 @@ fn extract_stage(config: &Config, rx: Receiver<(Windowed, Instant)>, tx: Sender<
             }),
             Ok(frame) => {
                 let t = Instant::now();
-                let mut skeleton = match config.mode {
-                    Mode::Baseline => crate::baseline::baseline_skeleton(
-                        &frame.points,
-                        &config.baseline,
-                        config.seed ^ frame.index as u64,
-                    ),
-                };
+                let mut skeleton = extract_one(frame, config);
                 fresh_ids(&mut skeleton, &mut next_id);
                 tracing::debug!(
                     frame = frame.index,
@@ -153,6 +147,15 @@ fn extract_stage(config: &Config, rx: Receiver<(Windowed, Instant)>, tx: Sender<
         {
             return;
         }
+    }
+}
+
+/// The skeleton of one frame by itself, with the extractor `config.mode`.
+/// The random seed is `config.seed` mixed with the frame index.
+pub fn extract_one(frame: &crate::Frame, config: &Config) -> Skeleton {
+    let seed = config.seed ^ frame.index as u64;
+    match config.mode {
+        Mode::Baseline => crate::baseline::baseline_skeleton(&frame.points, &config.baseline, seed),
     }
 }
 

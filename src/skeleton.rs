@@ -138,19 +138,19 @@ impl Skeleton {
                 }
                 chain
             };
-        for s in 0..self.nodes.len() {
-            if adj[s].len() == 2 {
+        for (s, nbrs) in adj.iter().enumerate() {
+            if nbrs.len() == 2 {
                 continue;
             }
-            for &n in &adj[s] {
+            for &n in nbrs {
                 if !used.contains(&key(s, n)) {
                     out.push(walk(s, n, &mut used));
                 }
             }
         }
-        for s in 0..self.nodes.len() {
-            if adj[s].len() == 2 && !used.contains(&key(s, adj[s][0])) {
-                out.push(walk(s, adj[s][0], &mut used));
+        for (s, nbrs) in adj.iter().enumerate() {
+            if nbrs.len() == 2 && !used.contains(&key(s, nbrs[0])) {
+                out.push(walk(s, nbrs[0], &mut used));
             }
         }
         out

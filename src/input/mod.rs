@@ -122,6 +122,10 @@ enum Input {
     Path(PathBuf),
 }
 
+/// A frame as read, before checking: its points and warnings, or why it
+/// could not be read.
+type RawFrame = Result<(Vec<Point>, Vec<String>), String>;
+
 /// An open stream of frames.
 struct Stream {
     reader: ByteReader,
@@ -306,7 +310,7 @@ impl FrameReader {
         } else {
             format!("{}#{}", s.name, s.taken)
         };
-        let outcome: Option<Result<(Vec<Point>, Vec<String>), String>> = match s.format {
+        let outcome: Option<RawFrame> = match s.format {
             Format::Ply => next_ply(s, limits.max_points),
             Format::Xyz => match text::read_xyz(&mut s.reader, s.multi, limits.max_points) {
                 Err(e) => Some(Err(format!("read error: {e}"))),
@@ -345,7 +349,7 @@ impl FrameReader {
 
 /// Takes the next PLY frame of a stream: skips (and reports) bytes that
 /// are not a frame, then reads one. `None` when the stream is exhausted.
-fn next_ply(s: &mut Stream, max_points: u64) -> Option<Result<(Vec<Point>, Vec<String>), String>> {
+fn next_ply(s: &mut Stream, max_points: u64) -> Option<RawFrame> {
     let skipped = match s.reader.skip_until(ply::is_magic) {
         Ok(k) => k,
         Err(e) => return Some(Err(format!("read error: {e}"))),

@@ -460,13 +460,13 @@ mod tests {
                 if big { "big" } else { "little" }
             )
             .into_bytes();
-            for v in [[1.0, 2.0, 3.0], [-4.0, 5.5, 6.0]] {
+            for v in [[1.0f64, 2.0, 3.0], [-4.0, 5.5, 6.0]] {
                 if big {
-                    b.extend((v[0] as f64).to_be_bytes());
+                    b.extend(v[0].to_be_bytes());
                     b.extend((v[1] as f32).to_be_bytes());
                     b.extend((v[2] as f32).to_be_bytes());
                 } else {
-                    b.extend((v[0] as f64).to_le_bytes());
+                    b.extend(v[0].to_le_bytes());
                     b.extend((v[1] as f32).to_le_bytes());
                     b.extend((v[2] as f32).to_le_bytes());
                 }
