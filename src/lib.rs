@@ -10,6 +10,7 @@
 //! the diagonal": every scale-dependent parameter is relative to the
 //! bounding-box diagonal of the frame.
 
+pub mod eval;
 pub mod event;
 pub mod frame;
 pub mod gt;
