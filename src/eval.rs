@@ -22,6 +22,36 @@
 //!   segment.
 //! - **Undefined values.** A mean over nothing (no present frame, no frame
 //!   pair, no GT frame) is `NaN` (serialized as `null`, printed as `-`).
+//!
+//! # Metrics (lengths as fractions of `diag`)
+//! - `coverage`: fraction of GT frames that are present.
+//! - `precision`: per present frame, the mean distance from the skeleton
+//!   samples to the GT; the report gives the mean over present frames.
+//! - `recall`: per frame, the fraction of GT bone samples within
+//!   [`RECALL_RADIUS`] of the skeleton (a missing frame scores 0); the
+//!   report gives the mean over all GT frames.
+//! - `jitter`: for consecutive frames `t, t+1`, both present, and every bone
+//!   sample `(bone, k)` active in both, `o_t` = (exact nearest point on the
+//!   skeleton of frame `t`) − (sample at `t`); jitter is the mean of
+//!   `|o_{t+1} − o_t|` over all such samples and pairs.
+//! - `connected`: fraction of GT frames that are present and have exactly
+//!   one connected component.
+//! - `topo_flips`: among consecutive frame pairs with both frames present,
+//!   the fraction whose endpoint count (degree 1) or junction count
+//!   (degree ≥ 3) differs.
+//! - `id_drift`: for consecutive present frames `t, t+1` and every id in
+//!   both, take the GT bone sample nearest to the node at `t` among the
+//!   samples active in both frames, keep the node's offset from it (not
+//!   rotated), and move the sample to `t+1`; the drift is the distance from
+//!   the node at `t+1` to that prediction. The report gives the mean over
+//!   all such nodes and pairs, `None` when no id repeats.
+//! - `id_kept`: for frames `t ≥ 1` with `t-1` and `t` present, the fraction
+//!   of frame `t`'s distinct ids also in frame `t-1`; the report gives the
+//!   mean over such frames, `None` when there is none.
+//! - Ids: when an id occurs on several nodes of one frame, the first node
+//!   counts; nodes with id [`NO_ID`] (what [`SkeletonEvent::skeleton`] fills
+//!   in for missing ids) are ignored by `id_drift` and `id_kept`, so events
+//!   without ids give `None` for both.
 
 use crate::event::{Event, SkeletonEvent, Stage};
 use crate::gt::{BoneSample, GroundTruth};
@@ -139,6 +169,7 @@ pub fn evaluate(gt: &GroundTruth, events: &[Event], stage: Stage) -> Report {
     let n = gt.frames.len();
     let chosen = select(events, stage, n);
     let step = SAMPLE_STEP * gt.diag;
+    let sampler = BoneSampler::new(gt, step);
 
     let mut per_frame = Vec::with_capacity(n);
     let mut acc = Totals::default();
@@ -147,7 +178,7 @@ pub fn evaluate(gt: &GroundTruth, events: &[Event], stage: Stage) -> Report {
         let end = (start + CHUNK).min(n);
         let mut data: Vec<FrameData> = (start..end)
             .into_par_iter()
-            .map(|t| frame_data(gt, t, chosen[t], step))
+            .map(|t| frame_data(gt, &sampler, t, chosen[t]))
             .collect();
         let pairs: Vec<Option<PairScore>> = (0..data.len())
             .into_par_iter()
@@ -230,6 +261,71 @@ fn select(events: &[Event], stage: Stage, n: usize) -> Vec<Option<&SkeletonEvent
     chosen
 }
 
+/// [`GroundTruth::bone_samples`] for every frame at the cost of one frame:
+/// `bone_samples` rescans the whole sequence for each bone's sample count,
+/// which makes a per-frame call O(frames). The counts are computed once
+/// here with the same rule; if the replica disagrees with `bone_samples` on
+/// the first or last frame, `bone_samples` itself is used.
+struct BoneSampler {
+    /// Sample spacing (input units).
+    step: f64,
+    bones: Vec<(usize, usize)>,
+    /// Samples per bone, `None` to defer to `bone_samples`.
+    counts: Option<Vec<usize>>,
+}
+
+impl BoneSampler {
+    fn new(gt: &GroundTruth, step: f64) -> Self {
+        let bones = gt.bones();
+        let counts = bones
+            .iter()
+            .map(|&(p, c)| {
+                let longest = (0..gt.frames.len())
+                    .map(|t| (gt.joint(t, c) - gt.joint(t, p)).norm())
+                    .fold(0.0, f64::max);
+                ((longest / step).ceil() as usize + 1).max(2)
+            })
+            .collect();
+        let mut s = BoneSampler {
+            step,
+            bones,
+            counts: Some(counts),
+        };
+        let n = gt.frames.len();
+        if n > 0
+            && [0, n - 1]
+                .iter()
+                .any(|&t| s.samples(gt, t) != gt.bone_samples(t, step))
+        {
+            s.counts = None;
+        }
+        s
+    }
+
+    /// The bone samples of frame `t`, equal to `gt.bone_samples(t, step)`.
+    fn samples(&self, gt: &GroundTruth, t: usize) -> Vec<BoneSample> {
+        let Some(counts) = &self.counts else {
+            return gt.bone_samples(t, self.step);
+        };
+        let mut out = Vec::new();
+        for (bone, (&(p, c), &n)) in self.bones.iter().zip(counts).enumerate() {
+            if !gt.bone_active(t, (p, c)) {
+                continue;
+            }
+            let (a, b) = (gt.joint(t, p), gt.joint(t, c));
+            for k in 0..n {
+                let u = k as f64 / (n - 1) as f64;
+                out.push(BoneSample {
+                    bone,
+                    k,
+                    at: a + (b - a) * u,
+                });
+            }
+        }
+        out
+    }
+}
+
 /// What one frame contributes, kept until its pair with the next frame is
 /// scored.
 struct FrameData {
@@ -252,8 +348,14 @@ struct FrameData {
 }
 
 /// Single-frame scores of frame `t`.
-fn frame_data(gt: &GroundTruth, t: usize, event: Option<&SkeletonEvent>, step: f64) -> FrameData {
-    let samples = gt.bone_samples(t, step);
+fn frame_data(
+    gt: &GroundTruth,
+    sampler: &BoneSampler,
+    t: usize,
+    event: Option<&SkeletonEvent>,
+) -> FrameData {
+    let step = sampler.step;
+    let samples = sampler.samples(gt, t);
     let mut bone_start = vec![None; gt.bones().len()];
     for (i, s) in samples.iter().enumerate() {
         if s.k == 0 {
@@ -273,30 +375,22 @@ fn frame_data(gt: &GroundTruth, t: usize, event: Option<&SkeletonEvent>, step: f
         };
     };
 
-    let segments: Vec<(Point, Point)> = gt
-        .bones()
-        .into_iter()
-        .filter(|&b| gt.bone_active(t, b))
-        .map(|(a, b)| (gt.joint(t, a), gt.joint(t, b)))
-        .collect();
-    let precision = if segments.is_empty() {
+    let bones = gt_curve(gt, t);
+    let precision = if bones.edges.is_empty() {
         None
     } else {
+        let gt_curve = Curve::new(&bones, step);
+        let mut scratch = Scratch::default();
         let pts = sk.sample(step);
         let sum: f64 = pts
             .iter()
-            .map(|p| {
-                segments
-                    .iter()
-                    .map(|&(a, b)| (closest_on_segment(p, &a, &b) - p).norm())
-                    .fold(f64::INFINITY, f64::min)
-            })
+            .map(|p| (gt_curve.nearest(p, &mut scratch) - p).norm())
             .sum();
         Some(sum / pts.len() as f64)
     };
 
     let curve = Curve::new(&sk, step);
-    let mut scratch = Vec::new();
+    let mut scratch = Scratch::default();
     let offsets: Vec<Vector> = samples
         .iter()
         .map(|s| curve.nearest(&s.at, &mut scratch) - s.at)
@@ -317,6 +411,27 @@ fn frame_data(gt: &GroundTruth, t: usize, event: Option<&SkeletonEvent>, step: f
         recall,
         topo,
     }
+}
+
+/// The active bones of frame `t` as a graph: the joints on an active bone
+/// as nodes, the active bones as edges (so it has no isolated nodes).
+fn gt_curve(gt: &GroundTruth, t: usize) -> Skeleton {
+    let mut node_of = vec![usize::MAX; gt.joints.len()];
+    let mut s = Skeleton::default();
+    for (a, b) in gt.bones() {
+        if !gt.bone_active(t, (a, b)) {
+            continue;
+        }
+        for j in [a, b] {
+            if node_of[j] == usize::MAX {
+                node_of[j] = s.nodes.len();
+                s.nodes.push(gt.joint(t, j));
+                s.ids.push(j as u64);
+            }
+        }
+        s.edges.push([node_of[a], node_of[b]]);
+    }
+    s
 }
 
 /// Scores of a consecutive pair of present frames (in input units).
@@ -513,6 +628,8 @@ struct Curve<'a> {
     /// Primitive of every tree point.
     tags: Vec<usize>,
     tree: ImmutableKdTree<f64, 3>,
+    /// Largest spacing of tree points along a primitive (input units).
+    step: f64,
     /// Upper bound on the distance from any primitive point to the nearest
     /// tree point of the same primitive, plus a rounding margin.
     slack: f64,
@@ -545,41 +662,527 @@ impl<'a> Curve<'a> {
             prims,
             tags,
             tree,
+            step,
             slack: 0.5 * step * (1.0 + 1e-9) + 1e-12 * step,
         }
     }
 
-    /// The exact nearest point to `q` on the skeleton. The nearest tree
-    /// point bounds the true distance `d` from above by `d0`; the primitive
-    /// holding the true nearest point has a tree point within `d + step/2 ≤
-    /// d0 + step/2`, so testing exactly the primitives of the tree points in
-    /// that ball is exact. Ties go to the lowest primitive index.
-    fn nearest(&self, q: &Point, scratch: &mut Vec<usize>) -> Point {
+    /// Exact closest point to `q` on primitive `i`.
+    fn closest(&self, q: &Point, i: usize) -> Point {
+        let [a, b] = self.prims[i];
+        closest_on_segment(q, &self.skel.nodes[a], &self.skel.nodes[b])
+    }
+
+    /// The exact nearest point to `q` on the skeleton.
+    ///
+    /// Any upper bound `U` on the true distance `d` makes the search exact:
+    /// the primitive holding the true nearest point has a tree point within
+    /// `d + step/2 ≤ U + step/2`, so testing the primitives of all tree
+    /// points in that ball finds it. `U` is the exact distance to the
+    /// previous query's nearest primitive (`scratch.hint`) when that is
+    /// small (consecutive queries are usually close), else the distance to
+    /// the nearest tree point. Every primitive at the minimal distance lies
+    /// in the ball, and ties go to the lowest primitive index, so the result
+    /// does not depend on the hint.
+    fn nearest(&self, q: &Point, scratch: &mut Scratch) -> Point {
         let qa = [q.x, q.y, q.z];
-        let nn = self
-            .tree
-            .query(&qa)
-            .nearest_one::<SquaredEuclidean<f64>>()
-            .execute();
-        let r = nn.distance.sqrt() + self.slack;
-        scratch.clear();
+        let near = 4.0 * self.step;
+        let hinted = scratch
+            .hint
+            .map(|i| (self.closest(q, i) - q).norm())
+            .filter(|&u| u <= near);
+        scratch.cand.clear();
+        let bound = match hinted {
+            Some(u) => {
+                scratch.cand.push(scratch.hint.expect("hinted"));
+                u
+            }
+            None => {
+                let nn = self
+                    .tree
+                    .query(&qa)
+                    .nearest_one::<SquaredEuclidean<f64>>()
+                    .execute();
+                scratch.cand.push(self.tags[nn.item as usize]);
+                nn.distance.sqrt()
+            }
+        };
+        let r = bound + self.slack;
+        let cand = &mut scratch.cand;
         self.tree
             .query(&qa)
             .within::<SquaredEuclidean<f64>>(r * r)
             .unsorted()
-            .visit(|m| scratch.push(self.tags[m.item as usize]));
-        scratch.push(self.tags[nn.item as usize]);
-        scratch.sort_unstable();
-        scratch.dedup();
-        let mut best = (f64::INFINITY, *q);
-        for &i in scratch.iter() {
-            let [a, b] = self.prims[i];
-            let c = closest_on_segment(q, &self.skel.nodes[a], &self.skel.nodes[b]);
+            .visit(|m| cand.push(self.tags[m.item as usize]));
+        cand.sort_unstable();
+        cand.dedup();
+        let mut best = (f64::INFINITY, usize::MAX, *q);
+        for &i in cand.iter() {
+            let c = self.closest(q, i);
             let d = (c - q).norm_squared();
             if d < best.0 {
-                best = (d, c);
+                best = (d, i, c);
             }
         }
-        best.1
+        scratch.hint = Some(best.1);
+        best.2
+    }
+}
+
+/// Reusable per-thread state of [`Curve::nearest`].
+#[derive(Default)]
+struct Scratch {
+    /// Candidate primitives.
+    cand: Vec<usize>,
+    /// Nearest primitive of the previous query.
+    hint: Option<usize>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::event::{ErrorEvent, SummaryEvent};
+
+    const DIAG: f64 = 2.0;
+
+    /// A 3-joint chain a-b-c (two unit bones) translating rigidly.
+    fn chain_gt(frames: usize) -> GroundTruth {
+        GroundTruth {
+            joints: vec!["a".into(), "b".into(), "c".into()],
+            parents: vec![-1, 0, 1],
+            frames: (0..frames)
+                .map(|t| {
+                    let (dx, dy) = (0.1 * t as f64, 0.05 * t as f64);
+                    vec![
+                        [dx, dy, 0.0],
+                        [1.0 + dx, dy, 0.0],
+                        [1.0 + dx, 1.0 + dy, 0.0],
+                    ]
+                })
+                .collect(),
+            active: vec![],
+            diag: DIAG,
+            links: vec![],
+        }
+    }
+
+    /// The chain plus a joint `d` hanging off `b`, active from frame 2 on.
+    fn chain_with_inactive(frames: usize) -> GroundTruth {
+        let mut gt = chain_gt(frames);
+        gt.joints.push("d".into());
+        gt.parents.push(1);
+        for (t, f) in gt.frames.iter_mut().enumerate() {
+            let b = f[1];
+            f.push([b[0], b[1] - 0.5, 0.0]);
+            gt.active.push(vec![true, true, true, t >= 2]);
+        }
+        gt
+    }
+
+    /// A skeleton on the active bones of frame `t`, shifted by `shift`:
+    /// one node per active joint (id = joint index) and `per_bone - 1`
+    /// inner nodes per bone (ids that follow the body).
+    fn on_bones(gt: &GroundTruth, t: usize, per_bone: usize, shift: Vector) -> Skeleton {
+        let (mut nodes, mut ids, mut edges) = (Vec::new(), Vec::new(), Vec::new());
+        let mut joint_node = vec![usize::MAX; gt.joints.len()];
+        for (j, jn) in joint_node.iter_mut().enumerate() {
+            if gt.is_active(t, j) {
+                *jn = nodes.len();
+                nodes.push(gt.joint(t, j) + shift);
+                ids.push(j as u64);
+            }
+        }
+        for (b, (p, c)) in gt.bones().into_iter().enumerate() {
+            if !gt.bone_active(t, (p, c)) {
+                continue;
+            }
+            let (a, e) = (gt.joint(t, p), gt.joint(t, c));
+            let mut prev = joint_node[p];
+            for i in 1..per_bone {
+                let u = i as f64 / per_bone as f64;
+                nodes.push(a + (e - a) * u + shift);
+                ids.push(1000 * (b as u64 + 1) + i as u64);
+                edges.push([prev, nodes.len() - 1]);
+                prev = nodes.len() - 1;
+            }
+            edges.push([prev, joint_node[c]]);
+        }
+        Skeleton { nodes, edges, ids }
+    }
+
+    fn event(frame: usize, stage: Stage, s: &Skeleton) -> Event {
+        Event::Skeleton(SkeletonEvent::new(frame, stage, false, s, vec![]))
+    }
+
+    fn final_events(sks: &[Skeleton]) -> Vec<Event> {
+        sks.iter()
+            .enumerate()
+            .map(|(t, s)| event(t, Stage::Final, s))
+            .collect()
+    }
+
+    fn exact(gt: &GroundTruth, per_bone: usize) -> Vec<Skeleton> {
+        (0..gt.frames.len())
+            .map(|t| on_bones(gt, t, per_bone, Vector::zeros()))
+            .collect()
+    }
+
+    /// Deterministic pseudo-random numbers in [0, 1).
+    struct Lcg(u64);
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        fn unit(&mut self) -> Vector {
+            loop {
+                let v = Vector::new(self.next(), self.next(), self.next()) * 2.0
+                    - Vector::new(1.0, 1.0, 1.0);
+                let n = v.norm();
+                if n > 0.1 && n <= 1.0 {
+                    return v / n;
+                }
+            }
+        }
+    }
+
+    fn flicker(gt: &GroundTruth, per_bone: usize, amp: f64, seed: u64) -> Vec<Skeleton> {
+        let mut rng = Lcg(seed);
+        (0..gt.frames.len())
+            .map(|t| on_bones(gt, t, per_bone, rng.unit() * amp * gt.diag))
+            .collect()
+    }
+
+    #[test]
+    fn skeleton_on_the_bones_scores_perfectly() {
+        let gt = chain_gt(5);
+        let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
+        assert_eq!(r.frames, 5);
+        assert_eq!(r.coverage, 1.0);
+        assert!(r.precision < 1e-12, "{}", r.precision);
+        assert_eq!(r.recall, 1.0);
+        assert!(r.jitter < 1e-12, "{}", r.jitter);
+        assert_eq!(r.connected, 1.0);
+        assert_eq!(r.topo_flips, 0.0);
+        assert!(r.id_drift.unwrap() < 1e-12, "{:?}", r.id_drift);
+        assert_eq!(r.id_kept, Some(1.0));
+        assert_eq!(r.per_frame.len(), 5);
+        let f = &r.per_frame[3];
+        assert_eq!(
+            (f.nodes, f.endpoints, f.junctions, f.components, f.loops),
+            (9, 2, 0, 1, 0)
+        );
+        assert!(r.per_frame[0].jitter.is_none() && r.per_frame[1].jitter.is_some());
+        assert!(r.per_frame[0].id_kept.is_none() && r.per_frame[1].id_kept == Some(1.0));
+    }
+
+    #[test]
+    fn inactive_joint_is_neither_wanted_nor_allowed() {
+        let gt = chain_with_inactive(5);
+        let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
+        assert_eq!(r.recall, 1.0);
+        assert!(r.precision < 1e-12 && r.jitter < 1e-12);
+        assert!(r.id_drift.unwrap() < 1e-12);
+        // The branch appears at frame 2: one topology change in four pairs,
+        // and frame 2 has ids its predecessor lacks.
+        assert_eq!(r.topo_flips, 0.25);
+        assert!(r.per_frame[2].id_kept.unwrap() < 1.0);
+        assert_eq!(r.per_frame[3].id_kept, Some(1.0));
+        // Drawing the branch before it exists costs precision, not recall.
+        let mut sks = exact(&gt, 4);
+        sks[0] = on_bones(&chain_with_inactive_all_active(), 0, 4, Vector::zeros());
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        assert_eq!(r.per_frame[0].recall, 1.0);
+        assert!(r.per_frame[0].precision.unwrap() > 0.01);
+    }
+
+    fn chain_with_inactive_all_active() -> GroundTruth {
+        let mut gt = chain_with_inactive(5);
+        gt.active.clear();
+        gt
+    }
+
+    #[test]
+    fn offsets_move_precision_and_recall() {
+        let gt = chain_gt(5);
+        let shifted = |f: f64| -> Vec<Skeleton> {
+            (0..5)
+                .map(|t| on_bones(&gt, t, 4, Vector::new(0.0, 0.0, f * DIAG)))
+                .collect()
+        };
+        let far = evaluate(&gt, &final_events(&shifted(0.05)), Stage::Final);
+        assert_eq!(far.recall, 0.0);
+        assert!((far.precision - 0.05).abs() < 1e-9, "{}", far.precision);
+        let near = evaluate(&gt, &final_events(&shifted(0.01)), Stage::Final);
+        assert_eq!(near.recall, 1.0);
+        assert!((near.precision - 0.01).abs() < 1e-9, "{}", near.precision);
+        // A rigid shift that is the same in every frame is not flicker.
+        assert!(near.jitter < 1e-12);
+    }
+
+    #[test]
+    fn flicker_shows_as_jitter_and_shuffled_ids_as_drift() {
+        let gt = chain_gt(5);
+        let r = evaluate(&gt, &final_events(&flicker(&gt, 4, 0.01, 7)), Stage::Final);
+        assert_eq!(r.recall, 1.0);
+        assert!(r.jitter > 0.003, "{}", r.jitter);
+
+        let mut rng = Lcg(3);
+        let mut sks = exact(&gt, 10);
+        for s in &mut sks {
+            for i in (1..s.ids.len()).rev() {
+                let j = (rng.next() * (i + 1) as f64) as usize;
+                s.ids.swap(i, j);
+            }
+        }
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        assert!(r.id_drift.unwrap() > 0.05, "{:?}", r.id_drift);
+        // The same id set in every frame: ids are kept, just not tracked.
+        assert_eq!(r.id_kept, Some(1.0));
+        assert!(r.jitter < 1e-12);
+    }
+
+    #[test]
+    fn components_and_topology_changes() {
+        let gt = chain_gt(5);
+        let mut sks = exact(&gt, 4);
+        sks[2].edges.remove(0);
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        assert_eq!(r.per_frame[2].components, 2);
+        assert!((r.connected - 0.8).abs() < 1e-12);
+
+        let mut sks = exact(&gt, 4);
+        let b = sks[3].nodes[1]; // joint b
+        sks[3].nodes.push(b + Vector::new(0.0, -0.2, 0.0));
+        sks[3].ids.push(99);
+        let spur = sks[3].nodes.len() - 1;
+        sks[3].edges.push([1, spur]);
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        assert_eq!((r.per_frame[3].endpoints, r.per_frame[3].junctions), (3, 1));
+        assert_eq!(r.topo_flips, 0.5);
+        assert_eq!(r.connected, 1.0);
+    }
+
+    #[test]
+    fn frame_matching_missing_frames_and_stages() {
+        let gt = chain_gt(5);
+        let good = exact(&gt, 4);
+        let bad = |t: usize| on_bones(&gt, t, 4, Vector::new(0.0, 0.0, 0.05 * DIAG));
+        let events = vec![
+            event(1, Stage::Final, &bad(1)),
+            event(0, Stage::Final, &good[0]),
+            event(1, Stage::Final, &good[1]), // last final event of frame 1 wins
+            event(1, Stage::Forward, &bad(1)), // other stage: ignored for final
+            event(2, Stage::Final, &Skeleton::default()), // empty: missing
+            Event::Error(ErrorEvent {
+                frame: 2,
+                source: "f2.ply".into(),
+                message: "bad".into(),
+            }),
+            event(4, Stage::Final, &good[4]),
+            event(3, Stage::Final, &good[3]),
+            event(10, Stage::Final, &bad(4)), // beyond the GT: ignored
+            Event::Summary(SummaryEvent {
+                frames: 5,
+                errors: 1,
+                seconds: 0.1,
+            }),
+        ];
+        let r = evaluate(&gt, &events, Stage::Final);
+        assert!((r.coverage - 0.8).abs() < 1e-12);
+        assert!((r.recall - 0.8).abs() < 1e-12);
+        assert!((r.connected - 0.8).abs() < 1e-12);
+        assert!(r.precision < 1e-12);
+        assert!(!r.per_frame[2].present && r.per_frame[2].recall == 0.0);
+        assert!(r.per_frame[2].precision.is_none() && r.per_frame[3].jitter.is_none());
+        assert!(r.per_frame[1].jitter.is_some() && r.per_frame[4].jitter.is_some());
+        assert_eq!(r.topo_flips, 0.0);
+
+        let f = evaluate(&gt, &events, Stage::Forward);
+        assert!((f.coverage - 0.2).abs() < 1e-12);
+        assert!((f.precision - 0.05).abs() < 1e-9);
+        assert!(f.jitter.is_nan() && f.topo_flips.is_nan());
+        assert_eq!((f.id_drift, f.id_kept), (None, None));
+        assert!(
+            f.summary_line().contains("jitter -  "),
+            "{}",
+            f.summary_line()
+        );
+    }
+
+    #[test]
+    fn node_density_does_not_change_recall_or_jitter() {
+        let gt = chain_with_inactive(6);
+        let sparse = evaluate(&gt, &final_events(&flicker(&gt, 1, 0.02, 11)), Stage::Final);
+        let dense = evaluate(
+            &gt,
+            &final_events(&flicker(&gt, 37, 0.02, 11)),
+            Stage::Final,
+        );
+        assert!(sparse.jitter > 0.005);
+        assert!((sparse.jitter - dense.jitter).abs() < 1e-12);
+        assert!((sparse.recall - dense.recall).abs() < 1e-12);
+        for (a, b) in sparse.per_frame.iter().zip(&dense.per_frame) {
+            assert_eq!(a.recall, b.recall);
+        }
+    }
+
+    #[test]
+    fn bone_sampler_matches_ground_truth() {
+        let gt = chain_with_inactive(7);
+        let sampler = BoneSampler::new(&gt, 0.013);
+        assert!(sampler.counts.is_some());
+        for t in 0..7 {
+            assert_eq!(sampler.samples(&gt, t), gt.bone_samples(t, 0.013));
+        }
+    }
+
+    #[test]
+    fn nearest_point_is_exact() {
+        let mut rng = Lcg(5);
+        let nodes: Vec<Point> = (0..40)
+            .map(|_| Point::from(Vector::new(rng.next(), rng.next(), rng.next())))
+            .collect();
+        // A random graph with long edges plus isolated nodes 30..40.
+        let edges: Vec<[usize; 2]> = (1..30)
+            .map(|k| [(rng.next() * k as f64) as usize, k])
+            .collect();
+        let s = Skeleton::new(nodes, edges);
+        let curve = Curve::new(&s, 0.01);
+        let mut scratch = Scratch::default();
+        // Scattered queries (no useful hint), then a random walk (the hint
+        // path: consecutive queries close together).
+        let mut walk = Point::new(0.5, 0.5, 0.5);
+        for i in 0..4000 {
+            let q = if i < 2000 {
+                Point::from(Vector::new(rng.next(), rng.next(), rng.next()) * 1.4)
+            } else {
+                walk += rng.unit() * 0.004;
+                walk
+            };
+            let got = (curve.nearest(&q, &mut scratch) - q).norm();
+            let brute = s
+                .edges
+                .iter()
+                .map(|&[a, b]| (closest_on_segment(&q, &s.nodes[a], &s.nodes[b]) - q).norm())
+                .chain((30..40).map(|k| (s.nodes[k] - q).norm()))
+                .fold(f64::INFINITY, f64::min);
+            assert!((got - brute).abs() < 1e-12, "{got} vs {brute}");
+        }
+    }
+
+    #[test]
+    fn result_does_not_depend_on_threads_or_batches() {
+        let gt = chain_with_inactive(150); // spans several batches
+        let events = final_events(&flicker(&gt, 6, 0.01, 1));
+        let run = |threads: usize| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            pool.install(|| serde_json::to_string(&evaluate(&gt, &events, Stage::Final)).unwrap())
+        };
+        assert_eq!(run(1), run(2));
+        let r = evaluate(&gt, &events, Stage::Final);
+        assert!(r.per_frame[1..].iter().all(|f| f.jitter.is_some()));
+        assert!(r.per_frame[CHUNK].id_drift.is_some());
+    }
+
+    #[test]
+    fn summary_line_format() {
+        let gt = chain_gt(5);
+        let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
+        assert_eq!(
+            r.summary_line(),
+            "stage final  frames 5  coverage 100.0%  precision 0.00%  recall 100.0%  \
+             jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  id_kept 1.000"
+        );
+        // Events without ids: identity metrics are undefined.
+        let events: Vec<Event> = exact(&gt, 4)
+            .iter()
+            .enumerate()
+            .map(|(t, s)| {
+                let mut e = SkeletonEvent::new(t, Stage::Final, false, s, vec![]);
+                e.ids.clear();
+                Event::Skeleton(e)
+            })
+            .collect();
+        let r = evaluate(&gt, &events, Stage::Final);
+        assert_eq!((r.id_drift, r.id_kept), (None, None));
+        assert!(r.summary_line().ends_with("id_drift -  id_kept -"));
+        let json = serde_json::to_string(&r).unwrap();
+        assert!(
+            json.starts_with(r#"{"stage":"final","frames":5,"#),
+            "{json}"
+        );
+    }
+
+    /// A star of `limbs` three-bone limbs, waving; about 400 bone samples
+    /// per limb at diag 2.
+    fn star_gt(frames: usize, limbs: usize) -> GroundTruth {
+        let mut joints = vec!["root".to_string()];
+        let mut parents = vec![-1];
+        for l in 0..limbs {
+            for k in 0..3 {
+                joints.push(format!("l{l}j{k}"));
+                parents.push(if k == 0 { 0 } else { joints.len() as i64 - 2 });
+            }
+        }
+        let frames = (0..frames)
+            .map(|t| {
+                let mut f = vec![[0.0; 3]];
+                for l in 0..limbs {
+                    let base = l as f64 * std::f64::consts::TAU / limbs as f64;
+                    let wave = 0.3 * (0.1 * t as f64 + l as f64).sin();
+                    for k in 1..=3 {
+                        let ang = base + wave * k as f64 / 3.0;
+                        let r = 0.4 * k as f64;
+                        f.push([r * ang.cos(), r * ang.sin(), 0.05 * k as f64 * wave]);
+                    }
+                }
+                f
+            })
+            .collect();
+        GroundTruth {
+            joints,
+            parents,
+            frames,
+            active: vec![],
+            diag: DIAG,
+            links: vec![],
+        }
+    }
+
+    #[test]
+    fn evaluates_300_frames_quickly() {
+        let gt = star_gt(300, 10); // ~1250 samples, ~210 nodes a frame
+        let events = final_events(&flicker(&gt, 7, 0.002, 2));
+        let start = std::time::Instant::now();
+        let r = evaluate(&gt, &events, Stage::Final);
+        let secs = start.elapsed().as_secs_f64();
+        eprintln!("300 frames: {secs:.3} s  {}", r.summary_line());
+        assert_eq!(r.recall, 1.0);
+        assert!(r.id_drift.unwrap() < 0.01);
+    }
+
+    #[test]
+    #[ignore = "timing: run with --ignored --nocapture"]
+    fn evaluates_3000_frames() {
+        for limbs in [10, 30] {
+            let gt = star_gt(3000, limbs);
+            let events = final_events(&flicker(&gt, 7, 0.002, 2));
+            let start = std::time::Instant::now();
+            let r = evaluate(&gt, &events, Stage::Final);
+            eprintln!(
+                "3000 frames, {} samples/frame, {} nodes: {:.3} s  {}",
+                gt.bone_samples(0, SAMPLE_STEP * gt.diag).len(),
+                r.per_frame[0].nodes,
+                start.elapsed().as_secs_f64(),
+                r.summary_line()
+            );
+        }
     }
 }
