@@ -30,6 +30,24 @@ enum Command {
     /// Draw a frame's points and skeleton (three orthographic views,
     /// junctions red, endpoints green) to PNG or SVG.
     Render(RenderArgs),
+    /// Score skeleton events against a ground-truth rig (gt.json): coverage,
+    /// precision, recall at 3%, jitter, connected, topo_flips, id_drift,
+    /// id_kept. One summary line on stdout.
+    Eval(EvalArgs),
+}
+
+#[derive(Debug, Args)]
+struct EvalArgs {
+    /// Ground truth (gt.json).
+    gt: PathBuf,
+    /// NDJSON events of a run (`-` for stdin).
+    events: String,
+    /// Which stage's skeletons to score.
+    #[arg(long, value_enum, default_value = "final")]
+    stage: crate::event::Stage,
+    /// Also write every metric and the per-frame values to this JSON file.
+    #[arg(long)]
+    json: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -131,6 +149,7 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Run(a) => cmd_run(a),
         Command::Render(a) => cmd_render(a),
+        Command::Eval(a) => cmd_eval(a),
     };
     match result {
         Ok(code) => code,
@@ -216,5 +235,30 @@ fn cmd_render(a: RenderArgs) -> Result<i32, String> {
     };
     crate::render::render(&frame.points, Some(&skeleton), &a.output, a.size)?;
     eprintln!("wrote {}", a.output.display());
+    Ok(0)
+}
+
+/// Reads an NDJSON event file (`-` for stdin).
+fn load_events(path: &str) -> Result<Vec<crate::Event>, String> {
+    let parse = |r: Box<dyn std::io::BufRead>| {
+        crate::event::read_events(r).map_err(|e| format!("{path}: {e}"))
+    };
+    if path == "-" {
+        parse(Box::new(std::io::stdin().lock()))
+    } else {
+        let f = std::fs::File::open(path).map_err(|e| format!("{path}: {e}"))?;
+        parse(Box::new(std::io::BufReader::new(f)))
+    }
+}
+
+fn cmd_eval(a: EvalArgs) -> Result<i32, String> {
+    let gt = crate::GroundTruth::load(&a.gt).map_err(|e| e.to_string())?;
+    let events = load_events(&a.events)?;
+    let report = crate::eval::evaluate(&gt, &events, a.stage);
+    println!("{}", report.summary_line());
+    if let Some(path) = &a.json {
+        let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
     Ok(0)
 }

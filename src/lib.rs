@@ -13,6 +13,7 @@
 pub mod baseline;
 pub mod cli;
 pub mod config;
+pub mod eval;
 pub mod event;
 pub mod frame;
 pub mod graph;
