@@ -811,7 +811,7 @@ mod tests {
     }
 
     fn event(frame: usize, stage: Stage, s: &Skeleton) -> Event {
-        Event::Skeleton(SkeletonEvent::new(frame, stage, false, s, vec![]))
+        Event::Skeleton(SkeletonEvent::new(&crate::Frame::new(frame, "t", vec![]), stage, false, s))
     }
 
     fn final_events(sks: &[Skeleton]) -> Vec<Event> {
@@ -1105,7 +1105,7 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(t, s)| {
-                let mut e = SkeletonEvent::new(t, Stage::Final, false, s, vec![]);
+                let mut e = SkeletonEvent::new(&crate::Frame::new(t, "t", vec![]), Stage::Final, false, s);
                 e.ids.clear();
                 Event::Skeleton(e)
             })
