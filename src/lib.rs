@@ -15,6 +15,7 @@ pub mod frame;
 pub mod gt;
 pub mod output;
 pub mod skeleton;
+pub mod synth;
 
 /// A point in 3D space, in the input's units.
 pub type Point = nalgebra::Point3<f64>;
