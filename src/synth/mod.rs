@@ -16,6 +16,8 @@
 mod rig;
 mod scan;
 mod surface;
+#[cfg(test)]
+mod tests;
 
 pub use surface::Capsule;
 
