@@ -26,6 +26,7 @@ pub mod progress;
 pub mod render;
 pub mod skeleton;
 pub mod window;
+pub mod synth;
 
 /// A point in 3D space, in the input's units.
 pub type Point = nalgebra::Point3<f64>;
