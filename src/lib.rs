@@ -19,14 +19,15 @@ pub mod frame;
 pub mod graph;
 pub mod gt;
 pub mod input;
+pub mod l1_median;
 pub mod neighbors;
 pub mod output;
 pub mod pipeline;
 pub mod progress;
 pub mod render;
 pub mod skeleton;
-pub mod window;
 pub mod synth;
+pub mod window;
 
 /// A point in 3D space, in the input's units.
 pub type Point = nalgebra::Point3<f64>;
