@@ -34,6 +34,41 @@ enum Command {
     /// precision, recall at 3%, jitter, connected, topo_flips, id_drift,
     /// id_kept. One summary line on stdout.
     Eval(EvalArgs),
+    /// Synthesize an animated articulated shape with its ground-truth rig:
+    /// DIR/frames/frame_0000.ply ... and DIR/gt.json (`-` as DIR writes the
+    /// frames to stdout as one concatenated PLY stream).
+    Synth(SynthArgs),
+    /// On built-in data: synthesize a short sequence in a temporary folder,
+    /// run it, score it, and print the metrics and where the outputs are.
+    Demo(DemoArgs),
+}
+
+#[derive(Debug, Args)]
+struct SynthArgs {
+    /// Which shape.
+    #[arg(value_enum)]
+    shape: crate::synth::Shape,
+    /// Output directory, or `-` for a PLY stream on stdout.
+    dir: String,
+    #[command(flatten)]
+    options: crate::synth::SynthOptions,
+}
+
+#[derive(Debug, Args)]
+struct DemoArgs {
+    /// Where to put the outputs (default: a new folder in the system's
+    /// temporary directory).
+    #[arg(long)]
+    dir: Option<PathBuf>,
+    /// Which shape.
+    #[arg(long, value_enum, default_value = "walker")]
+    shape: crate::synth::Shape,
+    /// Frames to synthesize.
+    #[arg(long, default_value_t = 40)]
+    frames: usize,
+    /// Points per frame.
+    #[arg(long, default_value_t = 20_000)]
+    points: usize,
 }
 
 #[derive(Debug, Args)]
@@ -150,6 +185,8 @@ pub fn main() -> i32 {
         Command::Run(a) => cmd_run(a),
         Command::Render(a) => cmd_render(a),
         Command::Eval(a) => cmd_eval(a),
+        Command::Synth(a) => cmd_synth(a),
+        Command::Demo(a) => cmd_demo(a),
     };
     match result {
         Ok(code) => code,
@@ -261,4 +298,83 @@ fn cmd_eval(a: EvalArgs) -> Result<i32, String> {
         std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     Ok(0)
+}
+
+fn cmd_synth(a: SynthArgs) -> Result<i32, String> {
+    if a.dir == "-" {
+        let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+        crate::synth::write_stream(a.shape, &a.options, &mut out)
+            .map_err(|e| format!("stdout: {e}"))?;
+        return Ok(0);
+    }
+    let dir = PathBuf::from(&a.dir);
+    let gt = crate::synth::write_sequence(a.shape, &a.options, &dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    eprintln!(
+        "wrote {} frames of {} ({} joints) to {}",
+        gt.frames.len(),
+        a.shape.name(),
+        gt.joints.len(),
+        dir.display()
+    );
+    Ok(0)
+}
+
+fn cmd_demo(a: DemoArgs) -> Result<i32, String> {
+    let dir = a.dir.unwrap_or_else(|| {
+        std::env::temp_dir().join(format!("skelstream-demo-{}", std::process::id()))
+    });
+    let options = crate::synth::SynthOptions {
+        frames: a.frames,
+        points: a.points,
+        ..Default::default()
+    };
+    eprintln!(
+        "synthesizing {} frames of '{}' in {}",
+        a.frames,
+        a.shape.name(),
+        dir.display()
+    );
+    let gt = crate::synth::write_sequence(a.shape, &options, &dir)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    let frames_dir = dir.join("frames");
+    let events_path = dir.join("events.ndjson");
+    let config = Config::default();
+    let events = std::fs::File::create(&events_path)
+        .map_err(|e| format!("{}: {e}", events_path.display()))?;
+    let sink = Sink {
+        events: Box::new(std::io::BufWriter::new(events)),
+        files: Some((dir.join("skeletons"), SkeletonFormat::Ply)),
+        progress: true,
+    };
+    let reader = FrameReader::new(&[frames_dir.display().to_string()], config.limits);
+    let report = run(reader, &config, sink)?;
+    let events = load_events(&events_path.display().to_string())?;
+    let score = crate::eval::evaluate(&gt, &events, crate::Stage::Final);
+    let picture = dir.join("frame_0000.png");
+    let first = read_one_frame(
+        &frames_dir.join("frame_0000.ply").display().to_string(),
+        config.limits,
+    )?;
+    let skeleton = events.iter().find_map(|e| match e {
+        crate::Event::Skeleton(s) if s.frame == 0 && s.stage == crate::Stage::Final => {
+            Some(s.skeleton())
+        }
+        _ => None,
+    });
+    crate::render::render(&first.points, skeleton.as_ref(), &picture, 500)?;
+    println!(
+        "ran {} frames ({} errors) in {:.1} s: {:.1} frames/s",
+        report.frames,
+        report.errors,
+        report.seconds,
+        report.frames as f64 / report.seconds.max(1e-9)
+    );
+    println!("{}", score.summary_line());
+    println!("frames:    {}", frames_dir.display());
+    println!("truth:     {}", dir.join("gt.json").display());
+    println!("events:    {}", events_path.display());
+    println!("skeletons: {}", dir.join("skeletons").display());
+    println!("picture:   {}", picture.display());
+    Ok(if report.errors > 0 { 1 } else { 0 })
 }

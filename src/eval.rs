@@ -811,7 +811,12 @@ mod tests {
     }
 
     fn event(frame: usize, stage: Stage, s: &Skeleton) -> Event {
-        Event::Skeleton(SkeletonEvent::new(&crate::Frame::new(frame, "t", vec![]), stage, false, s))
+        Event::Skeleton(SkeletonEvent::new(
+            &crate::Frame::new(frame, "t", vec![]),
+            stage,
+            false,
+            s,
+        ))
     }
 
     fn final_events(sks: &[Skeleton]) -> Vec<Event> {
@@ -1105,7 +1110,8 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(t, s)| {
-                let mut e = SkeletonEvent::new(&crate::Frame::new(t, "t", vec![]), Stage::Final, false, s);
+                let mut e =
+                    SkeletonEvent::new(&crate::Frame::new(t, "t", vec![]), Stage::Final, false, s);
                 e.ids.clear();
                 Event::Skeleton(e)
             })

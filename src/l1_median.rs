@@ -70,7 +70,13 @@ pub fn attraction(x: &Point, supports: &[Support], h: f64, mean: bool) -> Option
         s.tree.within(x, h, |j, r2| {
             let r = r2.sqrt();
             let base = theta(r2, h) * s.inv_density[j];
-            let wj = if mean { base } else if r > eps { base / r } else { return };
+            let wj = if mean {
+                base
+            } else if r > eps {
+                base / r
+            } else {
+                return;
+            };
             a += s.points[j].coords * wj;
             w += wj;
         });
@@ -188,7 +194,14 @@ pub struct Step {
 /// the θ-weighted mean for the attraction (first step). Deterministic:
 /// every sample's sums run in the k-d tree's fixed order, whatever the
 /// thread count.
-pub fn contract_step(samples: &[Point], fixed: &[bool], supports: &[Support], h: f64, mu: f64, mean: bool) -> Step {
+pub fn contract_step(
+    samples: &[Point],
+    fixed: &[bool],
+    supports: &[Support],
+    h: f64,
+    mu: f64,
+    mean: bool,
+) -> Step {
     let tree = PointTree::new(samples);
     let out: Vec<(Point, f64, Vector)> = (0..samples.len())
         .into_par_iter()
@@ -234,7 +247,9 @@ mod tests {
 
     #[test]
     fn line_has_high_directionality_blob_low() {
-        let line: Vec<Point> = (0..50).map(|i| Point::new(i as f64 * 0.01, 0.0, 0.0)).collect();
+        let line: Vec<Point> = (0..50)
+            .map(|i| Point::new(i as f64 * 0.01, 0.0, 0.0))
+            .collect();
         let t = PointTree::new(&line);
         let (s, d) = directionality(25, &line, &t, 0.1);
         assert!(s > 0.99, "{s}");
@@ -242,7 +257,13 @@ mod tests {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
         let blob: Vec<Point> = (0..200)
-            .map(|_| Point::new(rng.random::<f64>(), rng.random::<f64>(), rng.random::<f64>()) * 0.1)
+            .map(|_| {
+                Point::new(
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                    rng.random::<f64>(),
+                ) * 0.1
+            })
             .collect();
         let t = PointTree::new(&blob);
         let (mid, _) = t.nearest(&Point::new(0.05, 0.05, 0.05)).unwrap();
@@ -274,7 +295,11 @@ mod tests {
         for it in 0..15 {
             x = contract_step(&x, &fixed, &sup, h, 0.35, it == 0).samples;
         }
-        let off = x.iter().filter(|p| p.x.abs() < 0.7).map(|p| p.y.hypot(p.z)).fold(0.0, f64::max);
+        let off = x
+            .iter()
+            .filter(|p| p.x.abs() < 0.7)
+            .map(|p| p.y.hypot(p.z))
+            .fold(0.0, f64::max);
         assert!(off < 0.02, "samples should reach the axis, worst {off}");
     }
 }

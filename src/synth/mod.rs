@@ -226,8 +226,8 @@ impl Synth {
     }
 
     /// Position of the virtual scanner: 3 diagonals from the centre of the
-    /// whole sequence's bounding box, towards +z (front), slightly right
-    /// (+x) and above (+y). Fixed for the sequence; used by `scan`.
+    /// whole sequence's bounding box, towards −y (front), slightly right
+    /// (+x) and above (+z). Fixed for the sequence; used by `scan`.
     pub fn camera(&self) -> Point {
         self.eye
     }
@@ -311,11 +311,23 @@ fn frame_rng(seed: u64, t: usize, stream: u64) -> Xoshiro256PlusPlus {
 
 /// Writes the sequence to `dir`: `dir/frames/frame_0000.ply`, ... (PLY,
 /// binary little-endian `float x y z`, or ASCII with `opts.ascii`) and
-/// `dir/gt.json`. Creates the directories; returns the ground truth.
+/// `dir/gt.json`. Creates the directories and removes `frame_*.ply` files
+/// left in `dir/frames` by an earlier run, so the folder holds exactly this
+/// sequence; returns the ground truth.
 pub fn write_sequence(shape: Shape, opts: &SynthOptions, dir: &Path) -> io::Result<GroundTruth> {
     let synth = Synth::new(shape, opts);
     let frames = dir.join("frames");
     std::fs::create_dir_all(&frames)?;
+    for entry in std::fs::read_dir(&frames)? {
+        let path = entry?.path();
+        let name = path
+            .file_name()
+            .and_then(|n| n.to_str())
+            .unwrap_or_default();
+        if name.starts_with("frame_") && name.ends_with(".ply") {
+            std::fs::remove_file(&path)?;
+        }
+    }
     for t in 0..opts.frames {
         let file = std::fs::File::create(frames.join(format!("frame_{t:04}.ply")))?;
         let mut out = BufWriter::new(file);

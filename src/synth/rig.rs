@@ -108,13 +108,24 @@ pub(crate) struct Motion {
 /// The pose of `shape` at frame `t` (analytic; needs no other frame).
 pub(crate) fn pose(shape: Shape, t: usize, m: Motion) -> Posed {
     let tau = m.speed * t as f64;
-    match shape {
+    let mut posed = match shape {
         Shape::Walker => walker(tau),
         Shape::Quadruped => quadruped(tau, None),
         Shape::Octopus => octopus(tau),
         Shape::Grower => quadruped(tau, Some(growth(t, m.frames))),
         Shape::Handle => handle(tau),
+    };
+    // The rigs are built y-up; output is z-up like the real data in
+    // shared/data (a +90° rotation about x).
+    for j in &mut posed.joints {
+        *j = z_up(j);
     }
+    posed
+}
+
+/// Rotates a y-up point to z-up: `(x, y, z) → (x, −z, y)`.
+pub(crate) fn z_up(p: &Point) -> Point {
+    Point::new(p.x, -p.z, p.y)
 }
 
 /// Grower's branch length as a fraction of full length: 0 for the first

@@ -7,9 +7,10 @@ use rand::RngExt;
 use rand_distr::StandardNormal;
 
 /// Direction from the scene centre to the virtual camera: mostly from the
-/// front (+z), a little from the right (+x) and from above (+y).
+/// front (−y), a little from the right (+x) and from above (+z).
 pub(crate) fn camera_direction() -> Vector {
-    Vector::new(0.3, 0.3, 1.0).normalize()
+    // Front (−y after the z-up rotation), slightly right (+x) and above (+z).
+    Vector::new(0.3, -1.0, 0.3).normalize()
 }
 
 /// Whether a surface sample is seen from `eye`: its normal faces the
