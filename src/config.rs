@@ -5,6 +5,7 @@
 
 use crate::baseline::BaselineParams;
 use crate::input::ReadLimits;
+use crate::l1_medial::L1Params;
 
 /// Which extractor `skelstream run` uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -13,6 +14,10 @@ pub enum Mode {
     /// contraction, clustering, minimum spanning tree, spur pruning. No
     /// temporal coherence.
     Baseline,
+    /// The complete L1-medial skeleton of every frame on its own
+    /// ([`crate::l1_medial`], Huang et al. 2013) with one parameter set: the
+    /// paper's per-frame comparison (its Figure 2, top row).
+    Independent,
 }
 
 /// Configuration of a run.
@@ -30,6 +35,8 @@ pub struct Config {
     pub limits: ReadLimits,
     /// Parameters of the baseline extractor.
     pub baseline: BaselineParams,
+    /// Parameters of the L1-medial skeleton (key frames, `independent`).
+    pub l1: L1Params,
     /// Capacity of each channel between stages, in messages (default 4).
     pub channel_capacity: usize,
 }
@@ -42,6 +49,7 @@ impl Default for Config {
             mode: Mode::Baseline,
             limits: ReadLimits::default(),
             baseline: BaselineParams::default(),
+            l1: L1Params::default(),
             channel_capacity: 4,
         }
     }

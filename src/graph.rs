@@ -1,6 +1,7 @@
 //! Graph clean-up operations on skeletons.
 
 use crate::skeleton::Skeleton;
+use crate::Point;
 
 /// Removes endpoint branches (chains from a degree-1 node to a junction)
 /// shorter than `min_length` (input units), one round, then drops nodes left
@@ -50,6 +51,92 @@ pub fn prune_spurs(s: &Skeleton, min_length: f64) -> Skeleton {
     }
 }
 
+/// The skeleton restricted to the nodes with `keep[i]`, with the edges
+/// between them; ids follow their nodes.
+pub fn keep_nodes(s: &Skeleton, keep: &[bool]) -> Skeleton {
+    let mut remap = vec![usize::MAX; s.len()];
+    let mut out = Skeleton::default();
+    for i in (0..s.len()).filter(|&i| keep[i]) {
+        remap[i] = out.nodes.len();
+        out.nodes.push(s.nodes[i]);
+        out.ids.push(s.ids[i]);
+    }
+    out.edges = s
+        .edges
+        .iter()
+        .filter(|&&[a, b]| keep[a] && keep[b])
+        .map(|&[a, b]| [remap[a], remap[b]])
+        .collect();
+    out
+}
+
+/// Laplacian smoothing of the chain nodes (degree 2): `iterations` times,
+/// each moves a node by `lambda` towards the mean of its two neighbours.
+/// Endpoints and junctions stay.
+pub fn smooth(s: &Skeleton, lambda: f64, iterations: usize) -> Skeleton {
+    let adj = s.adjacency();
+    let mut out = s.clone();
+    for _ in 0..iterations {
+        let prev = out.nodes.clone();
+        for (i, nb) in adj.iter().enumerate() {
+            if nb.len() == 2 {
+                let mean = nalgebra::center(&prev[nb[0]], &prev[nb[1]]);
+                out.nodes[i] = prev[i] + (mean - prev[i]) * lambda;
+            }
+        }
+    }
+    out
+}
+
+/// Resamples every branch to nodes about `spacing` apart along its length
+/// (at least one edge a branch); endpoints and junctions are kept where
+/// they are. Ids are renumbered `0..n`.
+pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
+    let deg = s.degrees();
+    let mut out = Skeleton::default();
+    let mut keep = vec![usize::MAX; s.len()];
+    let node = |out: &mut Skeleton, keep: &mut Vec<usize>, i: usize| -> usize {
+        if keep[i] == usize::MAX {
+            keep[i] = out.nodes.len();
+            out.nodes.push(s.nodes[i]);
+        }
+        keep[i]
+    };
+    for (i, &d) in deg.iter().enumerate() {
+        if d != 2 {
+            node(&mut out, &mut keep, i);
+        }
+    }
+    for b in s.branches() {
+        let pts: Vec<Point> = b.iter().map(|&i| s.nodes[i]).collect();
+        let len: Vec<f64> = pts.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+        let total: f64 = len.iter().sum();
+        let segments = ((total / spacing).round() as usize).max(1);
+        let closed = b.first() == b.last();
+        let first = if closed { node(&mut out, &mut keep, b[0]) } else { keep[b[0]] };
+        let last = keep[*b.last().unwrap()];
+        let mut prev = first;
+        let (mut k, mut acc) = (0usize, 0.0);
+        for step in 1..segments {
+            let target = total * step as f64 / segments as f64;
+            while k < len.len() - 1 && acc + len[k] < target {
+                acc += len[k];
+                k += 1;
+            }
+            let u = if len[k] > 0.0 { ((target - acc) / len[k]).clamp(0.0, 1.0) } else { 0.0 };
+            let idx = out.nodes.len();
+            out.nodes.push(pts[k] + (pts[k + 1] - pts[k]) * u);
+            out.edges.push([prev, idx]);
+            prev = idx;
+        }
+        if prev != last {
+            out.edges.push([prev, last]);
+        }
+    }
+    out.ids = (0..out.nodes.len() as u64).collect();
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -73,5 +160,23 @@ mod tests {
         assert_eq!(out.len(), 4);
         assert_eq!(out.edges.len(), 3);
         assert!(out.validate().is_ok());
+    }
+
+    #[test]
+    fn resample_keeps_topology_and_spacing() {
+        let p = |x: f64, y: f64| Point::new(x, y, 0.0);
+        let s = Skeleton::new(
+            vec![p(-1.0, 0.0), p(0.0, 0.0), p(1.0, 0.0), p(0.0, 1.0)],
+            vec![[0, 1], [1, 2], [1, 3]],
+        );
+        let r = resample(&s, 0.1);
+        assert!(r.validate().is_ok());
+        assert_eq!(r.topology(), s.topology());
+        assert_eq!(r.len(), 31);
+        assert!((r.length() - 3.0).abs() < 1e-9);
+        let ring = Skeleton::new(vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)], vec![[0, 1], [1, 2], [2, 3], [3, 0]]);
+        let r = resample(&ring, 0.5);
+        assert_eq!(r.topology().loops, 1);
+        assert_eq!(r.len(), 8);
     }
 }

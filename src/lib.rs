@@ -11,6 +11,8 @@
 //! bounding-box diagonal of the frame.
 
 pub mod baseline;
+pub mod branch;
+pub mod bridge;
 pub mod cli;
 pub mod config;
 pub mod eval;
@@ -20,6 +22,7 @@ pub mod graph;
 pub mod gt;
 pub mod input;
 pub mod l1_median;
+pub mod l1_medial;
 pub mod neighbors;
 pub mod output;
 pub mod pipeline;

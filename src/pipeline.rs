@@ -156,6 +156,7 @@ pub fn extract_one(frame: &crate::Frame, config: &Config) -> Skeleton {
     let seed = config.seed ^ frame.index as u64;
     match config.mode {
         Mode::Baseline => crate::baseline::baseline_skeleton(&frame.points, &config.baseline, seed),
+        Mode::Independent => crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed),
     }
 }
 

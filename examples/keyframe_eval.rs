@@ -1,0 +1,79 @@
+//! Key-frame skeleton quality and speed on the synthetic shapes: for each
+//! shape and a few poses, the L1-medial skeleton of one frame scored
+//! against the rig (precision, recall, components, loops, endpoints vs. the
+//! rig's leaves) with its time.
+//!
+//! `cargo run --release --example keyframe_eval [points] [--scan]`
+
+use skelstream::event::{Event, SkeletonEvent, Stage};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::Frame;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let points: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20_000);
+    let scan = args.iter().any(|a| a == "--scan");
+    let only: Option<&String> = args.iter().skip(1).find(|a| !a.starts_with("--") && a.parse::<usize>().is_err());
+    let poses = [0usize, 13, 27, 41];
+    println!("{points} points, poses {poses:?}{}", if scan { ", scan + 0.5% noise + 1% outliers" } else { "" });
+    for shape in Shape::ALL {
+        if only.is_some_and(|o| o != shape.name()) {
+            continue;
+        }
+        let opts = SynthOptions {
+            frames: 60,
+            points,
+            scan,
+            noise: if scan { 0.005 } else { 0.0 },
+            outliers: if scan { 0.01 } else { 0.0 },
+            ..Default::default()
+        };
+        let synth = Synth::new(shape, &opts);
+        let gt = synth.ground_truth();
+        for &t in &poses {
+            let frame = Frame::new(t, "synth", synth.frame_points(t));
+            let start = Instant::now();
+            let s = l1_medial_skeleton(&frame.points, &L1Params::default(), 1);
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            let mut gt1 = gt.clone();
+            gt1.frames = vec![gt.frames[t].clone()];
+            gt1.active = gt.active.get(t).map(|a| vec![a.clone()]).unwrap_or_default();
+            let ev = [Event::Skeleton(SkeletonEvent::new(&Frame::new(0, "", vec![]), Stage::Final, true, &s))];
+            let r = skelstream::eval::evaluate(&gt1, &ev, Stage::Final);
+            let topo = s.topology();
+            if args.iter().any(|a| a == "--bones") {
+                let sk = s.sample(0.002 * gt.diag);
+                let tree = skelstream::neighbors::PointTree::new(&sk);
+                let bones = gt.bones();
+                let mut per = vec![(0usize, 0usize); bones.len()];
+                for b in gt.bone_samples(t, 0.005 * gt.diag) {
+                    let d = tree.nearest(&b.at).map_or(f64::INFINITY, |x| x.1);
+                    per[b.bone].1 += 1;
+                    per[b.bone].0 += (d <= 0.03 * gt.diag) as usize;
+                }
+                let worst: Vec<String> = per
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, (h, n))| h < n)
+                    .map(|(k, (h, n))| format!("{}:{}/{}", gt.joints[bones[k].1], h, n))
+                    .collect();
+                println!("    missed: {}", worst.join(" "));
+            }
+            println!(
+                "{:>9} t={t:<2} {:6.0} ms  precision {:5.2}%  recall {:5.1}%  components {}  loops {}  endpoints {} (rig leaves {})  junctions {}  nodes {}",
+                shape.name(),
+                ms,
+                r.precision * 100.0,
+                r.recall * 100.0,
+                topo.components,
+                topo.loops,
+                topo.endpoints,
+                gt.leaf_count(t),
+                topo.junctions,
+                s.len()
+            );
+        }
+    }
+}

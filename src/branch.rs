@@ -1,0 +1,212 @@
+//! Skeleton branch detection and tracing (Huang et al. 2013, §4): chains
+//! of highly directional contracted samples, followed along their
+//! principal direction.
+
+use crate::neighbors::PointTree;
+use crate::{Point, Vector};
+
+/// Parameters of [`trace_branches`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceParams {
+    /// Samples with directionality σ at least this are branch candidates
+    /// (default 0.9).
+    pub sigma: f64,
+    /// Fewest samples a branch has (default 5).
+    pub min_len: usize,
+    /// Largest angle between the tracing direction and the step to the next
+    /// sample, in degrees (default 35).
+    pub max_angle_deg: f64,
+    /// Free samples closer than this to a chain sample are absorbed by the
+    /// chain (removed as redundant), which also sets the chain's spacing;
+    /// fraction of the diagonal (default 0.012).
+    pub absorb: f64,
+}
+
+impl Default for TraceParams {
+    fn default() -> Self {
+        TraceParams {
+            sigma: 0.9,
+            min_len: 5,
+            max_angle_deg: 35.0,
+            absorb: 0.012,
+        }
+    }
+}
+
+/// Branches found by [`trace_branches`].
+#[derive(Debug, Clone, Default)]
+pub struct Traced {
+    /// Chains of sample indices, in order along each chain.
+    pub chains: Vec<Vec<usize>>,
+    /// Samples absorbed by a chain: redundant, to be removed.
+    pub absorbed: Vec<usize>,
+}
+
+/// Traces branches through the samples not yet `used`: seeds are the
+/// candidates (σ ≥ `p.sigma`) in order of decreasing σ; from a seed the
+/// chain grows both ways along the principal direction. At each chain
+/// sample every free sample within `absorb` (input units) is absorbed, then
+/// the chain steps to the nearest candidate within `radius` inside the
+/// cone of `p.max_angle_deg`, its direction following the chain. Chains
+/// shorter than `p.min_len` are dropped (and absorb nothing). Marks the
+/// samples it takes or absorbs in `used`.
+pub fn trace_branches(
+    samples: &[Point],
+    sigma: &[f64],
+    direction: &[Vector],
+    used: &mut [bool],
+    radius: f64,
+    absorb: f64,
+    p: &TraceParams,
+) -> Traced {
+    let tree = PointTree::new(samples);
+    let cos_max = p.max_angle_deg.to_radians().cos();
+    let mut seeds: Vec<usize> = (0..samples.len()).filter(|&i| !used[i] && sigma[i] >= p.sigma).collect();
+    seeds.sort_by(|&a, &b| sigma[b].total_cmp(&sigma[a]).then(a.cmp(&b)));
+    let mut out = Traced::default();
+    let walk = Walk {
+        samples,
+        sigma,
+        direction,
+        tree: &tree,
+        radius,
+        absorb,
+        cos_max,
+        min_sigma: p.sigma,
+    };
+    for s in seeds {
+        if used[s] {
+            continue;
+        }
+        used[s] = true;
+        let mut absorbed = walk.absorb_around(s, used);
+        let (forward, fa) = walk.grow(s, direction[s], used);
+        let (backward, ba) = walk.grow(s, -direction[s], used);
+        absorbed.extend(fa);
+        absorbed.extend(ba);
+        let chain: Vec<usize> = backward
+            .iter()
+            .rev()
+            .copied()
+            .chain(std::iter::once(s))
+            .chain(forward)
+            .collect();
+        if chain.len() >= p.min_len {
+            out.chains.push(chain);
+            out.absorbed.extend(absorbed);
+        } else {
+            for &i in chain.iter().chain(&absorbed) {
+                used[i] = false;
+            }
+        }
+    }
+    out.absorbed.sort_unstable();
+    out
+}
+
+/// What a chain walk needs to know.
+struct Walk<'a> {
+    samples: &'a [Point],
+    sigma: &'a [f64],
+    direction: &'a [Vector],
+    tree: &'a PointTree,
+    radius: f64,
+    absorb: f64,
+    cos_max: f64,
+    min_sigma: f64,
+}
+
+impl Walk<'_> {
+    /// Marks and returns the free samples within `absorb` of sample `c`.
+    fn absorb_around(&self, c: usize, used: &mut [bool]) -> Vec<usize> {
+        let mut got = Vec::new();
+        self.tree.within(&self.samples[c], self.absorb, |j, _| {
+            if !used[j] {
+                got.push(j);
+            }
+        });
+        got.sort_unstable();
+        for &j in &got {
+            used[j] = true;
+        }
+        got
+    }
+
+    /// Grows a chain from `start` along `dir`; returns the samples taken, in
+    /// order, and those absorbed.
+    fn grow(&self, start: usize, mut dir: Vector, used: &mut [bool]) -> (Vec<usize>, Vec<usize>) {
+        let mut out = Vec::new();
+        let mut absorbed = Vec::new();
+        let mut cur = start;
+        loop {
+            let c = self.samples[cur];
+            let mut best: Option<(f64, usize)> = None;
+            self.tree.within(&c, self.radius, |j, d2| {
+                if used[j] || self.sigma[j] < self.min_sigma {
+                    return;
+                }
+                let step = self.samples[j] - c;
+                let len = d2.sqrt();
+                if len <= 0.0 || step.dot(&dir) < self.cos_max * len {
+                    return;
+                }
+                if best.is_none_or(|(bd, bj)| d2 < bd || (d2 == bd && j < bj)) {
+                    best = Some((d2, j));
+                }
+            });
+            let Some((_, next)) = best else { break };
+            let step = (self.samples[next] - c).normalize();
+            let mut pd = self.direction[next];
+            if pd.dot(&step) < 0.0 {
+                pd = -pd;
+            }
+            dir = (step + pd).normalize();
+            used[next] = true;
+            out.push(next);
+            absorbed.extend(self.absorb_around(next, used));
+            cur = next;
+        }
+        (out, absorbed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dense_line_becomes_one_spaced_chain() {
+        let pts: Vec<Point> = (0..400).map(|i| Point::new(i as f64 * 0.0025, 0.001 * ((i * 7) % 5) as f64, 0.0)).collect();
+        let n = pts.len();
+        let mut used = vec![false; n];
+        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, 0.1, 0.02, &TraceParams::default());
+        assert_eq!(t.chains.len(), 1, "{:?}", t.chains.iter().map(|c| c.len()).collect::<Vec<_>>());
+        let c = &t.chains[0];
+        assert!(c.len() > 30 && c.len() < 60, "{}", c.len());
+        assert_eq!(c.len() + t.absorbed.len(), n);
+    }
+
+    #[test]
+    fn traces_two_lines_as_two_branches() {
+        let mut pts = Vec::new();
+        for i in 0..20 {
+            pts.push(Point::new(i as f64 * 0.1, 0.0, 0.0));
+        }
+        for i in 0..10 {
+            pts.push(Point::new(0.0, 1.0 + i as f64 * 0.1, 0.0));
+        }
+        let n = pts.len();
+        let mut dirs = vec![Vector::x(); 20];
+        dirs.extend(vec![Vector::y(); 10]);
+        let sigma = vec![0.99; n];
+        let mut used = vec![false; n];
+        let t = trace_branches(&pts, &sigma, &dirs, &mut used, 0.25, 0.01, &TraceParams::default());
+        let b = &t.chains;
+        assert_eq!(b.len(), 2);
+        assert_eq!(b[0].len() + b[1].len(), 30);
+        assert!(t.absorbed.is_empty());
+        assert!(used.iter().all(|&u| u));
+        let first: Vec<usize> = b.iter().find(|c| c.len() == 20).unwrap().clone();
+        assert!(first == (0..20).collect::<Vec<_>>() || first == (0..20).rev().collect::<Vec<_>>());
+    }
+}
