@@ -60,6 +60,14 @@ fn main() {
                     .map(|(k, (h, n))| format!("{}:{}/{}", gt.joints[bones[k].1], h, n))
                     .collect();
                 println!("    missed: {}", worst.join(" "));
+                if let Some(name) = args.iter().find_map(|a| a.strip_prefix("--bone=")) {
+                    for b in gt.bone_samples(t, 0.005 * gt.diag) {
+                        if gt.joints[bones[b.bone].1] == name {
+                            let (k, d) = tree.nearest(&b.at).unwrap();
+                            println!("      {:?} -> {:.3} diag (nearest {:?})", b.at.coords.as_slice(), d / gt.diag, sk[k].coords.as_slice());
+                        }
+                    }
+                }
             }
             println!(
                 "{:>9} t={t:<2} {:6.0} ms  precision {:5.2}%  recall {:5.1}%  components {}  loops {}  endpoints {} (rig leaves {})  junctions {}  nodes {}",

@@ -45,7 +45,10 @@ pub struct Traced {
 /// Traces branches through the samples not yet `used`: seeds are the
 /// candidates (σ ≥ `p.sigma`) in order of decreasing σ; from a seed the
 /// chain grows both ways along the principal direction. At each chain
-/// sample every free sample within `absorb` (input units) is absorbed, then
+/// sample every free sample within `absorb` (input units) is absorbed, and
+/// so is every free sample beside it — within `lateral` of the chain's line
+/// and no more than `absorb` along it — so one branch is traced once, not
+/// as parallel chains; then
 /// the chain steps to the nearest candidate within `radius` inside the
 /// cone of `p.max_angle_deg`, its direction following the chain. Chains
 /// shorter than `p.min_len` are dropped (and absorb nothing). Marks the
@@ -57,6 +60,7 @@ pub fn trace_branches(
     used: &mut [bool],
     radius: f64,
     absorb: f64,
+    lateral: f64,
     p: &TraceParams,
 ) -> Traced {
     let tree = PointTree::new(samples);
@@ -71,6 +75,7 @@ pub fn trace_branches(
         tree: &tree,
         radius,
         absorb,
+        lateral: lateral.max(absorb),
         cos_max,
         min_sigma: p.sigma,
     };
@@ -79,7 +84,7 @@ pub fn trace_branches(
             continue;
         }
         used[s] = true;
-        let mut absorbed = walk.absorb_around(s, used);
+        let mut absorbed = walk.absorb_around(s, &direction[s], used);
         let (forward, fa) = walk.grow(s, direction[s], used);
         let (backward, ba) = walk.grow(s, -direction[s], used);
         absorbed.extend(fa);
@@ -112,16 +117,24 @@ struct Walk<'a> {
     tree: &'a PointTree,
     radius: f64,
     absorb: f64,
+    lateral: f64,
     cos_max: f64,
     min_sigma: f64,
 }
 
 impl Walk<'_> {
-    /// Marks and returns the free samples within `absorb` of sample `c`.
-    fn absorb_around(&self, c: usize, used: &mut [bool]) -> Vec<usize> {
+    /// Marks and returns the free samples within `absorb` of sample `c`,
+    /// or beside it: within `lateral` of the line through `c` along `dir`
+    /// and within `absorb` along it.
+    fn absorb_around(&self, c: usize, dir: &Vector, used: &mut [bool]) -> Vec<usize> {
         let mut got = Vec::new();
-        self.tree.within(&self.samples[c], self.absorb, |j, _| {
-            if !used[j] {
+        let at = self.samples[c];
+        self.tree.within(&at, self.lateral, |j, d2| {
+            if used[j] {
+                return;
+            }
+            let axial = (self.samples[j] - at).dot(dir);
+            if d2 <= self.absorb * self.absorb || axial.abs() <= self.absorb {
                 got.push(j);
             }
         });
@@ -163,7 +176,7 @@ impl Walk<'_> {
             dir = (step + pd).normalize();
             used[next] = true;
             out.push(next);
-            absorbed.extend(self.absorb_around(next, used));
+            absorbed.extend(self.absorb_around(next, &dir, used));
             cur = next;
         }
         (out, absorbed)
@@ -179,7 +192,7 @@ mod tests {
         let pts: Vec<Point> = (0..400).map(|i| Point::new(i as f64 * 0.0025, 0.001 * ((i * 7) % 5) as f64, 0.0)).collect();
         let n = pts.len();
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, 0.1, 0.02, &TraceParams::default());
+        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, 0.1, 0.02, 0.02, &TraceParams::default());
         assert_eq!(t.chains.len(), 1, "{:?}", t.chains.iter().map(|c| c.len()).collect::<Vec<_>>());
         let c = &t.chains[0];
         assert!(c.len() > 30 && c.len() < 60, "{}", c.len());
@@ -200,7 +213,7 @@ mod tests {
         dirs.extend(vec![Vector::y(); 10]);
         let sigma = vec![0.99; n];
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &sigma, &dirs, &mut used, 0.25, 0.01, &TraceParams::default());
+        let t = trace_branches(&pts, &sigma, &dirs, &mut used, 0.25, 0.01, 0.01, &TraceParams::default());
         let b = &t.chains;
         assert_eq!(b.len(), 2);
         assert_eq!(b[0].len() + b[1].len(), 30);

@@ -2,6 +2,7 @@
 //! left between them (Huang et al. 2013's bridge points), keeping the
 //! loops the shape has and not inventing others.
 
+use crate::geodesic::Ordered;
 use crate::neighbors::PointTree;
 use crate::skeleton::{Skeleton, UnionFind};
 use crate::Point;
@@ -21,12 +22,17 @@ pub struct Pieces {
 ///    not in a chain) from the links shorter than `link_radius`, shortest
 ///    first, each link touching a chain end or a bridge point (never two
 ///    chain interiors);
-/// 3. loop closing: a chain end whose nearest sample within `close_radius`
-///    is already connected to it only through a long way round (more than
+/// 3. loop closing: a chain end whose nearest sample ahead of it within
+///    `close_radius` is connected to it only the long way round (more than
 ///    `4 ×` the gap along the graph) gets that link too — a handle's cycle;
 /// 4. bridge points left dangling are dropped, and what is still apart is
-///    joined by the shortest link between components, largest first.
-pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64) -> Skeleton {
+///    joined by the shortest links between components, largest first.
+///
+/// Every link must pass `valid(a, b)` (for instance: the two samples are
+/// near each other along the surface, so the link does not jump between
+/// separate limbs); step 4 falls back to invalid links only when no valid
+/// one joins a component.
+pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64, valid: &dyn Fn(usize, usize) -> bool) -> Skeleton {
     let n = p.points.len();
     let mut in_chain = vec![false; n];
     let mut is_end = vec![false; n];
@@ -58,24 +64,33 @@ pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64) -> Skeleton {
     cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
     cand.dedup_by(|a, b| a.1 == b.1 && a.2 == b.2);
     for &(_, a, b) in &cand {
-        if uf.union(a, b) {
+        if uf.find(a) != uf.find(b) && valid(a, b) {
+            uf.union(a, b);
             edges.push([a, b]);
         }
     }
-    close_loops(p, &tree, &is_end, &mut edges, close_radius);
-    let s = drop_dangling_bridges(&p.points, edges, &in_chain);
-    join_components(s)
+    close_loops(p, &tree, &mut edges, close_radius, valid);
+    let alive = dangling_bridges_removed(n, &edges, &in_chain);
+    join_components(&p.points, &mut edges, &alive, valid);
+    crate::graph::keep_nodes(&Skeleton::new(p.points.clone(), edges), &alive)
 }
 
 /// Adds, for every chain end, the link to its nearest sample within
-/// `radius` when the graph can only reach that sample the long way round.
-fn close_loops(p: &Pieces, tree: &PointTree, is_end: &[bool], edges: &mut Vec<[usize; 2]>, radius: f64) {
+/// `radius` ahead of it (within 45° of the chain's outward direction) when
+/// the graph can only reach that sample the long way round.
+fn close_loops(p: &Pieces, tree: &PointTree, edges: &mut Vec<[usize; 2]>, radius: f64, valid: &dyn Fn(usize, usize) -> bool) {
     let n = p.points.len();
-    for e in (0..n).filter(|&i| is_end[i]) {
+    let ends = p.chains.iter().filter(|c| c.len() >= 2).flat_map(|c| {
+        let back = 3.min(c.len() - 1);
+        [(c[0], c[back]), (c[c.len() - 1], c[c.len() - 1 - back])]
+    });
+    for (e, behind) in ends {
         let adj = adjacency(n, edges);
+        let out = (p.points[e] - p.points[behind]).normalize();
         let mut best: Option<(f64, usize)> = None;
         tree.within(&p.points[e], radius, |j, d2| {
-            if j != e && !adj[e].contains(&j) && best.is_none_or(|(bd, bj)| d2 < bd || (d2 == bd && j < bj)) {
+            let ahead = (p.points[j] - p.points[e]).dot(&out) >= std::f64::consts::FRAC_1_SQRT_2 * d2.sqrt();
+            if j != e && ahead && !adj[e].contains(&j) && best.is_none_or(|(bd, bj)| d2 < bd || (d2 == bd && j < bj)) {
                 best = Some((d2, j));
             }
         });
@@ -83,7 +98,7 @@ fn close_loops(p: &Pieces, tree: &PointTree, is_end: &[bool], edges: &mut Vec<[u
         let gap = d2.sqrt();
         match graph_distance(&p.points, &adj, e, j, 4.0 * gap) {
             Some(_) => {}
-            None if reachable(&adj, e, j) => edges.push([e, j]),
+            None if reachable(&adj, e, j) && valid(e, j) => edges.push([e, j]),
             None => {}
         }
     }
@@ -104,8 +119,8 @@ fn graph_distance(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize, limi
     let mut dist = std::collections::HashMap::new();
     let mut heap = std::collections::BinaryHeap::new();
     dist.insert(a, 0.0f64);
-    heap.push((Reverse(OrdF64(0.0)), a));
-    while let Some((Reverse(OrdF64(d)), u)) = heap.pop() {
+    heap.push((Reverse(Ordered(0.0)), a));
+    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
         if u == b {
             return Some(d);
         }
@@ -116,7 +131,7 @@ fn graph_distance(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize, limi
             let nd = d + (points[u] - points[v]).norm();
             if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
                 dist.insert(v, nd);
-                heap.push((Reverse(OrdF64(nd)), v));
+                heap.push((Reverse(Ordered(nd)), v));
             }
         }
     }
@@ -141,32 +156,16 @@ fn reachable(adj: &[Vec<usize>], a: usize, b: usize) -> bool {
     false
 }
 
-/// A total order on f64 for the Dijkstra heap.
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct OrdF64(f64);
-impl Eq for OrdF64 {}
-impl PartialOrd for OrdF64 {
-    fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(o))
-    }
-}
-impl Ord for OrdF64 {
-    fn cmp(&self, o: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&o.0)
-    }
-}
-
-/// Removes bridge points (not in a chain) of degree ≤ 1, repeatedly, and
-/// every isolated node; keeps the rest with their edges.
-fn drop_dangling_bridges(points: &[Point], edges: Vec<[usize; 2]>, in_chain: &[bool]) -> Skeleton {
-    let n = points.len();
+/// Which nodes stay once bridge points (not in a chain) of degree ≤ 1 are
+/// removed, repeatedly, and isolated nodes too.
+fn dangling_bridges_removed(n: usize, edges: &[[usize; 2]], in_chain: &[bool]) -> Vec<bool> {
     let mut alive = vec![true; n];
     let mut deg = vec![0usize; n];
-    for &[a, b] in &edges {
+    for &[a, b] in edges {
         deg[a] += 1;
         deg[b] += 1;
     }
-    let adj = adjacency(n, &edges);
+    let adj = adjacency(n, edges);
     let mut stack: Vec<usize> = (0..n).filter(|&i| !in_chain[i] && deg[i] <= 1).collect();
     while let Some(u) = stack.pop() {
         if !alive[u] {
@@ -187,34 +186,43 @@ fn drop_dangling_bridges(points: &[Point], edges: Vec<[usize; 2]>, in_chain: &[b
             alive[i] = false;
         }
     }
-    crate::graph::keep_nodes(&Skeleton::new(points.to_vec(), edges), &alive)
+    alive
 }
 
-/// Joins the components of `s` one by one: repeatedly the shortest link
-/// between the largest component (by length) and any other.
-fn join_components(mut s: Skeleton) -> Skeleton {
+/// Joins the components of the `alive` nodes one by one: repeatedly the
+/// shortest valid link between the largest component (by length) and any
+/// other; the shortest link of all when no valid one exists.
+fn join_components(points: &[Point], edges: &mut Vec<[usize; 2]>, alive: &[bool], valid: &dyn Fn(usize, usize) -> bool) {
+    let n = points.len();
     loop {
-        let (label, count) = s.components();
-        if count <= 1 {
-            return s;
+        let mut uf = UnionFind::new(n);
+        for &[a, b] in edges.iter() {
+            uf.union(a, b);
         }
-        let mut length = vec![0.0; count];
-        for &[a, b] in &s.edges {
-            length[label[a]] += (s.nodes[a] - s.nodes[b]).norm();
-        }
-        let main = (0..count).max_by(|&a, &b| length[a].total_cmp(&length[b]).then(b.cmp(&a))).unwrap();
-        let inside: Vec<usize> = (0..s.len()).filter(|&i| label[i] == main).collect();
-        let tree = PointTree::new(&inside.iter().map(|&i| s.nodes[i]).collect::<Vec<_>>());
-        let mut best: Option<(f64, usize, usize)> = None;
-        for j in (0..s.len()).filter(|&j| label[j] != main) {
-            if let Some((k, d)) = tree.nearest(&s.nodes[j]) {
-                if best.is_none_or(|(bd, _, _)| d < bd) {
-                    best = Some((d, inside[k], j));
-                }
+        let roots: Vec<usize> = (0..n).map(|i| uf.find(i)).collect();
+        let mut length = vec![0.0; n];
+        for &[a, b] in edges.iter() {
+            if alive[a] && alive[b] {
+                length[roots[a]] += (points[a] - points[b]).norm();
             }
         }
-        let (_, a, b) = best.expect("another component exists");
-        s.edges.push([a.min(b), a.max(b)]);
+        let mut comps: Vec<usize> = (0..n).filter(|&i| alive[i] && roots[i] == i).collect();
+        if comps.len() <= 1 {
+            return;
+        }
+        comps.sort_by(|&a, &b| length[b].total_cmp(&length[a]).then(a.cmp(&b)));
+        let main = comps[0];
+        let inside: Vec<usize> = (0..n).filter(|&i| alive[i] && roots[i] == main).collect();
+        let mut pairs: Vec<(f64, usize, usize)> = Vec::new();
+        for j in (0..n).filter(|&j| alive[j] && roots[j] != main) {
+            for &i in &inside {
+                pairs.push(((points[i] - points[j]).norm_squared(), i, j));
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+        let pick = pairs.iter().take(64).find(|&&(_, a, b)| valid(a, b)).or(pairs.first());
+        let &(_, a, b) = pick.expect("another component exists");
+        edges.push([a, b]);
     }
 }
 
@@ -239,7 +247,7 @@ mod tests {
         }
         pts.push(c); // bridge point at the junction
         pts.push(Point::new(3.0, 3.0, 0.0)); // stray far away: must go
-        let s = connect(&Pieces { points: pts, chains }, 0.3, 0.15);
+        let s = connect(&Pieces { points: pts, chains }, 0.3, 0.15, &|_, _| true);
         let t = s.topology();
         assert_eq!((t.components, t.loops, t.endpoints, t.junctions), (1, 0, 3, 1), "{t:?}");
         assert_eq!(s.len(), 28);
@@ -256,7 +264,7 @@ mod tests {
             .collect();
         // Two chains around the ring with small gaps between them.
         let chains = vec![(0..19).collect(), (21..39).collect()];
-        let s = connect(&Pieces { points: pts, chains }, 0.4, 0.4);
+        let s = connect(&Pieces { points: pts, chains }, 0.4, 0.4, &|_, _| true);
         let t = s.topology();
         assert_eq!((t.components, t.loops), (1, 1), "{t:?}");
     }

@@ -18,7 +18,9 @@
 use crate::branch::{trace_branches, TraceParams};
 use crate::bridge::{connect, Pieces};
 use crate::l1_median::{contract_step, directionality, inverse_density, Support};
+use crate::geodesic::{PatchSet, SurfaceGraph};
 use crate::neighbors::PointTree;
+use rayon::prelude::*;
 use crate::skeleton::Skeleton;
 use crate::Point;
 use rand::SeedableRng;
@@ -49,6 +51,15 @@ pub struct L1Params {
     pub spur: f64,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
+    /// Geodesic support: a sample is attracted only by the input points
+    /// within `geodesic · h` of its starting point along the surface (0
+    /// turns it off and gives Huang et al.'s Euclidean neighbourhoods;
+    /// default 2). Limbs that nearly touch then contract to their own axes
+    /// instead of to the middle of the gap.
+    pub geodesic: f64,
+    /// Patch radius of the surface graph behind the geodesic support
+    /// (default 0.015).
+    pub patch: f64,
 }
 
 impl Default for L1Params {
@@ -64,6 +75,8 @@ impl Default for L1Params {
             trace: TraceParams::default(),
             spur: 0.04,
             spacing: 0.012,
+            geodesic: 1.3,
+            patch: 0.015,
         }
     }
 }
@@ -77,6 +90,10 @@ pub struct Contracted {
     pub h: f64,
     /// Rounds run.
     pub rounds: usize,
+    /// Index of the input point every sample started from.
+    pub origin: Vec<usize>,
+    /// The surface graph behind the geodesic support, if used.
+    pub surface: Option<SurfaceGraph>,
 }
 
 /// The L1-medial skeleton of `points`. Deterministic for a given `seed`
@@ -87,8 +104,24 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
         return Skeleton::default();
     }
     let c = contract(points, p, seed, &mut |_, _| {});
-    let raw = connect(&c.pieces, c.h, 0.5 * c.h);
+    let valid = |a: usize, b: usize| along_surface(&c, points, a, b, p.patch * diag);
+    let raw = connect(&c.pieces, c.h, 0.5 * c.h, &valid);
     finish(&raw, diag, p)
+}
+
+/// Whether samples `a` and `b` of a contraction may be linked: their
+/// starting points are near each other along the surface — no farther
+/// than 1.5 × the link plus a quarter turn around each sample's tube
+/// (`π r / 2`, `r` its distance to its starting point) plus two patches.
+/// Two limbs that nearly touch fail this: the way from one to the other
+/// along the surface goes round through the body. Without a surface graph
+/// every link is valid.
+pub fn along_surface(c: &Contracted, points: &[Point], a: usize, b: usize, patch: f64) -> bool {
+    let Some(g) = &c.surface else { return true };
+    let (pa, pb) = (c.pieces.points[a], c.pieces.points[b]);
+    let (oa, ob) = (points[c.origin[a]], points[c.origin[b]]);
+    let limit = 1.5 * (pa - pb).norm() + std::f64::consts::FRAC_PI_2 * ((pa - oa).norm() + (pb - ob).norm()) + 2.0 * patch;
+    g.distance(g.patch_of[c.origin[a]], g.patch_of[c.origin[b]], limit).is_some()
 }
 
 /// Steps 1–3: contraction rounds with branch tracing. `observe` sees the
@@ -109,6 +142,8 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
     let mut pick = rand::seq::index::sample(&mut rng, points.len(), p.samples.min(points.len())).into_vec();
     pick.sort_unstable();
     let mut x: Vec<Point> = pick.iter().map(|&i| points[i]).collect();
+    let mut origin: Vec<usize> = pick.clone();
+    let surface = (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, &tree, p.patch * diag, 8, 2.5));
     let mut fixed = vec![false; x.len()];
     let mut chains: Vec<Vec<usize>> = Vec::new();
     let mut h = h0;
@@ -116,8 +151,19 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
     for round in 0..p.rounds {
         rounds = round + 1;
         let mut moved = 0.0;
+        let discs: Option<Vec<Option<PatchSet>>> = surface.as_ref().map(|g| {
+            origin
+                .par_iter()
+                .zip(&fixed)
+                .map(|(&o, &f)| (!f).then(|| g.disc(g.patch_of[o], p.geodesic * h)))
+                .collect()
+        });
+        let keep = |i: usize, _t: usize, j: usize| match (&discs, &surface) {
+            (Some(d), Some(g)) => d[i].as_ref().is_none_or(|set| set.contains(g.patch_of[j])),
+            _ => true,
+        };
         for it in 0..p.iterations {
-            let step = contract_step(&x, &fixed, &support, h, p.mu, round == 0 && it == 0);
+            let step = contract_step(&x, &fixed, &support, h, p.mu, round == 0 && it == 0, &keep);
             x = step.samples;
             moved += step.mean_move;
             if step.mean_move < p.settle * diag {
@@ -128,7 +174,7 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
         let (sigma, dirs): (Vec<f64>, Vec<crate::Vector>) =
             (0..x.len()).map(|i| directionality(i, &x, &xt, h)).unzip();
         let mut used = fixed.clone();
-        let traced = trace_branches(&x, &sigma, &dirs, &mut used, 0.5 * h, p.trace.absorb * diag, &p.trace);
+        let traced = trace_branches(&x, &sigma, &dirs, &mut used, 0.5 * h, p.trace.absorb * diag, 0.25 * h, &p.trace);
         for c in &traced.chains {
             for &i in c {
                 fixed[i] = true;
@@ -137,14 +183,15 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
         let found = !traced.chains.is_empty();
         chains.extend(traced.chains);
         // Free samples lying on a branch are redundant.
-        let mut redundant = redundant_samples(&x, &fixed, &chains, p.trace.absorb * diag);
+        let mut redundant = redundant_samples(&x, &fixed, &chains, 0.25 * h);
         for i in traced.absorbed {
             redundant[i] = true;
         }
-        let (nx, nfixed, nchains) = compact(&x, &fixed, &chains, &redundant);
+        let (nx, nfixed, nchains, norigin) = compact(&x, &fixed, &chains, &origin, &redundant);
         x = nx;
         fixed = nfixed;
         chains = nchains;
+        origin = norigin;
         tracing::trace!(round, h, samples = x.len(), branches = chains.len(), moved, "l1 round");
         observe(
             &Pieces {
@@ -162,30 +209,39 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
         pieces: Pieces { points: x, chains },
         h,
         rounds,
+        origin,
+        surface,
     }
 }
 
-/// Free samples within `radius` of a branch sample.
+/// Free samples within `radius` of a branch sample at least three samples
+/// from the branch's ends (samples near an end may still extend it).
 fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], radius: f64) -> Vec<bool> {
-    let branch_pts: Vec<Point> = chains.iter().flatten().map(|&i| x[i]).collect();
+    let branch_pts: Vec<Point> = chains
+        .iter()
+        .flat_map(|c| c.iter().skip(3).take(c.len().saturating_sub(6)))
+        .map(|&i| x[i])
+        .collect();
     let t = PointTree::new(&branch_pts);
     (0..x.len())
         .map(|i| !fixed[i] && t.nearest(&x[i]).is_some_and(|(_, d)| d < radius))
         .collect()
 }
 
+type Compacted = (Vec<Point>, Vec<bool>, Vec<Vec<usize>>, Vec<usize>);
+
 /// Drops the samples marked `drop`, renumbering chains.
-fn compact(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], drop: &[bool]) -> (Vec<Point>, Vec<bool>, Vec<Vec<usize>>) {
+fn compact(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], origin: &[usize], drop: &[bool]) -> Compacted {
     let mut remap = vec![usize::MAX; x.len()];
-    let mut nx = Vec::new();
-    let mut nf = Vec::new();
+    let (mut nx, mut nf, mut no) = (Vec::new(), Vec::new(), Vec::new());
     for i in (0..x.len()).filter(|&i| !drop[i]) {
         remap[i] = nx.len();
         nx.push(x[i]);
         nf.push(fixed[i]);
+        no.push(origin[i]);
     }
     let nc = chains.iter().map(|c| c.iter().map(|&i| remap[i]).collect()).collect();
-    (nx, nf, nc)
+    (nx, nf, nc, no)
 }
 
 /// Step 4's clean-up: prune spurs, smooth, resample.

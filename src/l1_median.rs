@@ -60,14 +60,20 @@ pub struct Support<'a> {
 /// `mean` the 1/r factor is left out (a θ-weighted mean), which Huang et
 /// al. use for the first step so samples that start on input points are
 /// not pinned by the 1/r singularity.
-pub fn attraction(x: &Point, supports: &[Support], h: f64, mean: bool) -> Option<Point> {
+///
+/// `keep(t, j)` says whether point `j` of cloud `t` may attract this sample
+/// (a geodesic neighbourhood, for instance); `|_, _| true` keeps all.
+pub fn attraction(x: &Point, supports: &[Support], h: f64, mean: bool, keep: impl Fn(usize, usize) -> bool) -> Option<Point> {
     let mut acc = Vector::zeros();
     let mut wsum = 0.0;
     let eps = 1e-9 * h;
-    for s in supports {
+    for (t, s) in supports.iter().enumerate() {
         let mut a = Vector::zeros();
         let mut w = 0.0;
         s.tree.within(x, h, |j, r2| {
+            if !keep(t, j) {
+                return;
+            }
             let r = r2.sqrt();
             let base = theta(r2, h) * s.inv_density[j];
             let wj = if mean {
@@ -191,9 +197,10 @@ pub struct Step {
 /// One fixed-point step of eq. (1)/(2): moves every sample not marked
 /// `fixed` by attraction to `supports` plus `mu`·σ_i-scaled repulsion from
 /// all samples (fixed ones included), all at radius `h`. `mean` selects
-/// the θ-weighted mean for the attraction (first step). Deterministic:
-/// every sample's sums run in the k-d tree's fixed order, whatever the
-/// thread count.
+/// the θ-weighted mean for the attraction (first step). `keep(i, t, j)`
+/// says whether point `j` of cloud `t` may attract sample `i`.
+/// Deterministic: every sample's sums run in the k-d tree's fixed order,
+/// whatever the thread count.
 pub fn contract_step(
     samples: &[Point],
     fixed: &[bool],
@@ -201,6 +208,7 @@ pub fn contract_step(
     h: f64,
     mu: f64,
     mean: bool,
+    keep: &(dyn Fn(usize, usize, usize) -> bool + Sync),
 ) -> Step {
     let tree = PointTree::new(samples);
     let out: Vec<(Point, f64, Vector)> = (0..samples.len())
@@ -210,7 +218,7 @@ pub fn contract_step(
             if fixed[i] {
                 return (samples[i], sigma, dir);
             }
-            let a = attraction(&samples[i], supports, h, mean).unwrap_or(samples[i]);
+            let a = attraction(&samples[i], supports, h, mean, |t, j| keep(i, t, j)).unwrap_or(samples[i]);
             let r = along_branch(repulsion(i, samples, &tree, h), sigma, &dir);
             (a + r * (mu * sigma), sigma, dir)
         })
@@ -293,7 +301,7 @@ mod tests {
         let mut x: Vec<Point> = pts.iter().step_by(30).copied().collect();
         let fixed = vec![false; x.len()];
         for it in 0..15 {
-            x = contract_step(&x, &fixed, &sup, h, 0.35, it == 0).samples;
+            x = contract_step(&x, &fixed, &sup, h, 0.35, it == 0, &|_, _, _| true).samples;
         }
         let off = x
             .iter()

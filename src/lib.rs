@@ -18,6 +18,7 @@ pub mod config;
 pub mod eval;
 pub mod event;
 pub mod frame;
+pub mod geodesic;
 pub mod graph;
 pub mod gt;
 pub mod input;

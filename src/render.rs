@@ -16,7 +16,7 @@ const JUNCTION: RGBColor = RGBColor(220, 30, 30);
 const ENDPOINT: RGBColor = RGBColor(20, 160, 60);
 
 /// Draws `points` (grey) and `skeleton` (blue edges, red junctions, green
-/// endpoints) into `path` (`.png` or `.svg`), three views side by side,
+/// endpoints, black dots for isolated nodes) into `path` (`.png` or `.svg`), three views side by side,
 /// each `panel` pixels square. At most 30,000 points are drawn (evenly
 /// strided).
 pub fn render(
@@ -87,6 +87,10 @@ fn draw<DB: DrawingBackend>(
         }
         for (k, d) in s.degrees().into_iter().enumerate() {
             let style = match d {
+                0 => {
+                    area.draw(&Circle::new(px(&s.nodes[k]), 1, BLACK.filled())).map_err(e)?;
+                    continue;
+                }
                 1 => ENDPOINT.filled(),
                 d if d >= 3 => JUNCTION.filled(),
                 _ => continue,
