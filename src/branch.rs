@@ -58,9 +58,8 @@ pub fn trace_branches(
     sigma: &[f64],
     direction: &[Vector],
     used: &mut [bool],
-    radius: f64,
+    radius: &[f64],
     absorb: f64,
-    lateral: f64,
     p: &TraceParams,
 ) -> Traced {
     let tree = PointTree::new(samples);
@@ -75,7 +74,6 @@ pub fn trace_branches(
         tree: &tree,
         radius,
         absorb,
-        lateral: lateral.max(absorb),
         cos_max,
         min_sigma: p.sigma,
     };
@@ -115,9 +113,8 @@ struct Walk<'a> {
     sigma: &'a [f64],
     direction: &'a [Vector],
     tree: &'a PointTree,
-    radius: f64,
+    radius: &'a [f64],
     absorb: f64,
-    lateral: f64,
     cos_max: f64,
     min_sigma: f64,
 }
@@ -129,7 +126,8 @@ impl Walk<'_> {
     fn absorb_around(&self, c: usize, dir: &Vector, used: &mut [bool]) -> Vec<usize> {
         let mut got = Vec::new();
         let at = self.samples[c];
-        self.tree.within(&at, self.lateral, |j, d2| {
+        let lateral = (0.5 * self.radius[c]).max(self.absorb);
+        self.tree.within(&at, lateral, |j, d2| {
             if used[j] {
                 return;
             }
@@ -154,7 +152,7 @@ impl Walk<'_> {
         loop {
             let c = self.samples[cur];
             let mut best: Option<(f64, usize)> = None;
-            self.tree.within(&c, self.radius, |j, d2| {
+            self.tree.within(&c, self.radius[cur], |j, d2| {
                 if used[j] || self.sigma[j] < self.min_sigma {
                     return;
                 }
@@ -192,7 +190,7 @@ mod tests {
         let pts: Vec<Point> = (0..400).map(|i| Point::new(i as f64 * 0.0025, 0.001 * ((i * 7) % 5) as f64, 0.0)).collect();
         let n = pts.len();
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, 0.1, 0.02, 0.02, &TraceParams::default());
+        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, &vec![0.04; n], 0.02, &TraceParams::default());
         assert_eq!(t.chains.len(), 1, "{:?}", t.chains.iter().map(|c| c.len()).collect::<Vec<_>>());
         let c = &t.chains[0];
         assert!(c.len() > 30 && c.len() < 60, "{}", c.len());
@@ -213,7 +211,7 @@ mod tests {
         dirs.extend(vec![Vector::y(); 10]);
         let sigma = vec![0.99; n];
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &sigma, &dirs, &mut used, 0.25, 0.01, 0.01, &TraceParams::default());
+        let t = trace_branches(&pts, &sigma, &dirs, &mut used, &vec![0.25; n], 0.01, &TraceParams::default());
         let b = &t.chains;
         assert_eq!(b.len(), 2);
         assert_eq!(b[0].len() + b[1].len(), 30);

@@ -146,35 +146,43 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
     let surface = (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, &tree, p.patch * diag, 8, 2.5));
     let mut fixed = vec![false; x.len()];
     let mut chains: Vec<Vec<usize>> = Vec::new();
-    let mut h = h0;
+    // Every sample has its own support radius: it grows by Δh only for the
+    // free samples that stalled in a round (still on a ring around a thick
+    // part, or settled off any branch), so thin parts keep contracting at a
+    // small radius while thick ones get a larger one.
+    let dh = p.dh_scale * h0;
+    let h_max = h0 + dh * p.rounds as f64;
+    let mut hs = vec![h0; x.len()];
     let mut rounds = 0;
     for round in 0..p.rounds {
         rounds = round + 1;
-        let mut moved = 0.0;
         let discs: Option<Vec<Option<PatchSet>>> = surface.as_ref().map(|g| {
-            origin
-                .par_iter()
-                .zip(&fixed)
-                .map(|(&o, &f)| (!f).then(|| g.disc(g.patch_of[o], p.geodesic * h)))
+            (0..x.len())
+                .into_par_iter()
+                .map(|i| (!fixed[i]).then(|| g.disc(g.patch_of[origin[i]], p.geodesic * hs[i])))
                 .collect()
         });
         let keep = |i: usize, _t: usize, j: usize| match (&discs, &surface) {
             (Some(d), Some(g)) => d[i].as_ref().is_none_or(|set| set.contains(g.patch_of[j])),
             _ => true,
         };
+        let mut moved = vec![0.0; x.len()];
         for it in 0..p.iterations {
-            let step = contract_step(&x, &fixed, &support, h, p.mu, round == 0 && it == 0, &keep);
+            let step = contract_step(&x, &fixed, &support, &hs, p.mu, round == 0 && it == 0, &keep);
             x = step.samples;
-            moved += step.mean_move;
+            for (m, s) in moved.iter_mut().zip(&step.moves) {
+                *m += s;
+            }
             if step.mean_move < p.settle * diag {
                 break;
             }
         }
         let xt = PointTree::new(&x);
         let (sigma, dirs): (Vec<f64>, Vec<crate::Vector>) =
-            (0..x.len()).map(|i| directionality(i, &x, &xt, h)).unzip();
+            (0..x.len()).map(|i| directionality(i, &x, &xt, hs[i])).unzip();
         let mut used = fixed.clone();
-        let traced = trace_branches(&x, &sigma, &dirs, &mut used, 0.5 * h, p.trace.absorb * diag, 0.25 * h, &p.trace);
+        let radius: Vec<f64> = hs.iter().map(|h| 0.5 * h).collect();
+        let traced = trace_branches(&x, &sigma, &dirs, &mut used, &radius, p.trace.absorb * diag, &p.trace);
         for c in &traced.chains {
             for &i in c {
                 fixed[i] = true;
@@ -183,28 +191,38 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
         let found = !traced.chains.is_empty();
         chains.extend(traced.chains);
         // Free samples lying on a branch are redundant.
-        let mut redundant = redundant_samples(&x, &fixed, &chains, 0.25 * h);
+        let mut redundant = redundant_samples(&x, &fixed, &chains, &hs);
         for i in traced.absorbed {
             redundant[i] = true;
         }
-        let (nx, nfixed, nchains, norigin) = compact(&x, &fixed, &chains, &origin, &redundant);
+        let stalled = |i: usize| !fixed[i] && moved[i] < 4.0 * p.settle * diag;
+        let any_stalled = (0..x.len()).any(stalled);
+        for i in 0..x.len() {
+            if stalled(i) {
+                hs[i] = (hs[i] + dh).min(h_max);
+            }
+        }
+        let total_move: f64 = moved.iter().sum();
+        let (nx, nfixed, nchains, norigin, nh) = compact(&x, &fixed, &chains, &origin, &hs, &redundant);
         x = nx;
         fixed = nfixed;
         chains = nchains;
         origin = norigin;
-        tracing::trace!(round, h, samples = x.len(), branches = chains.len(), moved, "l1 round");
+        hs = nh;
+        let hmean = hs.iter().sum::<f64>() / hs.len().max(1) as f64;
+        tracing::trace!(round, hmean, samples = x.len(), branches = chains.len(), total_move, "l1 round");
         observe(
             &Pieces {
                 points: x.clone(),
                 chains: chains.clone(),
             },
-            h,
+            hmean,
         );
-        if fixed.iter().all(|&f| f) || (!found && moved < p.settle * diag) {
+        if fixed.iter().all(|&f| f) || (!found && !any_stalled && total_move < p.settle * diag) {
             break;
         }
-        h += p.dh_scale * h0;
     }
+    let h = hs.iter().copied().fold(h0, f64::max);
     Contracted {
         pieces: Pieces { points: x, chains },
         h,
@@ -214,9 +232,10 @@ pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnM
     }
 }
 
-/// Free samples within `radius` of a branch sample at least three samples
-/// from the branch's ends (samples near an end may still extend it).
-fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], radius: f64) -> Vec<bool> {
+/// Free samples within a quarter of their radius `h[i]` of a branch sample
+/// at least three samples from the branch's ends (samples near an end may
+/// still extend it).
+fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f64]) -> Vec<bool> {
     let branch_pts: Vec<Point> = chains
         .iter()
         .flat_map(|c| c.iter().skip(3).take(c.len().saturating_sub(6)))
@@ -224,24 +243,25 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], radius:
         .collect();
     let t = PointTree::new(&branch_pts);
     (0..x.len())
-        .map(|i| !fixed[i] && t.nearest(&x[i]).is_some_and(|(_, d)| d < radius))
+        .map(|i| !fixed[i] && t.nearest(&x[i]).is_some_and(|(_, d)| d < 0.25 * h[i]))
         .collect()
 }
 
-type Compacted = (Vec<Point>, Vec<bool>, Vec<Vec<usize>>, Vec<usize>);
+type Compacted = (Vec<Point>, Vec<bool>, Vec<Vec<usize>>, Vec<usize>, Vec<f64>);
 
 /// Drops the samples marked `drop`, renumbering chains.
-fn compact(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], origin: &[usize], drop: &[bool]) -> Compacted {
+fn compact(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], origin: &[usize], h: &[f64], drop: &[bool]) -> Compacted {
     let mut remap = vec![usize::MAX; x.len()];
-    let (mut nx, mut nf, mut no) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut nx, mut nf, mut no, mut nh) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for i in (0..x.len()).filter(|&i| !drop[i]) {
         remap[i] = nx.len();
         nx.push(x[i]);
         nf.push(fixed[i]);
         no.push(origin[i]);
+        nh.push(h[i]);
     }
     let nc = chains.iter().map(|c| c.iter().map(|&i| remap[i]).collect()).collect();
-    (nx, nf, nc, no)
+    (nx, nf, nc, no, nh)
 }
 
 /// Step 4's clean-up: prune spurs, smooth, resample.

@@ -192,11 +192,13 @@ pub struct Step {
     pub max_move: f64,
     /// Mean move of the free samples.
     pub mean_move: f64,
+    /// Move of every sample (0 for fixed ones).
+    pub moves: Vec<f64>,
 }
 
 /// One fixed-point step of eq. (1)/(2): moves every sample not marked
 /// `fixed` by attraction to `supports` plus `mu`·σ_i-scaled repulsion from
-/// all samples (fixed ones included), all at radius `h`. `mean` selects
+/// all samples (fixed ones included), sample `i` at its own radius `h[i]`. `mean` selects
 /// the θ-weighted mean for the attraction (first step). `keep(i, t, j)`
 /// says whether point `j` of cloud `t` may attract sample `i`.
 /// Deterministic: every sample's sums run in the k-d tree's fixed order,
@@ -205,7 +207,7 @@ pub fn contract_step(
     samples: &[Point],
     fixed: &[bool],
     supports: &[Support],
-    h: f64,
+    h: &[f64],
     mu: f64,
     mean: bool,
     keep: &(dyn Fn(usize, usize, usize) -> bool + Sync),
@@ -214,6 +216,7 @@ pub fn contract_step(
     let out: Vec<(Point, f64, Vector)> = (0..samples.len())
         .into_par_iter()
         .map(|i| {
+            let h = h[i];
             let (sigma, dir) = directionality(i, samples, &tree, h);
             if fixed[i] {
                 return (samples[i], sigma, dir);
@@ -223,23 +226,21 @@ pub fn contract_step(
             (a + r * (mu * sigma), sigma, dir)
         })
         .collect();
-    let mut max_move: f64 = 0.0;
-    let mut sum = 0.0;
-    let mut free = 0usize;
-    for (i, o) in out.iter().enumerate() {
-        if !fixed[i] {
-            let m = (o.0 - samples[i]).norm();
-            max_move = max_move.max(m);
-            sum += m;
-            free += 1;
-        }
-    }
+    let moves: Vec<f64> = out
+        .iter()
+        .enumerate()
+        .map(|(i, o)| if fixed[i] { 0.0 } else { (o.0 - samples[i]).norm() })
+        .collect();
+    let max_move = moves.iter().copied().fold(0.0, f64::max);
+    let free = fixed.iter().filter(|&&f| !f).count();
+    let sum: f64 = moves.iter().sum();
     Step {
         samples: out.iter().map(|o| o.0).collect(),
         sigma: out.iter().map(|o| o.1).collect(),
         direction: out.iter().map(|o| o.2).collect(),
         max_move,
         mean_move: if free > 0 { sum / free as f64 } else { 0.0 },
+        moves,
     }
 }
 
@@ -301,7 +302,7 @@ mod tests {
         let mut x: Vec<Point> = pts.iter().step_by(30).copied().collect();
         let fixed = vec![false; x.len()];
         for it in 0..15 {
-            x = contract_step(&x, &fixed, &sup, h, 0.35, it == 0, &|_, _, _| true).samples;
+            x = contract_step(&x, &fixed, &sup, &vec![h; x.len()], 0.35, it == 0, &|_, _, _| true).samples;
         }
         let off = x
             .iter()
