@@ -15,9 +15,19 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let points: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20_000);
     let scan = args.iter().any(|a| a == "--scan");
-    let only: Option<&String> = args.iter().skip(1).find(|a| !a.starts_with("--") && a.parse::<usize>().is_err());
+    let only: Option<&String> = args
+        .iter()
+        .skip(1)
+        .find(|a| !a.starts_with("--") && a.parse::<usize>().is_err());
     let poses = [0usize, 13, 27, 41];
-    println!("{points} points, poses {poses:?}{}", if scan { ", scan + 0.5% noise + 1% outliers" } else { "" });
+    println!(
+        "{points} points, poses {poses:?}{}",
+        if scan {
+            ", scan + 0.5% noise + 1% outliers"
+        } else {
+            ""
+        }
+    );
     for shape in Shape::ALL {
         if only.is_some_and(|o| o != shape.name()) {
             continue;
@@ -39,8 +49,17 @@ fn main() {
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let mut gt1 = gt.clone();
             gt1.frames = vec![gt.frames[t].clone()];
-            gt1.active = gt.active.get(t).map(|a| vec![a.clone()]).unwrap_or_default();
-            let ev = [Event::Skeleton(SkeletonEvent::new(&Frame::new(0, "", vec![]), Stage::Final, true, &s))];
+            gt1.active = gt
+                .active
+                .get(t)
+                .map(|a| vec![a.clone()])
+                .unwrap_or_default();
+            let ev = [Event::Skeleton(SkeletonEvent::new(
+                &Frame::new(0, "", vec![]),
+                Stage::Final,
+                true,
+                &s,
+            ))];
             let r = skelstream::eval::evaluate(&gt1, &ev, Stage::Final);
             let topo = s.topology();
             if args.iter().any(|a| a == "--bones") {
@@ -64,7 +83,12 @@ fn main() {
                     for b in gt.bone_samples(t, 0.005 * gt.diag) {
                         if gt.joints[bones[b.bone].1] == name {
                             let (k, d) = tree.nearest(&b.at).unwrap();
-                            println!("      {:?} -> {:.3} diag (nearest {:?})", b.at.coords.as_slice(), d / gt.diag, sk[k].coords.as_slice());
+                            println!(
+                                "      {:?} -> {:.3} diag (nearest {:?})",
+                                b.at.coords.as_slice(),
+                                d / gt.diag,
+                                sk[k].coords.as_slice()
+                            );
                         }
                     }
                 }

@@ -3,10 +3,10 @@
 //!
 //! `cargo run --release --example l1_rounds SHAPE T OUTDIR`
 
+use clap::ValueEnum;
 use skelstream::l1_medial::{contract, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::Skeleton;
-use clap::ValueEnum;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -14,7 +14,13 @@ fn main() {
     let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let dir = std::path::PathBuf::from(a.get(3).map_or("/tmp/rounds", |s| s));
     std::fs::create_dir_all(&dir).unwrap();
-    let synth = Synth::new(shape, &SynthOptions { frames: 60, ..Default::default() });
+    let synth = Synth::new(
+        shape,
+        &SynthOptions {
+            frames: 60,
+            ..Default::default()
+        },
+    );
     let pts = synth.frame_points(t);
     let diag = skelstream::frame::diagonal(&pts);
     let mut round = 0;
@@ -24,9 +30,16 @@ fn main() {
             edges.extend(c.windows(2).map(|w| [w[0], w[1]]));
         }
         let free = pieces.points.len() - pieces.chains.iter().map(|c| c.len()).sum::<usize>();
-        println!("round {round}: h {:.3} diag, {} samples, {} free, {} branches", h / diag, pieces.points.len(), free, pieces.chains.len());
+        println!(
+            "round {round}: h {:.3} diag, {} samples, {} free, {} branches",
+            h / diag,
+            pieces.points.len(),
+            free,
+            pieces.chains.len()
+        );
         let s = Skeleton::new(pieces.points.clone(), edges);
-        skelstream::render::render(&pts, Some(&s), &dir.join(format!("round_{round}.png")), 400).unwrap();
+        skelstream::render::render(&pts, Some(&s), &dir.join(format!("round_{round}.png")), 400)
+            .unwrap();
         round += 1;
     });
 }

@@ -61,10 +61,13 @@ pub fn trace_branches(
     radius: &[f64],
     absorb: f64,
     p: &TraceParams,
+    valid: &dyn Fn(usize, usize) -> bool,
 ) -> Traced {
     let tree = PointTree::new(samples);
     let cos_max = p.max_angle_deg.to_radians().cos();
-    let mut seeds: Vec<usize> = (0..samples.len()).filter(|&i| !used[i] && sigma[i] >= p.sigma).collect();
+    let mut seeds: Vec<usize> = (0..samples.len())
+        .filter(|&i| !used[i] && sigma[i] >= p.sigma)
+        .collect();
     seeds.sort_by(|&a, &b| sigma[b].total_cmp(&sigma[a]).then(a.cmp(&b)));
     let mut out = Traced::default();
     let walk = Walk {
@@ -76,6 +79,7 @@ pub fn trace_branches(
         absorb,
         cos_max,
         min_sigma: p.sigma,
+        valid,
     };
     for s in seeds {
         if used[s] {
@@ -117,6 +121,7 @@ struct Walk<'a> {
     absorb: f64,
     cos_max: f64,
     min_sigma: f64,
+    valid: &'a dyn Fn(usize, usize) -> bool,
 }
 
 impl Walk<'_> {
@@ -151,21 +156,21 @@ impl Walk<'_> {
         let mut cur = start;
         loop {
             let c = self.samples[cur];
-            let mut best: Option<(f64, usize)> = None;
+            let mut cand: Vec<(f64, usize)> = Vec::new();
             self.tree.within(&c, self.radius[cur], |j, d2| {
                 if used[j] || self.sigma[j] < self.min_sigma {
                     return;
                 }
                 let step = self.samples[j] - c;
                 let len = d2.sqrt();
-                if len <= 0.0 || step.dot(&dir) < self.cos_max * len {
-                    return;
-                }
-                if best.is_none_or(|(bd, bj)| d2 < bd || (d2 == bd && j < bj)) {
-                    best = Some((d2, j));
+                if len > 0.0 && step.dot(&dir) >= self.cos_max * len {
+                    cand.push((d2, j));
                 }
             });
-            let Some((_, next)) = best else { break };
+            cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+            let Some(&(_, next)) = cand.iter().take(4).find(|&&(_, j)| (self.valid)(cur, j)) else {
+                break;
+            };
             let step = (self.samples[next] - c).normalize();
             let mut pd = self.direction[next];
             if pd.dot(&step) < 0.0 {
@@ -187,11 +192,27 @@ mod tests {
 
     #[test]
     fn dense_line_becomes_one_spaced_chain() {
-        let pts: Vec<Point> = (0..400).map(|i| Point::new(i as f64 * 0.0025, 0.001 * ((i * 7) % 5) as f64, 0.0)).collect();
+        let pts: Vec<Point> = (0..400)
+            .map(|i| Point::new(i as f64 * 0.0025, 0.001 * ((i * 7) % 5) as f64, 0.0))
+            .collect();
         let n = pts.len();
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &vec![0.99; n], &vec![Vector::x(); n], &mut used, &vec![0.04; n], 0.02, &TraceParams::default());
-        assert_eq!(t.chains.len(), 1, "{:?}", t.chains.iter().map(|c| c.len()).collect::<Vec<_>>());
+        let t = trace_branches(
+            &pts,
+            &vec![0.99; n],
+            &vec![Vector::x(); n],
+            &mut used,
+            &vec![0.04; n],
+            0.02,
+            &TraceParams::default(),
+            &|_, _| true,
+        );
+        assert_eq!(
+            t.chains.len(),
+            1,
+            "{:?}",
+            t.chains.iter().map(|c| c.len()).collect::<Vec<_>>()
+        );
         let c = &t.chains[0];
         assert!(c.len() > 30 && c.len() < 60, "{}", c.len());
         assert_eq!(c.len() + t.absorbed.len(), n);
@@ -211,7 +232,16 @@ mod tests {
         dirs.extend(vec![Vector::y(); 10]);
         let sigma = vec![0.99; n];
         let mut used = vec![false; n];
-        let t = trace_branches(&pts, &sigma, &dirs, &mut used, &vec![0.25; n], 0.01, &TraceParams::default());
+        let t = trace_branches(
+            &pts,
+            &sigma,
+            &dirs,
+            &mut used,
+            &vec![0.25; n],
+            0.01,
+            &TraceParams::default(),
+            &|_, _| true,
+        );
         let b = &t.chains;
         assert_eq!(b.len(), 2);
         assert_eq!(b[0].len() + b[1].len(), 30);

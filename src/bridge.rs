@@ -22,17 +22,18 @@ pub struct Pieces {
 ///    not in a chain) from the links shorter than `link_radius`, shortest
 ///    first, each link touching a chain end or a bridge point (never two
 ///    chain interiors);
-/// 3. loop closing: a chain end whose nearest sample ahead of it within
-///    `close_radius` is connected to it only the long way round (more than
-///    `4 ×` the gap along the graph) gets that link too — a handle's cycle;
+/// 3. loop closing (see [`close_loops`]): a chain end linked to a sample
+///    the graph reaches only the long way round, when that cycle goes round
+///    a hole — a handle's cycle;
 /// 4. bridge points left dangling are dropped, and what is still apart is
 ///    joined by the shortest links between components, largest first.
 ///
-/// Every link must pass `valid(a, b)` (for instance: the two samples are
+/// Every link must pass `opts.valid(a, b)` (for instance: the two samples are
 /// near each other along the surface, so the link does not jump between
 /// separate limbs); step 4 falls back to invalid links only when no valid
 /// one joins a component.
-pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64, valid: &dyn Fn(usize, usize) -> bool) -> Skeleton {
+pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64, opts: &Loops) -> Skeleton {
+    let valid = opts.valid;
     let n = p.points.len();
     let mut in_chain = vec![false; n];
     let mut is_end = vec![false; n];
@@ -69,39 +70,139 @@ pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64, valid: &dyn Fn(u
             edges.push([a, b]);
         }
     }
-    close_loops(p, &tree, &mut edges, close_radius, valid);
+    close_loops(p, &tree, &mut edges, close_radius, opts);
     let alive = dangling_bridges_removed(n, &edges, &in_chain);
     join_components(&p.points, &mut edges, &alive, valid);
     crate::graph::keep_nodes(&Skeleton::new(p.points.clone(), edges), &alive)
 }
 
-/// Adds, for every chain end, the link to its nearest sample within
-/// `radius` ahead of it (within 45° of the chain's outward direction) when
-/// the graph can only reach that sample the long way round.
-fn close_loops(p: &Pieces, tree: &PointTree, edges: &mut Vec<[usize; 2]>, radius: f64, valid: &dyn Fn(usize, usize) -> bool) {
+/// Closes the cycles the shape has: for a chain end, each link (valid,
+/// within `radius`) to a sample that the graph reaches only the long way
+/// round — more than `max(4 × the link, min_cycle)` — is added when the
+/// cycle it closes passes `hole(cycle)` (it goes round a hole of the shape
+/// rather than through solid). Links are tried shortest first, a few per
+/// chain end.
+fn close_loops(
+    p: &Pieces,
+    tree: &PointTree,
+    edges: &mut Vec<[usize; 2]>,
+    radius: f64,
+    opts: &Loops,
+) {
     let n = p.points.len();
-    let ends = p.chains.iter().filter(|c| c.len() >= 2).flat_map(|c| {
-        let back = 3.min(c.len() - 1);
-        [(c[0], c[back]), (c[c.len() - 1], c[c.len() - 1 - back])]
-    });
-    for (e, behind) in ends {
-        let adj = adjacency(n, edges);
-        let out = (p.points[e] - p.points[behind]).normalize();
-        let mut best: Option<(f64, usize)> = None;
+    let mut ends: Vec<usize> = p
+        .chains
+        .iter()
+        .filter(|c| c.len() >= 2)
+        .flat_map(|c| [c[0], c[c.len() - 1]])
+        .collect();
+    ends.sort_unstable();
+    ends.dedup();
+    for e in ends {
+        let mut near: Vec<(f64, usize)> = Vec::new();
         tree.within(&p.points[e], radius, |j, d2| {
-            let ahead = (p.points[j] - p.points[e]).dot(&out) >= std::f64::consts::FRAC_1_SQRT_2 * d2.sqrt();
-            if j != e && ahead && !adj[e].contains(&j) && best.is_none_or(|(bd, bj)| d2 < bd || (d2 == bd && j < bj)) {
-                best = Some((d2, j));
+            if j != e {
+                near.push((d2, j));
             }
         });
-        let Some((d2, j)) = best else { continue };
-        let gap = d2.sqrt();
-        match graph_distance(&p.points, &adj, e, j, 4.0 * gap) {
-            Some(_) => {}
-            None if reachable(&adj, e, j) && valid(e, j) => edges.push([e, j]),
-            None => {}
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for &(d2, j) in near.iter().take(6) {
+            let adj = adjacency(n, edges);
+            if adj[e].contains(&j) || !(opts.valid)(e, j) {
+                continue;
+            }
+            let gap = d2.sqrt();
+            if graph_distance(&p.points, &adj, e, j, (4.0 * gap).max(opts.min_cycle)).is_some() {
+                continue;
+            }
+            let Some(cycle) = shortest_path(&p.points, &adj, e, j) else {
+                continue;
+            };
+            if (opts.hole)(&cycle) {
+                edges.push([e, j]);
+                break;
+            }
         }
     }
+}
+
+/// Whether a cycle of skeleton points goes round a hole of the sampled
+/// shape: from the cycle's centroid, rays in 26 directions are marched in
+/// steps of `eps` up to `reach` (input units); a ray that never comes
+/// within `eps` of a surface point escapes. A hole lets rays out on both
+/// sides (two escaping rays at more than 120° apart); a cycle through solid
+/// lets none out, and one through an open scan's missing back side only
+/// one way.
+pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> bool {
+    if cycle.len() < 3 {
+        return false;
+    }
+    let c = Point::from(cycle.iter().map(|p| p.coords).sum::<crate::Vector>() / cycle.len() as f64);
+    if surface.nearest(&c).is_none_or(|(_, d)| d < 2.0 * eps) {
+        return false;
+    }
+    let mut open: Vec<crate::Vector> = Vec::new();
+    for dx in -1i32..=1 {
+        for dy in -1i32..=1 {
+            for dz in -1i32..=1 {
+                if dx == 0 && dy == 0 && dz == 0 {
+                    continue;
+                }
+                let d = crate::Vector::new(dx as f64, dy as f64, dz as f64).normalize();
+                let steps = (reach / eps).ceil() as usize;
+                let hit = (1..=steps).any(|k| {
+                    surface
+                        .nearest(&(c + d * (k as f64 * eps)))
+                        .is_some_and(|(_, r)| r < eps)
+                });
+                if !hit {
+                    open.push(d);
+                }
+            }
+        }
+    }
+    open.iter().any(|a| open.iter().any(|b| a.dot(b) < -0.5))
+}
+
+/// What [`connect`] needs to know to accept a link or a loop.
+pub struct Loops<'a> {
+    /// Whether two samples may be linked at all.
+    pub valid: &'a dyn Fn(usize, usize) -> bool,
+    /// Whether a cycle (sample indices in order) goes round a hole.
+    pub hole: &'a dyn Fn(&[usize]) -> bool,
+    /// Shortest cycle worth closing (input units).
+    pub min_cycle: f64,
+}
+
+/// The nodes of a shortest path from `a` to `b`, both included.
+fn shortest_path(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize) -> Option<Vec<usize>> {
+    use std::cmp::Reverse;
+    let mut dist = vec![f64::INFINITY; adj.len()];
+    let mut prev = vec![usize::MAX; adj.len()];
+    let mut heap = std::collections::BinaryHeap::new();
+    dist[a] = 0.0;
+    heap.push((Reverse(Ordered(0.0)), a));
+    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
+        if u == b {
+            let mut path = vec![b];
+            while *path.last().unwrap() != a {
+                path.push(prev[*path.last().unwrap()]);
+            }
+            return Some(path);
+        }
+        if d > dist[u] {
+            continue;
+        }
+        for &v in &adj[u] {
+            let nd = d + (points[u] - points[v]).norm();
+            if nd < dist[v] {
+                dist[v] = nd;
+                prev[v] = u;
+                heap.push((Reverse(Ordered(nd)), v));
+            }
+        }
+    }
+    None
 }
 
 fn adjacency(n: usize, edges: &[[usize; 2]]) -> Vec<Vec<usize>> {
@@ -114,7 +215,13 @@ fn adjacency(n: usize, edges: &[[usize; 2]]) -> Vec<Vec<usize>> {
 }
 
 /// Length of the shortest path from `a` to `b` if it is at most `limit`.
-fn graph_distance(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize, limit: f64) -> Option<f64> {
+fn graph_distance(
+    points: &[Point],
+    adj: &[Vec<usize>],
+    a: usize,
+    b: usize,
+    limit: f64,
+) -> Option<f64> {
     use std::cmp::Reverse;
     let mut dist = std::collections::HashMap::new();
     let mut heap = std::collections::BinaryHeap::new();
@@ -136,24 +243,6 @@ fn graph_distance(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize, limi
         }
     }
     None
-}
-
-fn reachable(adj: &[Vec<usize>], a: usize, b: usize) -> bool {
-    let mut seen = vec![false; adj.len()];
-    let mut stack = vec![a];
-    seen[a] = true;
-    while let Some(u) = stack.pop() {
-        if u == b {
-            return true;
-        }
-        for &v in &adj[u] {
-            if !seen[v] {
-                seen[v] = true;
-                stack.push(v);
-            }
-        }
-    }
-    false
 }
 
 /// Which nodes stay once bridge points (not in a chain) of degree ≤ 1 are
@@ -192,7 +281,12 @@ fn dangling_bridges_removed(n: usize, edges: &[[usize; 2]], in_chain: &[bool]) -
 /// Joins the components of the `alive` nodes one by one: repeatedly the
 /// shortest valid link between the largest component (by length) and any
 /// other; the shortest link of all when no valid one exists.
-fn join_components(points: &[Point], edges: &mut Vec<[usize; 2]>, alive: &[bool], valid: &dyn Fn(usize, usize) -> bool) {
+fn join_components(
+    points: &[Point],
+    edges: &mut Vec<[usize; 2]>,
+    alive: &[bool],
+    valid: &dyn Fn(usize, usize) -> bool,
+) {
     let n = points.len();
     loop {
         let mut uf = UnionFind::new(n);
@@ -220,7 +314,11 @@ fn join_components(points: &[Point], edges: &mut Vec<[usize; 2]>, alive: &[bool]
             }
         }
         pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-        let pick = pairs.iter().take(64).find(|&&(_, a, b)| valid(a, b)).or(pairs.first());
+        let pick = pairs
+            .iter()
+            .take(64)
+            .find(|&&(_, a, b)| valid(a, b))
+            .or(pairs.first());
         let &(_, a, b) = pick.expect("another component exists");
         edges.push([a, b]);
     }
@@ -231,7 +329,9 @@ mod tests {
     use super::*;
 
     fn line(from: Point, to: Point, n: usize) -> Vec<Point> {
-        (0..n).map(|k| from + (to - from) * (k as f64 / (n - 1) as f64)).collect()
+        (0..n)
+            .map(|k| from + (to - from) * (k as f64 / (n - 1) as f64))
+            .collect()
     }
 
     #[test]
@@ -247,9 +347,26 @@ mod tests {
         }
         pts.push(c); // bridge point at the junction
         pts.push(Point::new(3.0, 3.0, 0.0)); // stray far away: must go
-        let s = connect(&Pieces { points: pts, chains }, 0.3, 0.15, &|_, _| true);
+        let loops = Loops {
+            valid: &|_, _| true,
+            hole: &|_| true,
+            min_cycle: 0.5,
+        };
+        let s = connect(
+            &Pieces {
+                points: pts,
+                chains,
+            },
+            0.3,
+            0.15,
+            &loops,
+        );
         let t = s.topology();
-        assert_eq!((t.components, t.loops, t.endpoints, t.junctions), (1, 0, 3, 1), "{t:?}");
+        assert_eq!(
+            (t.components, t.loops, t.endpoints, t.junctions),
+            (1, 0, 3, 1),
+            "{t:?}"
+        );
         assert_eq!(s.len(), 28);
     }
 
@@ -264,7 +381,20 @@ mod tests {
             .collect();
         // Two chains around the ring with small gaps between them.
         let chains = vec![(0..19).collect(), (21..39).collect()];
-        let s = connect(&Pieces { points: pts, chains }, 0.4, 0.4, &|_, _| true);
+        let loops = Loops {
+            valid: &|_, _| true,
+            hole: &|_| true,
+            min_cycle: 0.5,
+        };
+        let s = connect(
+            &Pieces {
+                points: pts,
+                chains,
+            },
+            0.4,
+            0.4,
+            &loops,
+        );
         let t = s.topology();
         assert_eq!((t.components, t.loops), (1, 1), "{t:?}");
     }

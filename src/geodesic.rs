@@ -18,6 +18,9 @@ pub struct SurfaceGraph {
     pub centres: Vec<Point>,
     /// Neighbouring patches with the distance between their centres.
     adj: Vec<Vec<(u32, f64)>>,
+    /// Median distance of a point to its `k`-th nearest neighbour: the
+    /// sampling spacing (input units).
+    pub spacing: f64,
 }
 
 /// A set of patches, as bits.
@@ -39,11 +42,24 @@ impl SurfaceGraph {
     /// the other, closer than `link_factor` × the median distance of points
     /// to their `k`-th neighbour (so sparse clouds stay linked and gaps
     /// wider than the sampling are not bridged). Lengths in input units.
-    pub fn new(points: &[Point], tree: &PointTree, patch_radius: f64, k: usize, link_factor: f64) -> Self {
+    pub fn new(
+        points: &[Point],
+        tree: &PointTree,
+        patch_radius: f64,
+        k: usize,
+        link_factor: f64,
+    ) -> Self {
         let mut seeds: Vec<usize> = Vec::new();
         let cell = patch_radius;
-        let key = |p: &Point| ((p.x / cell).floor() as i64, (p.y / cell).floor() as i64, (p.z / cell).floor() as i64);
-        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> = std::collections::HashMap::new();
+        let key = |p: &Point| {
+            (
+                (p.x / cell).floor() as i64,
+                (p.y / cell).floor() as i64,
+                (p.z / cell).floor() as i64,
+            )
+        };
+        let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
         let r2 = patch_radius * patch_radius;
         for (i, p) in points.iter().enumerate() {
             let (a, b, c) = key(p);
@@ -72,10 +88,14 @@ impl SurfaceGraph {
             .map(|p| ctree.nearest(p).map_or(0, |(k, _)| k as u32))
             .collect();
         use rayon::prelude::*;
-        let knn: Vec<Vec<(usize, f64)>> = points.par_iter().map(|p| tree.nearest_n(p, k + 1)).collect();
+        let knn: Vec<Vec<(usize, f64)>> = points
+            .par_iter()
+            .map(|p| tree.nearest_n(p, k + 1))
+            .collect();
         let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
         kth.sort_by(f64::total_cmp);
-        let link_max = link_factor * kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+        let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+        let link_max = link_factor * spacing;
         let mut adj: Vec<Vec<(u32, f64)>> = vec![Vec::new(); centres.len()];
         for (i, nbrs) in knn.iter().enumerate() {
             for &(j, d) in nbrs {
@@ -93,7 +113,12 @@ impl SurfaceGraph {
         for a in &mut adj {
             a.sort_by_key(|&(b, _)| b);
         }
-        SurfaceGraph { patch_of, centres, adj }
+        SurfaceGraph {
+            patch_of,
+            centres,
+            adj,
+            spacing,
+        }
     }
 
     /// Number of patches.
@@ -191,7 +216,10 @@ mod tests {
         let q = g.patch_of[tree.nearest(&Point::new(0.15, 1.0, 0.0)).unwrap().0];
         let around = g.patch_of[tree.nearest(&Point::new(-0.1, 1.0, 0.0)).unwrap().0];
         let disc = g.disc(p, 0.5);
-        assert!(disc.contains(p) && disc.contains(around), "own tube reached");
+        assert!(
+            disc.contains(p) && disc.contains(around),
+            "own tube reached"
+        );
         assert!(!disc.contains(q), "the other tube is not");
     }
 }

@@ -113,7 +113,11 @@ pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
         let total: f64 = len.iter().sum();
         let segments = ((total / spacing).round() as usize).max(1);
         let closed = b.first() == b.last();
-        let first = if closed { node(&mut out, &mut keep, b[0]) } else { keep[b[0]] };
+        let first = if closed {
+            node(&mut out, &mut keep, b[0])
+        } else {
+            keep[b[0]]
+        };
         let last = keep[*b.last().unwrap()];
         let mut prev = first;
         let (mut k, mut acc) = (0usize, 0.0);
@@ -123,7 +127,11 @@ pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
                 acc += len[k];
                 k += 1;
             }
-            let u = if len[k] > 0.0 { ((target - acc) / len[k]).clamp(0.0, 1.0) } else { 0.0 };
+            let u = if len[k] > 0.0 {
+                ((target - acc) / len[k]).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
             let idx = out.nodes.len();
             out.nodes.push(pts[k] + (pts[k + 1] - pts[k]) * u);
             out.edges.push([prev, idx]);
@@ -174,7 +182,10 @@ mod tests {
         assert_eq!(r.topology(), s.topology());
         assert_eq!(r.len(), 31);
         assert!((r.length() - 3.0).abs() < 1e-9);
-        let ring = Skeleton::new(vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)], vec![[0, 1], [1, 2], [2, 3], [3, 0]]);
+        let ring = Skeleton::new(
+            vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0)],
+            vec![[0, 1], [1, 2], [2, 3], [3, 0]],
+        );
         let r = resample(&ring, 0.5);
         assert_eq!(r.topology().loops, 1);
         assert_eq!(r.len(), 8);

@@ -17,13 +17,13 @@
 
 use crate::branch::{trace_branches, TraceParams};
 use crate::bridge::{connect, Pieces};
-use crate::l1_median::{contract_step, directionality, inverse_density, Support};
 use crate::geodesic::{PatchSet, SurfaceGraph};
+use crate::l1_median::{contract_step, directionality, inverse_density, Support};
 use crate::neighbors::PointTree;
-use rayon::prelude::*;
 use crate::skeleton::Skeleton;
 use crate::Point;
 use rand::SeedableRng;
+use rayon::prelude::*;
 
 /// Parameters of [`l1_medial_skeleton`]. Lengths are fractions of the
 /// bounding-box diagonal; the defaults serve every synthetic shape.
@@ -47,10 +47,15 @@ pub struct L1Params {
     pub settle: f64,
     /// Branch tracing.
     pub trace: TraceParams,
+    /// Directionality threshold of the last tracing round, for what is
+    /// still free after the others (default 0.75).
+    pub final_sigma: f64,
     /// Endpoint branches shorter than this are pruned (default 0.04).
     pub spur: f64,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
+    /// Shortest loop kept (default 0.15).
+    pub min_cycle: f64,
     /// Geodesic support: a sample is attracted only by the input points
     /// within `geodesic · h` of its starting point along the surface (0
     /// turns it off and gives Huang et al.'s Euclidean neighbourhoods;
@@ -73,8 +78,10 @@ impl Default for L1Params {
             iterations: 15,
             settle: 0.0005,
             trace: TraceParams::default(),
+            final_sigma: 0.75,
             spur: 0.04,
             spacing: 0.012,
+            min_cycle: 0.15,
             geodesic: 1.3,
             patch: 0.015,
         }
@@ -90,8 +97,9 @@ pub struct Contracted {
     pub h: f64,
     /// Rounds run.
     pub rounds: usize,
-    /// Index of the input point every sample started from.
-    pub origin: Vec<usize>,
+    /// Index of the input point nearest to every sample: its anchor on the
+    /// surface.
+    pub anchor: Vec<usize>,
     /// The surface graph behind the geodesic support, if used.
     pub surface: Option<SurfaceGraph>,
 }
@@ -104,13 +112,35 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
         return Skeleton::default();
     }
     let c = contract(points, p, seed, &mut |_, _| {});
-    let valid = |a: usize, b: usize| along_surface(&c, points, a, b, p.patch * diag);
-    let raw = connect(&c.pieces, c.h, 0.5 * c.h, &valid);
+    let raw = link(&c, points, p);
     finish(&raw, diag, p)
 }
 
+/// Step 4's graph: the contraction's branches and bridge points joined by
+/// links that stay on the shape, loops closed only around holes.
+pub fn link(c: &Contracted, points: &[Point], p: &L1Params) -> Skeleton {
+    let diag = crate::frame::diagonal(points);
+    let tree = PointTree::new(points);
+    let eps = c
+        .surface
+        .as_ref()
+        .map_or(0.01 * diag, |g| 1.5 * g.spacing)
+        .max(1e-9 * diag);
+    let valid = |a: usize, b: usize| along_surface(c, points, a, b, p.patch * diag);
+    let hole = |cycle: &[usize]| {
+        let pts: Vec<Point> = cycle.iter().map(|&i| c.pieces.points[i]).collect();
+        crate::bridge::surrounds_hole(&pts, &tree, eps, 0.3 * diag)
+    };
+    let loops = crate::bridge::Loops {
+        valid: &valid,
+        hole: &hole,
+        min_cycle: p.min_cycle * diag,
+    };
+    connect(&c.pieces, c.h, 0.5 * c.h, &loops)
+}
+
 /// Whether samples `a` and `b` of a contraction may be linked: their
-/// starting points are near each other along the surface — no farther
+/// anchors (nearest input points) are near each other along the surface — no farther
 /// than 1.5 × the link plus a quarter turn around each sample's tube
 /// (`π r / 2`, `r` its distance to its starting point) plus two patches.
 /// Two limbs that nearly touch fail this: the way from one to the other
@@ -118,116 +148,274 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
 /// every link is valid.
 pub fn along_surface(c: &Contracted, points: &[Point], a: usize, b: usize, patch: f64) -> bool {
     let Some(g) = &c.surface else { return true };
-    let (pa, pb) = (c.pieces.points[a], c.pieces.points[b]);
-    let (oa, ob) = (points[c.origin[a]], points[c.origin[b]]);
-    let limit = 1.5 * (pa - pb).norm() + std::f64::consts::FRAC_PI_2 * ((pa - oa).norm() + (pb - ob).norm()) + 2.0 * patch;
-    g.distance(g.patch_of[c.origin[a]], g.patch_of[c.origin[b]], limit).is_some()
+    let sample = |i: usize| (c.pieces.points[i], c.anchor[i]);
+    samples_along_surface(g, points, sample(a), sample(b), patch)
 }
 
-/// Steps 1–3: contraction rounds with branch tracing. `observe` sees the
-/// samples and branches after every round, with that round's `h` (for
-/// pictures and debugging).
-pub fn contract(points: &[Point], p: &L1Params, seed: u64, observe: &mut dyn FnMut(&Pieces, f64)) -> Contracted {
+/// [`along_surface`] for two samples given as (position, starting point).
+fn samples_along_surface(
+    g: &SurfaceGraph,
+    points: &[Point],
+    a: (Point, usize),
+    b: (Point, usize),
+    patch: f64,
+) -> bool {
+    let (oa, ob) = (points[a.1], points[b.1]);
+    let limit = 1.5 * (a.0 - b.0).norm()
+        + std::f64::consts::FRAC_PI_2 * ((a.0 - oa).norm() + (b.0 - ob).norm())
+        + 2.0 * patch;
+    g.distance(g.patch_of[a.1], g.patch_of[b.1], limit)
+        .is_some()
+}
+
+/// The contraction's state: samples, whether each is fixed in a branch,
+/// the branches, each sample's starting input point and support radius.
+struct State {
+    x: Vec<Point>,
+    fixed: Vec<bool>,
+    chains: Vec<Vec<usize>>,
+    origin: Vec<usize>,
+    h: Vec<f64>,
+}
+
+/// What a round needs besides the state.
+struct Context<'a> {
+    points: &'a [Point],
+    support: [Support<'a>; 1],
+    surface: Option<&'a SurfaceGraph>,
+    diag: f64,
+    dh: f64,
+    h_max: f64,
+}
+
+/// What a round did.
+struct Round {
+    found: bool,
+    stalled: bool,
+    moved: f64,
+}
+
+impl State {
+    /// One round: contract the free samples until they settle, trace
+    /// branches through those with σ ≥ `sigma`, fix them, drop redundant
+    /// samples, and (with `grow`) grow the radius of the samples that
+    /// stalled.
+    fn round(&mut self, c: &Context, p: &L1Params, first: bool, sigma: f64, grow: bool) -> Round {
+        let discs: Option<Vec<Option<PatchSet>>> = c.surface.map(|g| {
+            (0..self.x.len())
+                .into_par_iter()
+                .map(|i| {
+                    (!self.fixed[i])
+                        .then(|| g.disc(g.patch_of[self.origin[i]], p.geodesic * self.h[i]))
+                })
+                .collect()
+        });
+        let keep = |i: usize, _t: usize, j: usize| match (&discs, c.surface) {
+            (Some(d), Some(g)) => d[i].as_ref().is_none_or(|set| set.contains(g.patch_of[j])),
+            _ => true,
+        };
+        let mut moved = vec![0.0; self.x.len()];
+        for it in 0..p.iterations {
+            let step = contract_step(
+                &self.x,
+                &self.fixed,
+                &c.support,
+                &self.h,
+                p.mu,
+                first && it == 0,
+                &keep,
+            );
+            self.x = step.samples;
+            for (m, s) in moved.iter_mut().zip(&step.moves) {
+                *m += s;
+            }
+            if step.mean_move < p.settle * c.diag {
+                break;
+            }
+        }
+        // Link checks anchor every sample at its nearest input point: where it
+        // is now on the surface (its starting point may be far behind).
+        let tree = c.support[0].tree;
+        let anchor: Vec<usize> = self
+            .x
+            .par_iter()
+            .map(|x| tree.nearest(x).map_or(0, |(j, _)| j))
+            .collect();
+        let xt = PointTree::new(&self.x);
+        let (sig, dirs): (Vec<f64>, Vec<crate::Vector>) = (0..self.x.len())
+            .into_par_iter()
+            .map(|i| directionality(i, &self.x, &xt, self.h[i]))
+            .unzip();
+        let mut used = self.fixed.clone();
+        let radius: Vec<f64> = self.h.iter().map(|h| 0.5 * h).collect();
+        let trace = TraceParams { sigma, ..p.trace };
+        let valid = |a: usize, b: usize| {
+            c.surface.is_none_or(|g| {
+                samples_along_surface(
+                    g,
+                    c.points,
+                    (self.x[a], anchor[a]),
+                    (self.x[b], anchor[b]),
+                    p.patch * c.diag,
+                )
+            })
+        };
+        let traced = trace_branches(
+            &self.x,
+            &sig,
+            &dirs,
+            &mut used,
+            &radius,
+            p.trace.absorb * c.diag,
+            &trace,
+            &valid,
+        );
+        for ch in &traced.chains {
+            for &i in ch {
+                self.fixed[i] = true;
+            }
+        }
+        let found = !traced.chains.is_empty();
+        self.chains.extend(traced.chains);
+        let mut drop = redundant_samples(&self.x, &self.fixed, &self.chains, &self.h);
+        for i in traced.absorbed {
+            drop[i] = true;
+        }
+        let stalled: Vec<bool> = (0..self.x.len())
+            .map(|i| !self.fixed[i] && !drop[i] && moved[i] < 4.0 * p.settle * c.diag)
+            .collect();
+        if grow {
+            // A stalled sample's radius grows — unless it sits within its
+            // radius of a branch end: then it is junction material between
+            // branches already found (an elbow between upper arm and
+            // forearm), and a wider radius would only pull it across the
+            // holes and gaps around it.
+            let ends: Vec<Point> = self
+                .chains
+                .iter()
+                .flat_map(|ch| [ch[0], ch[ch.len() - 1]])
+                .map(|i| self.x[i])
+                .collect();
+            let et = PointTree::new(&ends);
+            for i in (0..self.x.len()).filter(|&i| stalled[i]) {
+                let near_end = et.nearest(&self.x[i]).is_some_and(|(_, d)| d < self.h[i]);
+                if !near_end {
+                    self.h[i] = (self.h[i] + c.dh).min(c.h_max);
+                }
+            }
+        }
+        self.compact(&drop);
+        Round {
+            found,
+            stalled: stalled.iter().any(|&s| s),
+            moved: moved.iter().sum(),
+        }
+    }
+
+    /// Drops the samples marked `drop`, renumbering the chains.
+    fn compact(&mut self, drop: &[bool]) {
+        let mut remap = vec![usize::MAX; self.x.len()];
+        let keep: Vec<usize> = (0..self.x.len()).filter(|&i| !drop[i]).collect();
+        for (k, &i) in keep.iter().enumerate() {
+            remap[i] = k;
+        }
+        self.x = keep.iter().map(|&i| self.x[i]).collect();
+        self.fixed = keep.iter().map(|&i| self.fixed[i]).collect();
+        self.origin = keep.iter().map(|&i| self.origin[i]).collect();
+        self.h = keep.iter().map(|&i| self.h[i]).collect();
+        for c in &mut self.chains {
+            for i in c.iter_mut() {
+                *i = remap[*i];
+            }
+        }
+    }
+
+    fn pieces(&self) -> Pieces {
+        Pieces {
+            points: self.x.clone(),
+            chains: self.chains.clone(),
+        }
+    }
+}
+
+/// Steps 1–3: contraction rounds with branch tracing, then one last round
+/// that traces the remaining samples with the lower threshold
+/// `p.final_sigma` (thick parts such as a torso settle into less clean
+/// lines). `observe` sees the samples and branches after every round with
+/// the mean support radius (for pictures and debugging).
+///
+/// Every sample has its own support radius: it grows by Δh only for the
+/// free samples that stalled in a round (still on a ring around a thick
+/// part, or settled off any branch), so thin parts keep contracting at a
+/// small radius while thick ones get a larger one.
+pub fn contract(
+    points: &[Point],
+    p: &L1Params,
+    seed: u64,
+    observe: &mut dyn FnMut(&Pieces, f64),
+) -> Contracted {
     let diag = crate::frame::diagonal(points);
     let tree = PointTree::new(points);
     let h0 = p.h0_scale * diag / (points.len() as f64).cbrt();
     let inv = inverse_density(points, &tree, h0);
-    let support = [Support {
-        points,
-        tree: &tree,
-        inv_density: &inv,
-        weight: 1.0,
-    }];
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let mut pick = rand::seq::index::sample(&mut rng, points.len(), p.samples.min(points.len())).into_vec();
-    pick.sort_unstable();
-    let mut x: Vec<Point> = pick.iter().map(|&i| points[i]).collect();
-    let mut origin: Vec<usize> = pick.clone();
-    let surface = (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, &tree, p.patch * diag, 8, 2.5));
-    let mut fixed = vec![false; x.len()];
-    let mut chains: Vec<Vec<usize>> = Vec::new();
-    // Every sample has its own support radius: it grows by Δh only for the
-    // free samples that stalled in a round (still on a ring around a thick
-    // part, or settled off any branch), so thin parts keep contracting at a
-    // small radius while thick ones get a larger one.
+    let surface =
+        (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, &tree, p.patch * diag, 8, 2.5));
     let dh = p.dh_scale * h0;
-    let h_max = h0 + dh * p.rounds as f64;
-    let mut hs = vec![h0; x.len()];
+    let ctx = Context {
+        points,
+        support: [Support {
+            points,
+            tree: &tree,
+            inv_density: &inv,
+            weight: 1.0,
+        }],
+        surface: surface.as_ref(),
+        diag,
+        dh,
+        h_max: h0 + dh * p.rounds as f64,
+    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut pick =
+        rand::seq::index::sample(&mut rng, points.len(), p.samples.min(points.len())).into_vec();
+    pick.sort_unstable();
+    let mut st = State {
+        x: pick.iter().map(|&i| points[i]).collect(),
+        fixed: vec![false; pick.len()],
+        chains: Vec::new(),
+        h: vec![h0; pick.len()],
+        origin: pick,
+    };
+    let mean_h = |st: &State| st.h.iter().sum::<f64>() / st.h.len().max(1) as f64;
     let mut rounds = 0;
     for round in 0..p.rounds {
         rounds = round + 1;
-        let discs: Option<Vec<Option<PatchSet>>> = surface.as_ref().map(|g| {
-            (0..x.len())
-                .into_par_iter()
-                .map(|i| (!fixed[i]).then(|| g.disc(g.patch_of[origin[i]], p.geodesic * hs[i])))
-                .collect()
-        });
-        let keep = |i: usize, _t: usize, j: usize| match (&discs, &surface) {
-            (Some(d), Some(g)) => d[i].as_ref().is_none_or(|set| set.contains(g.patch_of[j])),
-            _ => true,
-        };
-        let mut moved = vec![0.0; x.len()];
-        for it in 0..p.iterations {
-            let step = contract_step(&x, &fixed, &support, &hs, p.mu, round == 0 && it == 0, &keep);
-            x = step.samples;
-            for (m, s) in moved.iter_mut().zip(&step.moves) {
-                *m += s;
-            }
-            if step.mean_move < p.settle * diag {
-                break;
-            }
-        }
-        let xt = PointTree::new(&x);
-        let (sigma, dirs): (Vec<f64>, Vec<crate::Vector>) =
-            (0..x.len()).map(|i| directionality(i, &x, &xt, hs[i])).unzip();
-        let mut used = fixed.clone();
-        let radius: Vec<f64> = hs.iter().map(|h| 0.5 * h).collect();
-        let traced = trace_branches(&x, &sigma, &dirs, &mut used, &radius, p.trace.absorb * diag, &p.trace);
-        for c in &traced.chains {
-            for &i in c {
-                fixed[i] = true;
-            }
-        }
-        let found = !traced.chains.is_empty();
-        chains.extend(traced.chains);
-        // Free samples lying on a branch are redundant.
-        let mut redundant = redundant_samples(&x, &fixed, &chains, &hs);
-        for i in traced.absorbed {
-            redundant[i] = true;
-        }
-        let stalled = |i: usize| !fixed[i] && moved[i] < 4.0 * p.settle * diag;
-        let any_stalled = (0..x.len()).any(stalled);
-        for i in 0..x.len() {
-            if stalled(i) {
-                hs[i] = (hs[i] + dh).min(h_max);
-            }
-        }
-        let total_move: f64 = moved.iter().sum();
-        let (nx, nfixed, nchains, norigin, nh) = compact(&x, &fixed, &chains, &origin, &hs, &redundant);
-        x = nx;
-        fixed = nfixed;
-        chains = nchains;
-        origin = norigin;
-        hs = nh;
-        let hmean = hs.iter().sum::<f64>() / hs.len().max(1) as f64;
-        tracing::trace!(round, hmean, samples = x.len(), branches = chains.len(), total_move, "l1 round");
-        observe(
-            &Pieces {
-                points: x.clone(),
-                chains: chains.clone(),
-            },
-            hmean,
+        let r = st.round(&ctx, p, round == 0, p.trace.sigma, true);
+        tracing::trace!(
+            round,
+            h = mean_h(&st),
+            samples = st.x.len(),
+            branches = st.chains.len(),
+            "l1 round"
         );
-        if fixed.iter().all(|&f| f) || (!found && !any_stalled && total_move < p.settle * diag) {
+        observe(&st.pieces(), mean_h(&st));
+        if st.fixed.iter().all(|&f| f) || (!r.found && !r.stalled && r.moved < p.settle * diag) {
             break;
         }
     }
-    let h = hs.iter().copied().fold(h0, f64::max);
+    if st.fixed.iter().any(|&f| !f) {
+        st.round(&ctx, p, false, p.final_sigma, false);
+        observe(&st.pieces(), mean_h(&st));
+    }
+    let h = st.h.iter().copied().fold(h0, f64::max);
     Contracted {
-        pieces: Pieces { points: x, chains },
+        pieces: st.pieces(),
         h,
         rounds,
-        origin,
+        anchor: st
+            .x
+            .iter()
+            .map(|x| tree.nearest(x).map_or(0, |(j, _)| j))
+            .collect(),
         surface,
     }
 }
@@ -245,23 +433,6 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
     (0..x.len())
         .map(|i| !fixed[i] && t.nearest(&x[i]).is_some_and(|(_, d)| d < 0.25 * h[i]))
         .collect()
-}
-
-type Compacted = (Vec<Point>, Vec<bool>, Vec<Vec<usize>>, Vec<usize>, Vec<f64>);
-
-/// Drops the samples marked `drop`, renumbering chains.
-fn compact(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], origin: &[usize], h: &[f64], drop: &[bool]) -> Compacted {
-    let mut remap = vec![usize::MAX; x.len()];
-    let (mut nx, mut nf, mut no, mut nh) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for i in (0..x.len()).filter(|&i| !drop[i]) {
-        remap[i] = nx.len();
-        nx.push(x[i]);
-        nf.push(fixed[i]);
-        no.push(origin[i]);
-        nh.push(h[i]);
-    }
-    let nc = chains.iter().map(|c| c.iter().map(|&i| remap[i]).collect()).collect();
-    (nx, nf, nc, no, nh)
 }
 
 /// Step 4's clean-up: prune spurs, smooth, resample.
@@ -298,7 +469,11 @@ mod tests {
     fn cylinder_is_one_chain_on_the_axis() {
         let s = l1_medial_skeleton(&cylinder(8000), &L1Params::default(), 3);
         let t = s.topology();
-        assert_eq!((t.components, t.loops, t.endpoints, t.junctions), (1, 0, 2, 0), "{t:?}");
+        assert_eq!(
+            (t.components, t.loops, t.endpoints, t.junctions),
+            (1, 0, 2, 0),
+            "{t:?}"
+        );
         for n in &s.nodes {
             assert!(n.y.hypot(n.z) < 0.02, "off axis: {n}");
         }

@@ -63,7 +63,13 @@ pub struct Support<'a> {
 ///
 /// `keep(t, j)` says whether point `j` of cloud `t` may attract this sample
 /// (a geodesic neighbourhood, for instance); `|_, _| true` keeps all.
-pub fn attraction(x: &Point, supports: &[Support], h: f64, mean: bool, keep: impl Fn(usize, usize) -> bool) -> Option<Point> {
+pub fn attraction(
+    x: &Point,
+    supports: &[Support],
+    h: f64,
+    mean: bool,
+    keep: impl Fn(usize, usize) -> bool,
+) -> Option<Point> {
     let mut acc = Vector::zeros();
     let mut wsum = 0.0;
     let eps = 1e-9 * h;
@@ -221,7 +227,8 @@ pub fn contract_step(
             if fixed[i] {
                 return (samples[i], sigma, dir);
             }
-            let a = attraction(&samples[i], supports, h, mean, |t, j| keep(i, t, j)).unwrap_or(samples[i]);
+            let a = attraction(&samples[i], supports, h, mean, |t, j| keep(i, t, j))
+                .unwrap_or(samples[i]);
             let r = along_branch(repulsion(i, samples, &tree, h), sigma, &dir);
             (a + r * (mu * sigma), sigma, dir)
         })
@@ -229,7 +236,13 @@ pub fn contract_step(
     let moves: Vec<f64> = out
         .iter()
         .enumerate()
-        .map(|(i, o)| if fixed[i] { 0.0 } else { (o.0 - samples[i]).norm() })
+        .map(|(i, o)| {
+            if fixed[i] {
+                0.0
+            } else {
+                (o.0 - samples[i]).norm()
+            }
+        })
         .collect();
     let max_move = moves.iter().copied().fold(0.0, f64::max);
     let free = fixed.iter().filter(|&&f| !f).count();
@@ -302,7 +315,16 @@ mod tests {
         let mut x: Vec<Point> = pts.iter().step_by(30).copied().collect();
         let fixed = vec![false; x.len()];
         for it in 0..15 {
-            x = contract_step(&x, &fixed, &sup, &vec![h; x.len()], 0.35, it == 0, &|_, _, _| true).samples;
+            x = contract_step(
+                &x,
+                &fixed,
+                &sup,
+                &vec![h; x.len()],
+                0.35,
+                it == 0,
+                &|_, _, _| true,
+            )
+            .samples;
         }
         let off = x
             .iter()

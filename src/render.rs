@@ -88,7 +88,8 @@ fn draw<DB: DrawingBackend>(
         for (k, d) in s.degrees().into_iter().enumerate() {
             let style = match d {
                 0 => {
-                    area.draw(&Circle::new(px(&s.nodes[k]), 1, BLACK.filled())).map_err(e)?;
+                    area.draw(&Circle::new(px(&s.nodes[k]), 1, BLACK.filled()))
+                        .map_err(e)?;
                     continue;
                 }
                 1 => ENDPOINT.filled(),
