@@ -80,8 +80,8 @@ pub fn connect(p: &Pieces, link_radius: f64, close_radius: f64, opts: &Loops) ->
 /// within `radius`) to a sample that the graph reaches only the long way
 /// round — more than `max(4 × the link, min_cycle)` — is added when the
 /// cycle it closes passes `hole(cycle)` (it goes round a hole of the shape
-/// rather than through solid). Links are tried shortest first, a few per
-/// chain end.
+/// rather than through solid). Links are tried shortest first; at most
+/// three cycles are tested per chain end.
 fn close_loops(
     p: &Pieces,
     tree: &PointTree,
@@ -106,15 +106,18 @@ fn close_loops(
             }
         });
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        for &(d2, j) in near.iter().take(6) {
-            let adj = adjacency(n, edges);
-            if adj[e].contains(&j) || !(opts.valid)(e, j) {
-                continue;
-            }
+        let adj = adjacency(n, edges);
+        let mut tried = 0;
+        for &(d2, j) in &near {
             let gap = d2.sqrt();
-            if graph_distance(&p.points, &adj, e, j, (4.0 * gap).max(opts.min_cycle)).is_some() {
+            let limit = (4.0 * gap).max(opts.min_cycle);
+            if adj[e].contains(&j)
+                || graph_distance(&p.points, &adj, e, j, limit).is_some()
+                || !(opts.valid)(e, j)
+            {
                 continue;
             }
+            tried += 1;
             let Some(cycle) = shortest_path(&p.points, &adj, e, j) else {
                 continue;
             };
@@ -122,46 +125,61 @@ fn close_loops(
                 edges.push([e, j]);
                 break;
             }
+            if tried == 3 {
+                break;
+            }
         }
     }
 }
 
 /// Whether a cycle of skeleton points goes round a hole of the sampled
-/// shape: from the cycle's centroid, rays in 26 directions are marched in
-/// steps of `eps` up to `reach` (input units); a ray that never comes
-/// within `eps` of a surface point escapes. A hole lets rays out on both
-/// sides (two escaping rays at more than 120° apart); a cycle through solid
-/// lets none out, and one through an open scan's missing back side only
-/// one way.
+/// shape: its centroid is [`outside`] the shape.
 pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> bool {
     if cycle.len() < 3 {
         return false;
     }
     let c = Point::from(cycle.iter().map(|p| p.coords).sum::<crate::Vector>() / cycle.len() as f64);
-    if surface.nearest(&c).is_none_or(|(_, d)| d < 2.0 * eps) {
+    outside(surface, &c, eps, reach)
+}
+
+/// Whether point `c` lies outside the sampled shape, in a hole or gap that
+/// the shape surrounds: rays are marched from `c` in steps of `eps` up to
+/// `reach` (input units) along the 13 axis and diagonal lines; a ray that
+/// never comes within `eps` of a surface point escapes, and `c` is outside
+/// when both rays of one line escape. Inside solid no ray escapes; inside
+/// an open scan (missing back side) rays escape one way only. A point on
+/// the surface (within `2 eps`) is not outside.
+pub fn outside(surface: &PointTree, c: &Point, eps: f64, reach: f64) -> bool {
+    if surface.nearest(c).is_none_or(|(_, d)| d < 2.0 * eps) {
         return false;
     }
-    let mut open: Vec<crate::Vector> = Vec::new();
-    for dx in -1i32..=1 {
-        for dy in -1i32..=1 {
-            for dz in -1i32..=1 {
-                if dx == 0 && dy == 0 && dz == 0 {
-                    continue;
-                }
-                let d = crate::Vector::new(dx as f64, dy as f64, dz as f64).normalize();
-                let steps = (reach / eps).ceil() as usize;
-                let hit = (1..=steps).any(|k| {
-                    surface
-                        .nearest(&(c + d * (k as f64 * eps)))
-                        .is_some_and(|(_, r)| r < eps)
-                });
-                if !hit {
-                    open.push(d);
-                }
-            }
-        }
-    }
-    open.iter().any(|a| open.iter().any(|b| a.dot(b) < -0.5))
+    let steps = (reach / eps).ceil() as usize;
+    let escapes = |d: &crate::Vector| {
+        (1..=steps).all(|k| {
+            surface
+                .nearest(&(c + d * (k as f64 * eps)))
+                .is_none_or(|(_, r)| r >= eps)
+        })
+    };
+    let lines = [
+        (1, 0, 0),
+        (0, 1, 0),
+        (0, 0, 1),
+        (1, 1, 0),
+        (1, -1, 0),
+        (1, 0, 1),
+        (1, 0, -1),
+        (0, 1, 1),
+        (0, 1, -1),
+        (1, 1, 1),
+        (1, 1, -1),
+        (1, -1, 1),
+        (1, -1, -1),
+    ];
+    lines.iter().any(|&(x, y, z)| {
+        let d = crate::Vector::new(x as f64, y as f64, z as f64).normalize();
+        escapes(&d) && escapes(&-d)
+    })
 }
 
 /// What [`connect`] needs to know to accept a link or a loop.

@@ -184,8 +184,12 @@ struct Context<'a> {
     support: [Support<'a>; 1],
     surface: Option<&'a SurfaceGraph>,
     diag: f64,
+    h0: f64,
     dh: f64,
     h_max: f64,
+    /// Ray step and reach of the outside test.
+    eps: f64,
+    reach: f64,
 }
 
 /// What a round did.
@@ -233,9 +237,22 @@ impl State {
                 break;
             }
         }
+        // A sample whose radius has grown can be pulled off the shape, into
+        // a hole or a gap that its support surrounds: such samples go.
+        let tree = c.support[0].tree;
+        let outside: Vec<bool> = (0..self.x.len())
+            .into_par_iter()
+            .map(|i| {
+                !self.fixed[i]
+                    && self.h[i] > 1.5 * c.h0
+                    && crate::bridge::outside(tree, &self.x[i], c.eps, c.reach)
+            })
+            .collect();
+        if outside.iter().any(|&o| o) {
+            self.compact(&outside);
+        }
         // Link checks anchor every sample at its nearest input point: where it
         // is now on the surface (its starting point may be far behind).
-        let tree = c.support[0].tree;
         let anchor: Vec<usize> = self
             .x
             .par_iter()
@@ -285,23 +302,8 @@ impl State {
             .map(|i| !self.fixed[i] && !drop[i] && moved[i] < 4.0 * p.settle * c.diag)
             .collect();
         if grow {
-            // A stalled sample's radius grows — unless it sits within its
-            // radius of a branch end: then it is junction material between
-            // branches already found (an elbow between upper arm and
-            // forearm), and a wider radius would only pull it across the
-            // holes and gaps around it.
-            let ends: Vec<Point> = self
-                .chains
-                .iter()
-                .flat_map(|ch| [ch[0], ch[ch.len() - 1]])
-                .map(|i| self.x[i])
-                .collect();
-            let et = PointTree::new(&ends);
-            for i in (0..self.x.len()).filter(|&i| stalled[i]) {
-                let near_end = et.nearest(&self.x[i]).is_some_and(|(_, d)| d < self.h[i]);
-                if !near_end {
-                    self.h[i] = (self.h[i] + c.dh).min(c.h_max);
-                }
+            for (h, _) in self.h.iter_mut().zip(&stalled).filter(|(_, &s)| s) {
+                *h = (*h + c.dh).min(c.h_max);
             }
         }
         self.compact(&drop);
@@ -371,8 +373,14 @@ pub fn contract(
         }],
         surface: surface.as_ref(),
         diag,
+        h0,
         dh,
         h_max: h0 + dh * p.rounds as f64,
+        eps: surface
+            .as_ref()
+            .map_or(0.01 * diag, |g| 1.5 * g.spacing)
+            .max(1e-9 * diag),
+        reach: 0.3 * diag,
     };
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let mut pick =
