@@ -181,7 +181,8 @@ struct State {
 /// What a round needs besides the state.
 struct Context<'a> {
     points: &'a [Point],
-    support: [Support<'a>; 1],
+    levels: &'a [Level],
+    supports: Vec<Vec<Support<'a>>>,
     surface: Option<&'a SurfaceGraph>,
     diag: f64,
     h0: f64,
@@ -190,6 +191,54 @@ struct Context<'a> {
     /// Ray step and reach of the outside test.
     eps: f64,
     reach: f64,
+}
+
+impl Context<'_> {
+    /// The coarsest sampling level whose neighbour count at radius `h` is
+    /// still about that of the full input at `h0`.
+    fn level_for(&self, h: f64) -> usize {
+        let k = (h / self.h0).log2().floor().max(0.0) as usize;
+        k.min(self.levels.len() - 1)
+    }
+}
+
+/// The input at one sampling level: every `4^k`-th point of a fixed random
+/// order, with its tree, inverse densities and indices into the input.
+struct Level {
+    points: Vec<Point>,
+    tree: PointTree,
+    inv_density: Vec<f64>,
+    index: Vec<usize>,
+}
+
+/// Nested random subsamplings of `points`, each a quarter of the one
+/// before, down to about 500 points; level `k`'s densities use radius
+/// `2^k h0`.
+fn levels(points: &[Point], h0: f64, seed: u64) -> Vec<Level> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed ^ 0x5eed_1e7e1);
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    rand::seq::SliceRandom::shuffle(&mut order[..], &mut rng);
+    let mut out = Vec::new();
+    let mut n = points.len();
+    let mut k = 0;
+    loop {
+        let mut index: Vec<usize> = if k == 0 { (0..points.len()).collect() } else { order[..n].to_vec() };
+        index.sort_unstable();
+        let pts: Vec<Point> = index.iter().map(|&i| points[i]).collect();
+        let tree = PointTree::new(&pts);
+        let inv_density = inverse_density(&pts, &tree, h0 * (1u64 << k) as f64);
+        out.push(Level {
+            points: pts,
+            tree,
+            inv_density,
+            index,
+        });
+        n /= 4;
+        k += 1;
+        if n < 500 || k > 6 {
+            return out;
+        }
+    }
 }
 
 /// What a round did.
@@ -214,8 +263,11 @@ impl State {
                 })
                 .collect()
         });
+        let level: Vec<usize> = self.h.iter().map(|&h| c.level_for(h)).collect();
         let keep = |i: usize, _t: usize, j: usize| match (&discs, c.surface) {
-            (Some(d), Some(g)) => d[i].as_ref().is_none_or(|set| set.contains(g.patch_of[j])),
+            (Some(d), Some(g)) => d[i]
+                .as_ref()
+                .is_none_or(|set| set.contains(g.patch_of[c.levels[level[i]].index[j]])),
             _ => true,
         };
         let mut moved = vec![0.0; self.x.len()];
@@ -223,7 +275,8 @@ impl State {
             let step = contract_step(
                 &self.x,
                 &self.fixed,
-                &c.support,
+                &c.supports,
+                &level,
                 &self.h,
                 p.mu,
                 first && it == 0,
@@ -239,7 +292,7 @@ impl State {
         }
         // A sample whose radius has grown can be pulled off the shape, into
         // a hole or a gap that its support surrounds: such samples go.
-        let tree = c.support[0].tree;
+        let tree = &c.levels[0].tree;
         let outside: Vec<bool> = (0..self.x.len())
             .into_par_iter()
             .map(|i| {
@@ -357,20 +410,26 @@ pub fn contract(
     observe: &mut dyn FnMut(&Pieces, f64),
 ) -> Contracted {
     let diag = crate::frame::diagonal(points);
-    let tree = PointTree::new(points);
     let h0 = p.h0_scale * diag / (points.len() as f64).cbrt();
-    let inv = inverse_density(points, &tree, h0);
+    let levels = levels(points, h0, seed);
+    let tree = &levels[0].tree;
     let surface =
-        (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, &tree, p.patch * diag, 8, 2.5));
+        (p.geodesic > 0.0).then(|| SurfaceGraph::new(points, tree, p.patch * diag, 8, 2.5));
     let dh = p.dh_scale * h0;
     let ctx = Context {
         points,
-        support: [Support {
-            points,
-            tree: &tree,
-            inv_density: &inv,
-            weight: 1.0,
-        }],
+        levels: &levels,
+        supports: levels
+            .iter()
+            .map(|l| {
+                vec![Support {
+                    points: &l.points,
+                    tree: &l.tree,
+                    inv_density: &l.inv_density,
+                    weight: 1.0,
+                }]
+            })
+            .collect(),
         surface: surface.as_ref(),
         diag,
         h0,

@@ -204,15 +204,19 @@ pub struct Step {
 
 /// One fixed-point step of eq. (1)/(2): moves every sample not marked
 /// `fixed` by attraction to `supports` plus `mu`·σ_i-scaled repulsion from
-/// all samples (fixed ones included), sample `i` at its own radius `h[i]`. `mean` selects
-/// the θ-weighted mean for the attraction (first step). `keep(i, t, j)`
-/// says whether point `j` of cloud `t` may attract sample `i`.
+/// all samples (fixed ones included), sample `i` at its own radius `h[i]`
+/// and attracted by the clouds `levels[level[i]]` (the same input at
+/// coarser samplings, so that a wide radius does not mean thousands of
+/// neighbours). `mean` selects the θ-weighted mean for the attraction
+/// (first step). `keep(i, t, j)` says whether point `j` of cloud `t` (of
+/// the sample's level) may attract sample `i`.
 /// Deterministic: every sample's sums run in the k-d tree's fixed order,
 /// whatever the thread count.
 pub fn contract_step(
     samples: &[Point],
     fixed: &[bool],
-    supports: &[Support],
+    levels: &[Vec<Support>],
+    level: &[usize],
     h: &[f64],
     mu: f64,
     mean: bool,
@@ -227,7 +231,7 @@ pub fn contract_step(
             if fixed[i] {
                 return (samples[i], sigma, dir);
             }
-            let a = attraction(&samples[i], supports, h, mean, |t, j| keep(i, t, j))
+            let a = attraction(&samples[i], &levels[level[i]], h, mean, |t, j| keep(i, t, j))
                 .unwrap_or(samples[i]);
             let r = along_branch(repulsion(i, samples, &tree, h), sigma, &dir);
             (a + r * (mu * sigma), sigma, dir)
@@ -318,7 +322,8 @@ mod tests {
             x = contract_step(
                 &x,
                 &fixed,
-                &sup,
+                &[sup.to_vec()],
+                &vec![0; x.len()],
                 &vec![h; x.len()],
                 0.35,
                 it == 0,
