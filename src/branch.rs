@@ -42,27 +42,44 @@ pub struct Traced {
     pub absorbed: Vec<usize>,
 }
 
+/// Contracted samples as tracing sees them.
+#[derive(Clone, Copy)]
+pub struct Directional<'a> {
+    /// Sample positions.
+    pub samples: &'a [Point],
+    /// Directionality σ of each sample.
+    pub sigma: &'a [f64],
+    /// Principal direction of each sample (unit).
+    pub direction: &'a [Vector],
+    /// How far a chain may step from each sample (input units).
+    pub radius: &'a [f64],
+}
+
 /// Traces branches through the samples not yet `used`: seeds are the
 /// candidates (σ ≥ `p.sigma`) in order of decreasing σ; from a seed the
 /// chain grows both ways along the principal direction. At each chain
 /// sample every free sample within `absorb` (input units) is absorbed, and
-/// so is every free sample beside it — within `lateral` of the chain's line
-/// and no more than `absorb` along it — so one branch is traced once, not
-/// as parallel chains; then
-/// the chain steps to the nearest candidate within `radius` inside the
-/// cone of `p.max_angle_deg`, its direction following the chain. Chains
-/// shorter than `p.min_len` are dropped (and absorb nothing). Marks the
-/// samples it takes or absorbs in `used`.
+/// so is every free sample beside it — within half the sample's `radius`
+/// of the chain's line and no more than `absorb` along it — so one branch
+/// is traced once, not as parallel chains; then the chain steps to the
+/// nearest candidate within `radius` inside the cone of
+/// `p.max_angle_deg`, its direction following the chain; a step must pass
+/// `valid(from, to)` (for instance: the two samples are close along the
+/// surface). Chains shorter than `p.min_len` are dropped (and absorb
+/// nothing). Marks the samples it takes or absorbs in `used`.
 pub fn trace_branches(
-    samples: &[Point],
-    sigma: &[f64],
-    direction: &[Vector],
+    d: &Directional,
     used: &mut [bool],
-    radius: &[f64],
     absorb: f64,
     p: &TraceParams,
     valid: &dyn Fn(usize, usize) -> bool,
 ) -> Traced {
+    let Directional {
+        samples,
+        sigma,
+        direction,
+        radius,
+    } = *d;
     let tree = PointTree::new(samples);
     let cos_max = p.max_angle_deg.to_radians().cos();
     let mut seeds: Vec<usize> = (0..samples.len())
@@ -197,16 +214,14 @@ mod tests {
             .collect();
         let n = pts.len();
         let mut used = vec![false; n];
-        let t = trace_branches(
-            &pts,
-            &vec![0.99; n],
-            &vec![Vector::x(); n],
-            &mut used,
-            &vec![0.04; n],
-            0.02,
-            &TraceParams::default(),
-            &|_, _| true,
-        );
+        let (sigma, dirs, radius) = (vec![0.99; n], vec![Vector::x(); n], vec![0.04; n]);
+        let d = Directional {
+            samples: &pts,
+            sigma: &sigma,
+            direction: &dirs,
+            radius: &radius,
+        };
+        let t = trace_branches(&d, &mut used, 0.02, &TraceParams::default(), &|_, _| true);
         assert_eq!(
             t.chains.len(),
             1,
@@ -232,16 +247,14 @@ mod tests {
         dirs.extend(vec![Vector::y(); 10]);
         let sigma = vec![0.99; n];
         let mut used = vec![false; n];
-        let t = trace_branches(
-            &pts,
-            &sigma,
-            &dirs,
-            &mut used,
-            &vec![0.25; n],
-            0.01,
-            &TraceParams::default(),
-            &|_, _| true,
-        );
+        let radius = vec![0.25; n];
+        let d = Directional {
+            samples: &pts,
+            sigma: &sigma,
+            direction: &dirs,
+            radius: &radius,
+        };
+        let t = trace_branches(&d, &mut used, 0.01, &TraceParams::default(), &|_, _| true);
         let b = &t.chains;
         assert_eq!(b.len(), 2);
         assert_eq!(b[0].len() + b[1].len(), 30);

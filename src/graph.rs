@@ -8,6 +8,17 @@ use crate::Point;
 /// isolated and the degree-2 structure stays as it is. A component that is a
 /// single chain is never removed.
 pub fn prune_spurs(s: &Skeleton, min_length: f64) -> Skeleton {
+    prune_spurs_beyond(s, min_length, |_| 0.0)
+}
+
+/// [`prune_spurs`] where a spur must reach `min_length` beyond
+/// `allowance(junction)` — for instance the radius of the part the junction
+/// sits in: a spur that does not leave a thick body is a bump, not a limb.
+pub fn prune_spurs_beyond(
+    s: &Skeleton,
+    min_length: f64,
+    allowance: impl Fn(usize) -> f64,
+) -> Skeleton {
     let deg = s.degrees();
     let mut drop_node = vec![false; s.len()];
     let mut drop_edge = std::collections::HashSet::new();
@@ -22,7 +33,8 @@ pub fn prune_spurs(s: &Skeleton, min_length: f64) -> Skeleton {
             .windows(2)
             .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
             .sum();
-        if len >= min_length {
+        let junction = if deg[first] >= 3 { first } else { last };
+        if len >= min_length + allowance(junction) {
             continue;
         }
         for w in b.windows(2) {

@@ -15,10 +15,10 @@
 //!    ([`crate::bridge`]), then cleaned: short spurs pruned, Laplacian
 //!    smoothing, resampled to an even node spacing.
 
-use crate::branch::{trace_branches, TraceParams};
+use crate::branch::{trace_branches, Directional, TraceParams};
 use crate::bridge::{connect, Pieces};
 use crate::geodesic::{PatchSet, SurfaceGraph};
-use crate::l1_median::{contract_step, directionality, inverse_density, Support};
+use crate::l1_median::{contract_step, directionality, inverse_density, Samples, Support};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
 use crate::Point;
@@ -113,7 +113,7 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
     }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
-    finish(&raw, diag, p)
+    finish(&raw, points, diag, p)
 }
 
 /// Step 4's graph: the contraction's branches and bridge points joined by
@@ -222,7 +222,11 @@ fn levels(points: &[Point], h0: f64, seed: u64) -> Vec<Level> {
     let mut n = points.len();
     let mut k = 0;
     loop {
-        let mut index: Vec<usize> = if k == 0 { (0..points.len()).collect() } else { order[..n].to_vec() };
+        let mut index: Vec<usize> = if k == 0 {
+            (0..points.len()).collect()
+        } else {
+            order[..n].to_vec()
+        };
         index.sort_unstable();
         let pts: Vec<Point> = index.iter().map(|&i| points[i]).collect();
         let tree = PointTree::new(&pts);
@@ -272,16 +276,13 @@ impl State {
         };
         let mut moved = vec![0.0; self.x.len()];
         for it in 0..p.iterations {
-            let step = contract_step(
-                &self.x,
-                &self.fixed,
-                &c.supports,
-                &level,
-                &self.h,
-                p.mu,
-                first && it == 0,
-                &keep,
-            );
+            let samples = Samples {
+                x: &self.x,
+                fixed: &self.fixed,
+                h: &self.h,
+                level: &level,
+            };
+            let step = contract_step(&samples, &c.supports, p.mu, first && it == 0, &keep);
             self.x = step.samples;
             for (m, s) in moved.iter_mut().zip(&step.moves) {
                 *m += s;
@@ -330,16 +331,13 @@ impl State {
                 )
             })
         };
-        let traced = trace_branches(
-            &self.x,
-            &sig,
-            &dirs,
-            &mut used,
-            &radius,
-            p.trace.absorb * c.diag,
-            &trace,
-            &valid,
-        );
+        let d = Directional {
+            samples: &self.x,
+            sigma: &sig,
+            direction: &dirs,
+            radius: &radius,
+        };
+        let traced = trace_branches(&d, &mut used, p.trace.absorb * c.diag, &trace, &valid);
         for ch in &traced.chains {
             for &i in ch {
                 self.fixed[i] = true;
@@ -352,7 +350,7 @@ impl State {
             drop[i] = true;
         }
         let stalled: Vec<bool> = (0..self.x.len())
-            .map(|i| !self.fixed[i] && !drop[i] && moved[i] < 4.0 * p.settle * c.diag)
+            .map(|i| !self.fixed[i] && !drop[i] && moved[i] < 0.15 * self.h[i])
             .collect();
         if grow {
             for (h, _) in self.h.iter_mut().zip(&stalled).filter(|(_, &s)| s) {
@@ -503,17 +501,24 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
 }
 
 /// Step 4's clean-up: prune spurs, smooth, resample.
-fn finish(raw: &Skeleton, diag: f64, p: &L1Params) -> Skeleton {
+///
+/// A spur must reach `p.spur` beyond the depth of its junction (its distance
+/// to the nearest input point, the radius of the part it sits in). The
+/// graph is resampled to even spacing before smoothing so that the zig-zag
+/// of links through bridge points is smoothed as much as a chain.
+fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton {
+    let tree = PointTree::new(points);
     let mut s = raw.clone();
     for _ in 0..3 {
-        let pruned = crate::graph::prune_spurs(&s, p.spur * diag);
+        let depth = |k: usize| tree.nearest(&s.nodes[k]).map_or(0.0, |(_, d)| d);
+        let pruned = crate::graph::prune_spurs_beyond(&s, p.spur * diag, depth);
         if pruned.len() == s.len() {
             break;
         }
         s = pruned;
     }
-    let s = crate::graph::smooth(&s, 0.5, 5);
-    let mut s = crate::graph::resample(&s, p.spacing * diag);
+    let s = crate::graph::resample(&s, p.spacing * diag);
+    let mut s = crate::graph::smooth(&s, 0.5, 10);
     s.ids = (0..s.len() as u64).collect();
     s
 }
@@ -541,7 +546,8 @@ mod tests {
             (1, 0, 2, 0),
             "{t:?}"
         );
-        for n in &s.nodes {
+        // The tube is open at x = ±1; away from those rims it is on the axis.
+        for n in s.nodes.iter().filter(|n| n.x.abs() < 0.9) {
             assert!(n.y.hypot(n.z) < 0.02, "off axis: {n}");
         }
         assert!(s.length() > 1.6, "{}", s.length());

@@ -202,8 +202,21 @@ pub struct Step {
     pub moves: Vec<f64>,
 }
 
+/// The samples a contraction step moves.
+#[derive(Clone, Copy)]
+pub struct Samples<'a> {
+    /// Positions `x_i`.
+    pub x: &'a [Point],
+    /// Samples that no longer move (fixed in a branch).
+    pub fixed: &'a [bool],
+    /// Support radius of each sample (input units).
+    pub h: &'a [f64],
+    /// Which sampling level of the input attracts each sample.
+    pub level: &'a [usize],
+}
+
 /// One fixed-point step of eq. (1)/(2): moves every sample not marked
-/// `fixed` by attraction to `supports` plus `mu`·σ_i-scaled repulsion from
+/// `fixed` by attraction to the input plus `mu`·σ_i-scaled repulsion from
 /// all samples (fixed ones included), sample `i` at its own radius `h[i]`
 /// and attracted by the clouds `levels[level[i]]` (the same input at
 /// coarser samplings, so that a wide radius does not mean thousands of
@@ -213,15 +226,18 @@ pub struct Step {
 /// Deterministic: every sample's sums run in the k-d tree's fixed order,
 /// whatever the thread count.
 pub fn contract_step(
-    samples: &[Point],
-    fixed: &[bool],
+    s: &Samples,
     levels: &[Vec<Support>],
-    level: &[usize],
-    h: &[f64],
     mu: f64,
     mean: bool,
     keep: &(dyn Fn(usize, usize, usize) -> bool + Sync),
 ) -> Step {
+    let Samples {
+        x: samples,
+        fixed,
+        h,
+        level,
+    } = *s;
     let tree = PointTree::new(samples);
     let out: Vec<(Point, f64, Vector)> = (0..samples.len())
         .into_par_iter()
@@ -231,8 +247,10 @@ pub fn contract_step(
             if fixed[i] {
                 return (samples[i], sigma, dir);
             }
-            let a = attraction(&samples[i], &levels[level[i]], h, mean, |t, j| keep(i, t, j))
-                .unwrap_or(samples[i]);
+            let a = attraction(&samples[i], &levels[level[i]], h, mean, |t, j| {
+                keep(i, t, j)
+            })
+            .unwrap_or(samples[i]);
             let r = along_branch(repulsion(i, samples, &tree, h), sigma, &dir);
             (a + r * (mu * sigma), sigma, dir)
         })
@@ -319,17 +337,14 @@ mod tests {
         let mut x: Vec<Point> = pts.iter().step_by(30).copied().collect();
         let fixed = vec![false; x.len()];
         for it in 0..15 {
-            x = contract_step(
-                &x,
-                &fixed,
-                &[sup.to_vec()],
-                &vec![0; x.len()],
-                &vec![h; x.len()],
-                0.35,
-                it == 0,
-                &|_, _, _| true,
-            )
-            .samples;
+            let (hs, level) = (vec![h; x.len()], vec![0; x.len()]);
+            let s = Samples {
+                x: &x,
+                fixed: &fixed,
+                h: &hs,
+                level: &level,
+            };
+            x = contract_step(&s, &[sup.to_vec()], 0.35, it == 0, &|_, _, _| true).samples;
         }
         let off = x
             .iter()
