@@ -102,7 +102,7 @@ struct RenderArgs {
     #[arg(long, value_enum, default_value = "final")]
     stage: crate::event::Stage,
     /// Extractor used when no --events is given.
-    #[arg(long, value_enum, default_value = "baseline")]
+    #[arg(long, value_enum, default_value = "independent")]
     mode: Mode,
     /// Seed of every random choice.
     #[arg(long, default_value_t = 1)]
@@ -119,9 +119,11 @@ struct RunArgs {
     /// separated XYZ frames on stdin.
     #[arg(required = true)]
     inputs: Vec<String>,
-    /// Extractor. `baseline`: per-frame L1-median contraction + minimum
-    /// spanning tree + spur pruning, no temporal coherence.
-    #[arg(long, value_enum, default_value = "baseline")]
+    /// Extractor: `initial` (spatio-temporal initial skeletons live, key
+    /// frames complete), `independent` (complete L1-medial skeleton of
+    /// every frame alone), `baseline` (per-frame L1-median contraction +
+    /// minimum spanning tree + spur pruning, no temporal coherence).
+    #[arg(long, value_enum, default_value = "initial")]
     mode: Mode,
     /// Also write one skeleton file per frame into this directory.
     #[arg(long)]
@@ -135,6 +137,28 @@ struct RunArgs {
     /// Temporal window radius r (frame s sees frames s-r..s+r).
     #[arg(long, default_value_t = 2)]
     window: usize,
+    /// A key frame every N frames (0: only --keys, user skeletons and the
+    /// last frame).
+    #[arg(long, default_value_t = 30)]
+    key_every: usize,
+    /// Frames that are key frames, e.g. `--keys 0,45,90`.
+    #[arg(long, value_delimiter = ',')]
+    keys: Vec<usize>,
+    /// A user-corrected key skeleton: `FRAME=FILE` (PLY with vertex and
+    /// edge elements, OBJ with l lines, or JSON); repeatable.
+    #[arg(long, value_name = "FRAME=FILE")]
+    key_skeleton: Vec<String>,
+    /// Also write the initial skeletons as `stage:"initial"` events.
+    #[arg(long)]
+    emit_initial: bool,
+    /// Start each frame's spatio-temporal contraction cold instead of from
+    /// the previous frame's samples.
+    #[arg(long)]
+    no_warm_start: bool,
+    /// Print each stage's mean time per frame, the latency and the peak
+    /// memory on stderr at the end.
+    #[arg(long)]
+    stats: bool,
     /// Largest vertex count a frame may declare.
     #[arg(long, default_value_t = ReadLimits::default().max_points)]
     max_points: u64,
@@ -198,16 +222,23 @@ pub fn main() -> i32 {
 }
 
 fn cmd_run(a: RunArgs) -> Result<i32, String> {
-    let config = Config {
+    let mut config = Config {
         seed: a.seed,
-        window_radius: a.window,
         mode: a.mode,
         limits: ReadLimits {
             max_points: a.max_points,
             min_points: a.min_points,
         },
+        emit_initial: a.emit_initial,
         ..Config::default()
     };
+    config.window.radius = a.window;
+    config.initial.warm_start = !a.no_warm_start;
+    config.keys.every = a.key_every;
+    config.keys.explicit = a.keys.clone();
+    for spec in &a.key_skeleton {
+        config.keys.user.push(load_key_skeleton(spec)?);
+    }
     let reader = FrameReader::new(&a.inputs, config.limits);
     let sink = Sink {
         events: Box::new(std::io::BufWriter::new(std::io::stdout())),
@@ -221,7 +252,23 @@ fn cmd_run(a: RunArgs) -> Result<i32, String> {
         seconds = format!("{:.2}", report.seconds),
         "done"
     );
+    if a.stats {
+        eprint!("{}", crate::stats::format_report(&report));
+    }
     Ok(if report.errors > 0 { 1 } else { 0 })
+}
+
+/// Parses `FRAME=FILE` and reads the skeleton file.
+fn load_key_skeleton(spec: &str) -> Result<(usize, crate::Skeleton), String> {
+    let (frame, file) = spec
+        .split_once('=')
+        .ok_or_else(|| format!("--key-skeleton {spec}: expected FRAME=FILE"))?;
+    let frame: usize = frame
+        .trim()
+        .parse()
+        .map_err(|_| format!("--key-skeleton {spec}: '{frame}' is not a frame index"))?;
+    let s = crate::output::read_skeleton(std::path::Path::new(file)).map_err(|e| format!("--key-skeleton {file}: {e}"))?;
+    Ok((frame, s))
 }
 
 /// Reads the first frame of one input, or says why it cannot.

@@ -4,8 +4,11 @@
 //! same configuration gives the same skeleton whatever the input's units.
 
 use crate::baseline::BaselineParams;
+use crate::initial::InitialParams;
 use crate::input::ReadLimits;
 use crate::l1_medial::L1Params;
+use crate::skeleton::Skeleton;
+use crate::window::WindowParams;
 
 /// Which extractor `skelstream run` uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -18,6 +21,36 @@ pub enum Mode {
     /// ([`crate::l1_medial`], Huang et al. 2013) with one parameter set: the
     /// paper's per-frame comparison (its Figure 2, top row).
     Independent,
+    /// Spatio-temporal initial skeletons ([`crate::initial`], eq. 2) for
+    /// every frame, live as `forward` events; key frames get the complete
+    /// L1-medial skeleton beside the live path. `final` events (the initial
+    /// skeleton, the key skeleton on key frames) follow when the next key
+    /// frame or the end of the stream closes the segment.
+    Initial,
+}
+
+/// Which frames are key frames.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct KeyPolicy {
+    /// Every `every`-th frame (0, N, 2N, ...) is a key frame; 0 turns this
+    /// off (default 30).
+    pub every: usize,
+    /// Frames named as key frames (`--keys 0,45,90`).
+    pub explicit: Vec<usize>,
+    /// Key skeletons supplied by the user (`--key-skeleton FRAME=FILE`):
+    /// those frames are key frames and skip extraction.
+    pub user: Vec<(usize, Skeleton)>,
+}
+
+impl KeyPolicy {
+    /// Whether frame `index` is scheduled as a key frame (the last frame of
+    /// the stream is one too, and a scheduled frame that cannot be read
+    /// passes its role to the next readable one).
+    pub fn scheduled(&self, index: usize) -> bool {
+        (self.every > 0 && index % self.every == 0)
+            || self.explicit.contains(&index)
+            || self.user.iter().any(|(k, _)| *k == index)
+    }
 }
 
 /// Configuration of a run.
@@ -26,17 +59,24 @@ pub struct Config {
     /// Seed of every random choice (default 1). Same input and seed give
     /// the same output.
     pub seed: u64,
-    /// Temporal window radius `r`: frame `s` sees frames `s-r..s+r`
-    /// (default 2).
-    pub window_radius: usize,
-    /// Which extractor runs (default [`Mode::Baseline`]).
+    /// Which extractor runs (default [`Mode::Initial`]).
     pub mode: Mode,
     /// Input limits.
     pub limits: ReadLimits,
+    /// The temporal window: radius `r` (frame `s` sees `s-r..s+r`, default
+    /// 2) and the rigid pre-alignment.
+    pub window: WindowParams,
+    /// Key frames.
+    pub keys: KeyPolicy,
     /// Parameters of the baseline extractor.
     pub baseline: BaselineParams,
     /// Parameters of the L1-medial skeleton (key frames, `independent`).
     pub l1: L1Params,
+    /// Parameters of the spatio-temporal initial skeletons.
+    pub initial: InitialParams,
+    /// Also write the initial skeletons as `stage:"initial"` events
+    /// (default false).
+    pub emit_initial: bool,
     /// Capacity of each channel between stages, in messages (default 4).
     pub channel_capacity: usize,
 }
@@ -45,11 +85,17 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             seed: 1,
-            window_radius: 2,
-            mode: Mode::Baseline,
+            mode: Mode::Initial,
             limits: ReadLimits::default(),
+            window: WindowParams::default(),
+            keys: KeyPolicy {
+                every: 30,
+                ..KeyPolicy::default()
+            },
             baseline: BaselineParams::default(),
             l1: L1Params::default(),
+            initial: InitialParams::default(),
+            emit_initial: false,
             channel_capacity: 4,
         }
     }

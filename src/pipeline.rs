@@ -1,22 +1,31 @@
 //! The stage graph of `skelstream run` (DESIGN.md "Data flow"): threads
 //! joined by bounded crossbeam channels, so a slow consumer of the output
-//! slows the reader instead of growing memory.
+//! slows the reader instead of growing memory, with rayon inside the
+//! stages.
 //!
 //! ```text
-//! reader ──slots──▶ window ──windowed frames──▶ extractor ──events──▶ writer
+//! reader ─frames─▶ window ─windowed─▶ initial extractor ─live─▶ merger ─events─▶ writer
+//!                    └──key frames──▶ key extractor ──key skeletons──┘
 //! ```
-//! Every slot that enters (a frame or a read error) leaves as exactly one
-//! `final` skeleton event or one `error` event, in arrival order; the
-//! writer ends the stream with a `summary` event.
+//! The window holds `2r + 1` frames and aligns each to the one before; the
+//! initial extractor runs the spatio-temporal median on every frame (the
+//! live path); the key extractor computes complete skeletons of key frames
+//! beside it, so the live path never waits for one; the merger keeps the
+//! open segment (skeleton-sized) and releases events; the writer prints
+//! them. Every input frame ends in exactly one `final` skeleton event or
+//! one `error` event; the writer ends the stream with a `summary` event.
 
 use crate::config::{Config, Mode};
-use crate::event::{write_event, ErrorEvent, Event, SkeletonEvent, Stage, SummaryEvent};
-use crate::input::FrameReader;
+use crate::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
+use crate::initial::{initial_skeleton, Initial};
+use crate::input::{FrameError, FrameReader};
+use crate::merger::{Live, LiveFrame, Merger};
 use crate::output::{write_skeleton, SkeletonFormat};
 use crate::progress::Progress;
 use crate::skeleton::Skeleton;
-use crate::window::{Slot, Window, Windowed};
-use crossbeam_channel::{bounded, Receiver, Sender};
+use crate::window::{slot_index, Slot, Window, WindowFrame, Windowed};
+use crate::Frame;
+use crossbeam_channel::{bounded, select, Receiver, Sender};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -32,6 +41,37 @@ pub struct Sink {
     pub progress: bool,
 }
 
+/// Busy time of one stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageTime {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Items the stage handled (frames, or key frames for the key extractor).
+    pub items: usize,
+    /// Time spent working (not waiting on channels).
+    pub busy: Duration,
+}
+
+impl StageTime {
+    fn new(stage: &'static str) -> Self {
+        StageTime {
+            stage,
+            items: 0,
+            busy: Duration::ZERO,
+        }
+    }
+
+    fn add(&mut self, since: Instant) {
+        self.items += 1;
+        self.busy += since.elapsed();
+    }
+
+    /// Mean busy time per item, in milliseconds.
+    pub fn mean_ms(&self) -> f64 {
+        self.busy.as_secs_f64() * 1e3 / self.items.max(1) as f64
+    }
+}
+
 /// What a run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReport {
@@ -41,6 +81,10 @@ pub struct RunReport {
     pub errors: usize,
     /// Wall-clock seconds.
     pub seconds: f64,
+    /// Per-stage busy times.
+    pub stages: Vec<StageTime>,
+    /// Mean time from a frame's arrival to its first event, milliseconds.
+    pub latency_ms: f64,
 }
 
 /// A message to the writer: an event and when its frame arrived.
@@ -49,172 +93,328 @@ struct Outgoing {
     arrived: Option<Instant>,
 }
 
+/// A frame released by the window, for the live path.
+struct Released {
+    windowed: Windowed,
+    key: bool,
+    arrived: Instant,
+}
+
+/// A key frame for the key extractor.
+struct KeyJob {
+    frame: Arc<WindowFrame>,
+}
+
+/// Starts a named stage thread in `scope`.
+fn spawn<'scope, T: Send + 'scope>(
+    scope: &'scope std::thread::Scope<'scope, '_>,
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'scope,
+) -> Result<std::thread::ScopedJoinHandle<'scope, T>, String> {
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn_scoped(scope, f)
+        .map_err(|e| format!("cannot start the {name} thread: {e}"))
+}
+
 /// Runs the stage graph over `reader` until the input ends, writing events
 /// to `sink`. Fails only when the output cannot be written.
 pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport, String> {
     let start = Instant::now();
     let cap = config.channel_capacity.max(1);
-    let (slot_tx, slot_rx) = bounded::<(Slot, Instant)>(cap);
-    let (win_tx, win_rx) = bounded::<(Windowed, Instant)>(cap);
+    let (frame_tx, frame_rx) = bounded::<(Result<Frame, FrameError>, Instant)>(cap);
+    let (win_tx, win_rx) = bounded::<Released>(cap);
+    let (key_tx, key_rx) = bounded::<KeyJob>(2);
+    let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
+    let (live_tx, live_rx) = bounded::<(Live, Instant)>(cap);
     let (ev_tx, ev_rx) = bounded::<Outgoing>(cap);
+    let needs_keys = config.mode == Mode::Initial;
     std::thread::scope(|scope| {
-        std::thread::Builder::new()
-            .name("reader".into())
-            .spawn_scoped(scope, move || read_stage(reader, slot_tx))
-            .map_err(|e| e.to_string())?;
-        let radius = config.window_radius;
-        std::thread::Builder::new()
-            .name("window".into())
-            .spawn_scoped(scope, move || window_stage(radius, slot_rx, win_tx))
-            .map_err(|e| e.to_string())?;
-        std::thread::Builder::new()
-            .name("extractor".into())
-            .spawn_scoped(scope, move || extract_stage(config, win_rx, ev_tx))
-            .map_err(|e| e.to_string())?;
-        let writer = std::thread::Builder::new()
-            .name("writer".into())
-            .spawn_scoped(scope, move || write_stage(ev_rx, sink, start))
-            .map_err(|e| e.to_string())?;
-        writer
-            .join()
-            .map_err(|_| "writer thread panicked".to_string())?
+        let key_tx = needs_keys.then_some(key_tx);
+        let stages = [
+            spawn(scope, "reader", move || read_stage(reader, frame_tx))?,
+            spawn(scope, "window", move || window_stage(config, frame_rx, win_tx, key_tx))?,
+            spawn(scope, "key", move || key_stage(config, key_rx, keyed_tx))?,
+            spawn(scope, "initial", move || live_stage(config, win_rx, live_tx))?,
+            spawn(scope, "merger", move || merge_stage(config, live_rx, keyed_rx, ev_tx))?,
+        ];
+        let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
+        let (report, writer_time) = writer.join().map_err(|_| "the writer thread panicked".to_string())??;
+        let mut times = Vec::new();
+        for h in stages {
+            times.push(h.join().map_err(|_| "a stage thread panicked".to_string())?);
+        }
+        times.push(writer_time);
+        Ok(RunReport { stages: times, ..report })
     })
 }
 
-fn read_stage(reader: FrameReader, tx: Sender<(Slot, Instant)>) {
+fn read_stage(reader: FrameReader, tx: Sender<(Result<Frame, FrameError>, Instant)>) -> StageTime {
     let _span = tracing::info_span!("reader").entered();
+    let mut time = StageTime::new("reader");
+    let mut t = Instant::now();
     for item in reader {
-        let slot = item.map(Arc::new);
-        if let Err(e) = &slot {
+        if let Err(e) = &item {
             tracing::warn!(frame = e.index, source = %e.source, "{}", e.message);
         }
-        if tx.send((slot, Instant::now())).is_err() {
-            return;
+        time.add(t);
+        if tx.send((item, Instant::now())).is_err() {
+            break;
         }
+        t = Instant::now();
     }
+    time
 }
 
-fn window_stage(radius: usize, rx: Receiver<(Slot, Instant)>, tx: Sender<(Windowed, Instant)>) {
+/// Prepares and aligns frames, releases them with their neighbours, and
+/// picks the key frames: the scheduled ones (a scheduled frame that cannot
+/// be read passes the role to the next readable one) and the last readable
+/// frame of the stream.
+fn window_stage(
+    config: &Config,
+    rx: Receiver<(Result<Frame, FrameError>, Instant)>,
+    tx: Sender<Released>,
+    keys: Option<Sender<KeyJob>>,
+) -> StageTime {
     let _span = tracing::info_span!("window").entered();
-    let mut window = Window::new(radius);
+    let mut time = StageTime::new("window");
+    let mut window = Window::new(config.window);
     let mut arrivals = std::collections::VecDeque::new();
-    for (slot, at) in rx {
+    let mut key_due = false;
+    let mut last_key = None;
+    let mut release = |w: Windowed, key_due: &mut bool, last: bool, arrivals: &mut std::collections::VecDeque<Instant>| {
+        let index = slot_index(&w.center);
+        *key_due |= config.keys.scheduled(index);
+        let key = w.center.is_ok() && (*key_due || last);
+        if key {
+            *key_due = false;
+            last_key = Some(index);
+        }
+        if let (true, Some(k), Ok(f)) = (key, &keys, &w.center) {
+            let user = config.keys.user.iter().any(|(u, _)| *u == index);
+            if !user && k.send(KeyJob { frame: f.clone() }).is_err() {
+                return false;
+            }
+        }
+        let arrived = arrivals.pop_front().unwrap_or_else(Instant::now);
+        tx.send(Released { windowed: w, key, arrived }).is_ok()
+    };
+    for (item, at) in rx {
+        let t = Instant::now();
         arrivals.push_back(at);
-        for w in window.push(slot) {
-            let at = arrivals.pop_front().unwrap_or_else(Instant::now);
-            if tx.send((w, at)).is_err() {
-                return;
+        let slot: Slot = item.map(|f| {
+            let prev = window.last_frame().cloned();
+            Arc::new(WindowFrame::new(f, prev.as_deref(), &config.window))
+        });
+        let released = window.push(slot);
+        time.add(t);
+        for w in released {
+            if !release(w, &mut key_due, false, &mut arrivals) {
+                return time;
             }
         }
     }
-    for w in window.finish() {
-        let at = arrivals.pop_front().unwrap_or_else(Instant::now);
-        if tx.send((w, at)).is_err() {
-            return;
+    let rest = window.finish();
+    let last_ok = rest.iter().rposition(|w| w.center.is_ok());
+    for (k, w) in rest.into_iter().enumerate() {
+        if !release(w, &mut key_due, Some(k) == last_ok, &mut arrivals) {
+            break;
         }
     }
+    tracing::debug!(?last_key, "window done");
+    time
 }
 
-fn extract_stage(config: &Config, rx: Receiver<(Windowed, Instant)>, tx: Sender<Outgoing>) {
-    let _span = tracing::info_span!("extractor").entered();
-    let mut next_id = 0u64;
-    for (w, arrived) in rx {
-        let event = match &w.center {
-            Err(e) => Event::Error(ErrorEvent {
+/// Complete skeletons of key frames (or the user's, which need no work).
+fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)>) -> StageTime {
+    let _span = tracing::info_span!("key").entered();
+    let mut time = StageTime::new("key extractor");
+    for (k, s) in &config.keys.user {
+        if config.mode == Mode::Initial && tx.send((*k, s.clone())).is_err() {
+            return time;
+        }
+    }
+    for job in rx {
+        let t = Instant::now();
+        let f = &job.frame.frame;
+        let s = crate::l1_medial::l1_medial_skeleton(&f.points, &config.l1, config.seed ^ f.index as u64);
+        time.add(t);
+        tracing::debug!(frame = f.index, nodes = s.len(), ms = t.elapsed().as_millis() as u64, "key skeleton");
+        if tx.send((f.index, s)).is_err() {
+            break;
+        }
+    }
+    time
+}
+
+/// The live path: one skeleton per frame, as soon as the window releases it.
+fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant)>) -> StageTime {
+    let _span = tracing::info_span!("initial").entered();
+    let mut time = StageTime::new("initial extractor");
+    let mut warm: Option<(usize, Vec<crate::Point>)> = None;
+    for r in rx {
+        let t = Instant::now();
+        let live = match &r.windowed.center {
+            Err(e) => Live::Error(ErrorEvent {
                 frame: e.index,
                 source: e.source.clone(),
                 message: e.message.clone(),
             }),
-            Ok(frame) => {
-                let t = Instant::now();
-                let mut skeleton = extract_one(frame, config);
-                fresh_ids(&mut skeleton, &mut next_id);
-                tracing::debug!(
-                    frame = frame.index,
-                    nodes = skeleton.len(),
-                    ms = t.elapsed().as_millis() as u64,
-                    "skeleton"
-                );
-                Event::Skeleton(SkeletonEvent::new(frame, Stage::Final, false, &skeleton))
+            Ok(f) => {
+                let seed = config.seed ^ f.frame.index as u64;
+                let skeleton = match config.mode {
+                    Mode::Initial => {
+                        // The previous frame's samples, moved into this frame.
+                        let start = match (&warm, f.to_prev) {
+                            (Some((k, pts)), Some((prev, a))) if *k == prev => {
+                                let back = a.transform.inverse();
+                                Some(pts.iter().map(|p| back.apply(p)).collect::<Vec<_>>())
+                            }
+                            _ => None,
+                        };
+                        let Initial { skeleton, samples } =
+                            initial_skeleton(&r.windowed, start.as_deref(), &config.initial, seed);
+                        warm = Some((f.frame.index, samples));
+                        skeleton
+                    }
+                    _ => extract_one(&f.frame, config),
+                };
+                Live::Frame(LiveFrame {
+                    index: f.frame.index,
+                    key: r.key,
+                    points: f.frame.points.len(),
+                    warnings: f.frame.warnings.clone(),
+                    skeleton,
+                })
             }
         };
-        if tx
-            .send(Outgoing {
-                event,
-                arrived: Some(arrived),
-            })
-            .is_err()
-        {
-            return;
+        time.add(t);
+        if tx.send((live, r.arrived)).is_err() {
+            break;
         }
     }
+    time
 }
 
-/// The skeleton of one frame by itself, with the extractor `config.mode`.
-/// The random seed is `config.seed` mixed with the frame index.
-pub fn extract_one(frame: &crate::Frame, config: &Config) -> Skeleton {
+/// Feeds live frames and key skeletons to the segment store and passes its
+/// events on.
+fn merge_stage(
+    config: &Config,
+    live: Receiver<(Live, Instant)>,
+    keys: Receiver<(usize, Skeleton)>,
+    tx: Sender<Outgoing>,
+) -> StageTime {
+    let _span = tracing::info_span!("merger").entered();
+    let mut time = StageTime::new("merger");
+    let mut merger = Merger::new(config.mode, config.emit_initial);
+    let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
+    let (mut live_open, mut keys_open) = (true, true);
+    let send = |events: Vec<Event>, arrived: &mut std::collections::HashMap<usize, Instant>| {
+        events.into_iter().all(|event| {
+            let frame = match &event {
+                Event::Skeleton(s) => Some(s.frame),
+                Event::Error(e) => Some(e.frame),
+                Event::Summary(_) => None,
+            };
+            let at = frame.and_then(|f| arrived.get(&f).copied());
+            tx.send(Outgoing { event, arrived: at }).is_ok()
+        })
+    };
+    while live_open || keys_open {
+        let events = select! {
+            recv(live) -> m => match m {
+                Ok((item, at)) => {
+                    let t = Instant::now();
+                    let index = match &item { Live::Frame(f) => f.index, Live::Error(e) => e.frame };
+                    arrived.insert(index, at);
+                    let ev = merger.live(item);
+                    time.add(t);
+                    ev
+                }
+                Err(_) => { live_open = false; continue; }
+            },
+            recv(keys) -> m => match m {
+                Ok((k, s)) => merger.key(k, s),
+                Err(_) => { keys_open = false; continue; }
+            },
+        };
+        if !send(events, &mut arrived) {
+            return time;
+        }
+    }
+    send(merger.finish(), &mut arrived);
+    time
+}
+
+/// The skeleton of one frame by itself, with the per-frame extractor of
+/// `config.mode` (`independent` and `initial` both mean the complete
+/// L1-medial skeleton here). The random seed is `config.seed` mixed with
+/// the frame index.
+pub fn extract_one(frame: &Frame, config: &Config) -> Skeleton {
     let seed = config.seed ^ frame.index as u64;
     match config.mode {
         Mode::Baseline => crate::baseline::baseline_skeleton(&frame.points, &config.baseline, seed),
-        Mode::Independent => crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed),
+        Mode::Independent | Mode::Initial => crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed),
     }
 }
 
-/// Gives every node an id never used before in this run.
-fn fresh_ids(s: &mut Skeleton, next: &mut u64) {
-    s.ids = (*next..*next + s.len() as u64).collect();
-    *next += s.len() as u64;
-}
-
-fn write_stage(
-    rx: Receiver<Outgoing>,
-    mut sink: Sink,
-    start: Instant,
-) -> Result<RunReport, String> {
+fn write_stage(rx: Receiver<Outgoing>, mut sink: Sink, start: Instant) -> Result<(RunReport, StageTime), String> {
+    let mut time = StageTime::new("writer");
     let mut progress = Progress::new(None, sink.progress);
     let (mut frames, mut errors) = (0usize, 0usize);
+    let mut first_event = std::collections::HashSet::new();
+    let mut latency = Duration::ZERO;
     let out_err = |e: std::io::Error| format!("cannot write the event stream: {e}");
     if let Some((dir, _)) = &sink.files {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
     for msg in rx {
+        let t = Instant::now();
         write_event(&mut sink.events, &msg.event).map_err(out_err)?;
-        let latency: Option<Duration> = msg.arrived.map(|a| a.elapsed());
+        let frame = match &msg.event {
+            Event::Skeleton(s) => Some(s.frame),
+            Event::Error(e) => Some(e.frame),
+            Event::Summary(_) => None,
+        };
+        let lat = msg.arrived.map(|a| a.elapsed());
+        if let (Some(f), Some(l)) = (frame, lat) {
+            if first_event.insert(f) {
+                latency += l;
+            }
+        }
         match &msg.event {
             Event::Skeleton(s) if s.stage == Stage::Final => {
                 frames += 1;
                 if let Some((dir, format)) = &sink.files {
                     let path = dir.join(format!("frame_{:05}.{}", s.frame, format.extension()));
                     let mut f = std::io::BufWriter::new(
-                        std::fs::File::create(&path)
-                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?,
+                        std::fs::File::create(&path).map_err(|e| format!("cannot write {}: {e}", path.display()))?,
                     );
                     write_skeleton(&mut f, &s.skeleton(), *format)
                         .and_then(|_| f.flush())
                         .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
                 }
-                progress.frame_done(false, latency);
+                progress.frame_done(false, lat);
             }
             Event::Error(_) => {
                 frames += 1;
                 errors += 1;
-                progress.frame_done(true, latency);
+                progress.frame_done(true, lat);
             }
             _ => {}
         }
+        time.add(t);
     }
     progress.finish();
     let seconds = start.elapsed().as_secs_f64();
-    let summary = Event::Summary(SummaryEvent {
-        frames,
-        errors,
-        seconds,
-    });
+    let summary = Event::Summary(SummaryEvent { frames, errors, seconds });
     write_event(&mut sink.events, &summary).map_err(out_err)?;
-    Ok(RunReport {
+    let report = RunReport {
         frames,
         errors,
         seconds,
-    })
+        stages: Vec::new(),
+        latency_ms: latency.as_secs_f64() * 1e3 / first_event.len().max(1) as f64,
+    };
+    Ok((report, time))
 }

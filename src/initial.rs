@@ -1,0 +1,234 @@
+//! Spatio-temporal initial skeletons (the paper's §4, eq. 2): frame `s` is
+//! contracted with the points of frames `s-r..s+r`, each rigidly aligned
+//! onto `s` and weighted by its temporal distance ψ_t and its similarity
+//! φ_t, with one uniform parameter set for every frame. The result holds
+//! the clearly formed branches only; it may be incomplete.
+//!
+//! ```text
+//! x_i ← Σ_t ψ_t φ_t Σ_j p_tj α_ij / Σ_t ψ_t φ_t Σ_j α_ij + μ w_i Σ_i' (x_i − x_i') β_ii' / Σ_i' β_ii'
+//! ψ_t = exp(−(t−s)²/2)/√(2π),  φ_t = exp(−D_ts²/2σ)/√(2π),  w_i = ω1 σ_i + ω2 σ̄_i
+//! ```
+
+use crate::branch::{trace_branches, Directional, TraceParams};
+use crate::l1_median::{along_branch, principal, repulsion, theta};
+use crate::neighbors::PointTree;
+use crate::skeleton::Skeleton;
+use crate::window::{WindowFrame, Windowed};
+use crate::{Point, Vector};
+use nalgebra::Matrix3;
+use rand::SeedableRng;
+use rayon::prelude::*;
+
+/// Parameters of [`initial_skeleton`], uniform for all frames; lengths are
+/// fractions of the bounding-box diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InitialParams {
+    /// Samples contracted (default 400).
+    pub samples: usize,
+    /// Support radius `h` (default 0.08).
+    pub h: f64,
+    /// Contraction steps from a cold start (default 10).
+    pub iterations: usize,
+    /// Contraction steps from a warm start (default 5).
+    pub warm_iterations: usize,
+    /// Start from the previous frame's contracted samples, moved by the
+    /// rigid motion between the frames (default true).
+    pub warm_start: bool,
+    /// Repulsion weight μ (default 0.35).
+    pub mu: f64,
+    /// ω1, ω2: weights of the sample directionality σ_i and of the
+    /// spatio-temporal directionality σ̄_i in w_i (default 0.5, 0.5).
+    pub omega: [f64; 2],
+    /// Residual scale of φ_t: `σ` in `exp(−D²/2σ)` is this squared, with
+    /// `D` the ICP residual as a fraction of the diagonal (default 0.01:
+    /// frames 1% of the diagonal apart weigh e^-½).
+    pub similarity: f64,
+    /// Branch tracing on w_i.
+    pub trace: TraceParams,
+    /// Node spacing of the output (default 0.012).
+    pub spacing: f64,
+}
+
+impl Default for InitialParams {
+    fn default() -> Self {
+        InitialParams {
+            samples: 400,
+            h: 0.08,
+            iterations: 10,
+            warm_iterations: 5,
+            warm_start: true,
+            mu: 0.35,
+            omega: [0.5, 0.5],
+            similarity: 0.01,
+            trace: TraceParams::default(),
+            spacing: 0.012,
+        }
+    }
+}
+
+/// An initial skeleton and the contracted samples behind it (the next
+/// frame's warm start).
+#[derive(Debug, Clone, Default)]
+pub struct Initial {
+    /// Traced branches only; may be incomplete and disconnected.
+    pub skeleton: Skeleton,
+    /// Contracted samples, in the frame's coordinates.
+    pub samples: Vec<Point>,
+}
+
+/// ψ_t, the temporal distance factor of frame `t` for frame `s`.
+pub fn temporal_weight(dt: i64) -> f64 {
+    (-(dt * dt) as f64 / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// φ_t, the frame-similarity factor of an ICP residual `d` (fraction of the
+/// diagonal) with residual scale `scale`.
+pub fn similarity_weight(d: f64, scale: f64) -> f64 {
+    (-(d * d) / (2.0 * scale * scale)).exp() / (2.0 * std::f64::consts::PI).sqrt()
+}
+
+/// One input cloud in the centre frame's coordinates.
+struct Cloud {
+    points: Vec<Point>,
+    tree: PointTree,
+    inv_density: Vec<f64>,
+    weight: f64,
+}
+
+/// The spatio-temporal initial skeleton of `w.center` (which must be a
+/// frame, not an error). `warm`: the previous frame's contracted samples,
+/// already moved into this frame's coordinates. Deterministic for a seed.
+pub fn initial_skeleton(w: &Windowed, warm: Option<&[Point]>, p: &InitialParams, seed: u64) -> Initial {
+    let Ok(center) = &w.center else {
+        return Initial::default();
+    };
+    let diag = center.diag;
+    if center.frame.points.len() < 4 || diag <= 0.0 {
+        return Initial::default();
+    }
+    let h = p.h * diag;
+    let clouds = clouds(center, w, p, diag);
+    let (mut x, iterations) = match warm.filter(|w| p.warm_start && !w.is_empty()) {
+        Some(w) => (w.to_vec(), p.warm_iterations),
+        None => {
+            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+            let n = p.samples.min(center.frame.points.len());
+            let mut pick = rand::seq::index::sample(&mut rng, center.frame.points.len(), n).into_vec();
+            pick.sort_unstable();
+            (pick.iter().map(|&i| center.frame.points[i]).collect(), p.iterations)
+        }
+    };
+    let cold = warm.is_none() || !p.warm_start;
+    let mut dir = vec![Vector::x(); x.len()];
+    let mut wdir = vec![1.0 / 3.0; x.len()];
+    for it in 0..iterations {
+        let step = st_step(&x, &clouds, h, p, cold && it == 0);
+        x = step.0;
+        wdir = step.1;
+        dir = step.2;
+    }
+    let radius = vec![0.5 * h; x.len()];
+    let d = Directional {
+        samples: &x,
+        sigma: &wdir,
+        direction: &dir,
+        radius: &radius,
+    };
+    let mut used = vec![false; x.len()];
+    let traced = trace_branches(&d, &mut used, p.spacing * diag, &p.trace, &|_, _| true);
+    let mut edges = Vec::new();
+    for c in &traced.chains {
+        edges.extend(c.windows(2).map(|w| [w[0], w[1]]));
+    }
+    let keep: Vec<bool> = (0..x.len()).map(|i| used[i] && traced.chains.iter().any(|c| c.contains(&i))).collect();
+    let chains = crate::graph::keep_nodes(&Skeleton::new(x.clone(), edges), &keep);
+    let skeleton = crate::graph::smooth(&crate::graph::resample(&chains, p.spacing * diag), 0.5, 3);
+    Initial { skeleton, samples: x }
+}
+
+/// The centre's coarse points and its neighbours' moved onto it, with ψφ.
+fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Vec<Cloud> {
+    let s = center.frame.index as i64;
+    let mut out = vec![Cloud {
+        points: center.coarse.clone(),
+        tree: PointTree::new(&center.coarse),
+        inv_density: center.coarse_inv_density.clone(),
+        weight: temporal_weight(0) * similarity_weight(0.0, p.similarity),
+    }];
+    out.extend(w.neighbours.iter().map(|n| {
+        let pts: Vec<Point> = n.frame.coarse.iter().map(|q| n.to_center.apply(q)).collect();
+        let dt = n.frame.frame.index as i64 - s;
+        Cloud {
+            tree: PointTree::new(&pts),
+            points: pts,
+            inv_density: n.frame.coarse_inv_density.clone(),
+            weight: temporal_weight(dt) * similarity_weight(n.residual / diag, p.similarity),
+        }
+    }));
+    out
+}
+
+/// One fixed-point step of eq. (2) for every sample: new positions, w_i and
+/// principal directions (at the old positions).
+fn st_step(x: &[Point], clouds: &[Cloud], h: f64, p: &InitialParams, mean: bool) -> (Vec<Point>, Vec<f64>, Vec<Vector>) {
+    let tree = PointTree::new(x);
+    let out: Vec<(Point, f64, Vector)> = (0..x.len())
+        .into_par_iter()
+        .map(|i| {
+            let (sigma, dir) = crate::l1_median::directionality(i, x, &tree, h);
+            let (a, cov, cw) = attract(&x[i], clouds, h, mean);
+            let (sigma_bar, _) = principal(&cov, cw);
+            let wi = p.omega[0] * sigma + p.omega[1] * sigma_bar;
+            let r = along_branch(repulsion(i, x, &tree, h), wi, &dir);
+            (a.unwrap_or(x[i]) + r * (p.mu * wi), wi, dir)
+        })
+        .collect();
+    (
+        out.iter().map(|o| o.0).collect(),
+        out.iter().map(|o| o.1).collect(),
+        out.iter().map(|o| o.2).collect(),
+    )
+}
+
+/// The attraction term of eq. (2) at `x`, and the weighted scatter of the
+/// spatio-temporal neighbourhood (for σ̄_i), in one pass over the clouds.
+fn attract(x: &Point, clouds: &[Cloud], h: f64, mean: bool) -> (Option<Point>, Matrix3<f64>, f64) {
+    let mut acc = Vector::zeros();
+    let mut wsum = 0.0;
+    let mut cov = Matrix3::zeros();
+    let mut cw = 0.0;
+    let eps = 1e-9 * h;
+    for c in clouds {
+        c.tree.within(x, h, |j, r2| {
+            let th = theta(r2, h);
+            let d = c.points[j] - x;
+            cov += d * d.transpose() * (th * c.weight);
+            cw += th * c.weight;
+            let r = r2.sqrt();
+            let base = th * c.inv_density[j] * c.weight;
+            let wj = if mean {
+                base
+            } else if r > eps {
+                base / r
+            } else {
+                return;
+            };
+            acc += c.points[j].coords * wj;
+            wsum += wj;
+        });
+    }
+    ((wsum > 0.0).then(|| Point::from(acc / wsum)), cov, cw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn weights_fall_with_time_and_residual() {
+        assert!(temporal_weight(0) > temporal_weight(1));
+        assert!(temporal_weight(1) > temporal_weight(2));
+        assert_eq!(temporal_weight(-1), temporal_weight(1));
+        assert!(similarity_weight(0.0, 0.01) > similarity_weight(0.02, 0.01));
+    }
+}
