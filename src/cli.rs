@@ -267,7 +267,8 @@ fn load_key_skeleton(spec: &str) -> Result<(usize, crate::Skeleton), String> {
         .trim()
         .parse()
         .map_err(|_| format!("--key-skeleton {spec}: '{frame}' is not a frame index"))?;
-    let s = crate::output::read_skeleton(std::path::Path::new(file)).map_err(|e| format!("--key-skeleton {file}: {e}"))?;
+    let s = crate::output::read_skeleton(std::path::Path::new(file))
+        .map_err(|e| format!("--key-skeleton {file}: {e}"))?;
     Ok((frame, s))
 }
 

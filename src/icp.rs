@@ -56,9 +56,9 @@ impl Rigid {
 /// Parameters of [`align`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IcpParams {
-    /// Source points used (evenly strided), default 1000.
+    /// Source points used (evenly strided), default 600.
     pub samples: usize,
-    /// Most iterations, default 20.
+    /// Most iterations, default 12.
     pub iterations: usize,
     /// Fraction of correspondences kept, the closest ones (default 0.8):
     /// the trim that makes ICP robust to parts that moved.
@@ -71,8 +71,8 @@ pub struct IcpParams {
 impl Default for IcpParams {
     fn default() -> Self {
         IcpParams {
-            samples: 1000,
-            iterations: 20,
+            samples: 600,
+            iterations: 12,
             keep: 0.8,
             tolerance: 1e-5,
         }
@@ -97,7 +97,14 @@ pub fn strided(points: &[Point], n: usize) -> Vec<Point> {
 
 /// Trimmed ICP of `source` onto the points behind `target` (its tree),
 /// from `init`; `diag` scales the stopping tolerance. Deterministic.
-pub fn align(source: &[Point], target: &PointTree, target_points: &[Point], init: Rigid, diag: f64, p: &IcpParams) -> Alignment {
+pub fn align(
+    source: &[Point],
+    target: &PointTree,
+    target_points: &[Point],
+    init: Rigid,
+    diag: f64,
+    p: &IcpParams,
+) -> Alignment {
     let src = strided(source, p.samples);
     let mut t = init;
     let mut residual = f64::INFINITY;
@@ -107,7 +114,10 @@ pub fn align(source: &[Point], target: &PointTree, target_points: &[Point], init
             break;
         }
         let step = kabsch(&pairs);
-        let moved: f64 = src.iter().map(|q| (step.apply(&t.apply(q)) - t.apply(q)).norm()).fold(0.0, f64::max);
+        let moved: f64 = src
+            .iter()
+            .map(|q| (step.apply(&t.apply(q)) - t.apply(q)).norm())
+            .fold(0.0, f64::max);
         t = step.then_after(&t);
         residual = rms(&matches(&src, target, target_points, &t, p.keep));
         if moved < p.tolerance * diag {
@@ -117,17 +127,38 @@ pub fn align(source: &[Point], target: &PointTree, target_points: &[Point], init
     if !residual.is_finite() {
         residual = rms(&matches(&src, target, target_points, &t, p.keep));
     }
-    Alignment { transform: t, residual }
+    Alignment {
+        transform: t,
+        residual,
+    }
 }
 
 /// Residual `D_ts` of a given motion: trimmed RMS distance from the moved
 /// source sample to the target.
-pub fn residual(source: &[Point], target: &PointTree, target_points: &[Point], t: &Rigid, p: &IcpParams) -> f64 {
-    rms(&matches(&strided(source, p.samples), target, target_points, t, p.keep))
+pub fn residual(
+    source: &[Point],
+    target: &PointTree,
+    target_points: &[Point],
+    t: &Rigid,
+    p: &IcpParams,
+) -> f64 {
+    rms(&matches(
+        &strided(source, p.samples),
+        target,
+        target_points,
+        t,
+        p.keep,
+    ))
 }
 
 /// Closest-point pairs (moved source, target), the `keep` closest fraction.
-fn matches(src: &[Point], target: &PointTree, target_points: &[Point], t: &Rigid, keep: f64) -> Vec<(Point, Point)> {
+fn matches(
+    src: &[Point],
+    target: &PointTree,
+    target_points: &[Point],
+    t: &Rigid,
+    keep: f64,
+) -> Vec<(Point, Point)> {
     let mut pairs: Vec<(f64, Point, Point)> = src
         .iter()
         .filter_map(|q| {
@@ -145,7 +176,12 @@ fn rms(pairs: &[(Point, Point)]) -> f64 {
     if pairs.is_empty() {
         return f64::INFINITY;
     }
-    (pairs.iter().map(|(a, b)| (a - b).norm_squared()).sum::<f64>() / pairs.len() as f64).sqrt()
+    (pairs
+        .iter()
+        .map(|(a, b)| (a - b).norm_squared())
+        .sum::<f64>()
+        / pairs.len() as f64)
+        .sqrt()
 }
 
 /// The rigid motion that best maps the first points of `pairs` onto the
@@ -181,7 +217,11 @@ mod tests {
         let pts: Vec<Point> = (0..3000)
             .map(|i| {
                 let f = i as f64;
-                Point::new((f * 0.754).fract() * 2.0, (f * 0.569).fract(), (f * 0.347).fract() * 0.5)
+                Point::new(
+                    (f * 0.754).fract() * 2.0,
+                    (f * 0.569).fract(),
+                    (f * 0.347).fract() * 0.5,
+                )
             })
             .collect();
         let truth = Rigid {
@@ -190,11 +230,27 @@ mod tests {
         };
         let target: Vec<Point> = pts.iter().map(|p| truth.apply(p)).collect();
         let tree = PointTree::new(&target);
-        let a = align(&pts, &tree, &target, Rigid::identity(), 2.3, &IcpParams { keep: 1.0, iterations: 60, ..Default::default() });
-        let err = pts.iter().map(|p| (a.transform.apply(p) - truth.apply(p)).norm()).fold(0.0, f64::max);
+        let a = align(
+            &pts,
+            &tree,
+            &target,
+            Rigid::identity(),
+            2.3,
+            &IcpParams {
+                keep: 1.0,
+                iterations: 60,
+                ..Default::default()
+            },
+        );
+        let err = pts
+            .iter()
+            .map(|p| (a.transform.apply(p) - truth.apply(p)).norm())
+            .fold(0.0, f64::max);
         assert!(err < 1e-3, "max error {err}, residual {}", a.residual);
         assert!(a.residual < 1e-3);
         let round = truth.inverse().then_after(&truth);
-        assert!((round.apply(&Point::new(1.0, 2.0, 3.0)) - Point::new(1.0, 2.0, 3.0)).norm() < 1e-12);
+        assert!(
+            (round.apply(&Point::new(1.0, 2.0, 3.0)) - Point::new(1.0, 2.0, 3.0)).norm() < 1e-12
+        );
     }
 }

@@ -10,7 +10,7 @@
 //! ```
 
 use crate::branch::{trace_branches, Directional, TraceParams};
-use crate::l1_median::{along_branch, principal, repulsion, theta};
+use crate::l1_median::{along_branch, principal, theta};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
 use crate::window::{WindowFrame, Windowed};
@@ -23,7 +23,7 @@ use rayon::prelude::*;
 /// fractions of the bounding-box diagonal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct InitialParams {
-    /// Samples contracted (default 400).
+    /// Samples contracted (default 300).
     pub samples: usize,
     /// Support radius `h` (default 0.08).
     pub h: f64,
@@ -43,7 +43,9 @@ pub struct InitialParams {
     /// `D` the ICP residual as a fraction of the diagonal (default 0.01:
     /// frames 1% of the diagonal apart weigh e^-½).
     pub similarity: f64,
-    /// Branch tracing on w_i.
+    /// Branch tracing on w_i (default threshold 0.7: the input points
+    /// around a tube's axis spread across it as well as along it, so σ̄_i
+    /// stays near 0.55 where σ_i reaches 0.9, and w_i near 0.72).
     pub trace: TraceParams,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
@@ -52,7 +54,7 @@ pub struct InitialParams {
 impl Default for InitialParams {
     fn default() -> Self {
         InitialParams {
-            samples: 400,
+            samples: 300,
             h: 0.08,
             iterations: 10,
             warm_iterations: 5,
@@ -60,7 +62,10 @@ impl Default for InitialParams {
             mu: 0.35,
             omega: [0.5, 0.5],
             similarity: 0.01,
-            trace: TraceParams::default(),
+            trace: TraceParams {
+                sigma: 0.7,
+                ..TraceParams::default()
+            },
             spacing: 0.012,
         }
     }
@@ -98,7 +103,12 @@ struct Cloud {
 /// The spatio-temporal initial skeleton of `w.center` (which must be a
 /// frame, not an error). `warm`: the previous frame's contracted samples,
 /// already moved into this frame's coordinates. Deterministic for a seed.
-pub fn initial_skeleton(w: &Windowed, warm: Option<&[Point]>, p: &InitialParams, seed: u64) -> Initial {
+pub fn initial_skeleton(
+    w: &Windowed,
+    warm: Option<&[Point]>,
+    p: &InitialParams,
+    seed: u64,
+) -> Initial {
     let Ok(center) = &w.center else {
         return Initial::default();
     };
@@ -113,9 +123,13 @@ pub fn initial_skeleton(w: &Windowed, warm: Option<&[Point]>, p: &InitialParams,
         None => {
             let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
             let n = p.samples.min(center.frame.points.len());
-            let mut pick = rand::seq::index::sample(&mut rng, center.frame.points.len(), n).into_vec();
+            let mut pick =
+                rand::seq::index::sample(&mut rng, center.frame.points.len(), n).into_vec();
             pick.sort_unstable();
-            (pick.iter().map(|&i| center.frame.points[i]).collect(), p.iterations)
+            (
+                pick.iter().map(|&i| center.frame.points[i]).collect(),
+                p.iterations,
+            )
         }
     };
     let cold = warm.is_none() || !p.warm_start;
@@ -140,10 +154,15 @@ pub fn initial_skeleton(w: &Windowed, warm: Option<&[Point]>, p: &InitialParams,
     for c in &traced.chains {
         edges.extend(c.windows(2).map(|w| [w[0], w[1]]));
     }
-    let keep: Vec<bool> = (0..x.len()).map(|i| used[i] && traced.chains.iter().any(|c| c.contains(&i))).collect();
+    let keep: Vec<bool> = (0..x.len())
+        .map(|i| used[i] && traced.chains.iter().any(|c| c.contains(&i)))
+        .collect();
     let chains = crate::graph::keep_nodes(&Skeleton::new(x.clone(), edges), &keep);
     let skeleton = crate::graph::smooth(&crate::graph::resample(&chains, p.spacing * diag), 0.5, 3);
-    Initial { skeleton, samples: x }
+    Initial {
+        skeleton,
+        samples: x,
+    }
 }
 
 /// The centre's coarse points and its neighbours' moved onto it, with ψφ.
@@ -156,7 +175,12 @@ fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> V
         weight: temporal_weight(0) * similarity_weight(0.0, p.similarity),
     }];
     out.extend(w.neighbours.iter().map(|n| {
-        let pts: Vec<Point> = n.frame.coarse.iter().map(|q| n.to_center.apply(q)).collect();
+        let pts: Vec<Point> = n
+            .frame
+            .coarse
+            .iter()
+            .map(|q| n.to_center.apply(q))
+            .collect();
         let dt = n.frame.frame.index as i64 - s;
         Cloud {
             tree: PointTree::new(&pts),
@@ -170,16 +194,22 @@ fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> V
 
 /// One fixed-point step of eq. (2) for every sample: new positions, w_i and
 /// principal directions (at the old positions).
-fn st_step(x: &[Point], clouds: &[Cloud], h: f64, p: &InitialParams, mean: bool) -> (Vec<Point>, Vec<f64>, Vec<Vector>) {
+fn st_step(
+    x: &[Point],
+    clouds: &[Cloud],
+    h: f64,
+    p: &InitialParams,
+    mean: bool,
+) -> (Vec<Point>, Vec<f64>, Vec<Vector>) {
     let tree = PointTree::new(x);
     let out: Vec<(Point, f64, Vector)> = (0..x.len())
         .into_par_iter()
         .map(|i| {
-            let (sigma, dir) = crate::l1_median::directionality(i, x, &tree, h);
+            let (sigma, dir, rep) = among_samples(i, x, &tree, h);
             let (a, cov, cw) = attract(&x[i], clouds, h, mean);
             let (sigma_bar, _) = principal(&cov, cw);
             let wi = p.omega[0] * sigma + p.omega[1] * sigma_bar;
-            let r = along_branch(repulsion(i, x, &tree, h), wi, &dir);
+            let r = along_branch(rep, wi, &dir);
             (a.unwrap_or(x[i]) + r * (p.mu * wi), wi, dir)
         })
         .collect();
@@ -187,6 +217,37 @@ fn st_step(x: &[Point], clouds: &[Cloud], h: f64, p: &InitialParams, mean: bool)
         out.iter().map(|o| o.0).collect(),
         out.iter().map(|o| o.1).collect(),
         out.iter().map(|o| o.2).collect(),
+    )
+}
+
+/// Directionality σ_i, principal direction and repulsion of sample `i` in
+/// one pass over its neighbours among the samples (what
+/// [`crate::l1_median::directionality`] and [`repulsion`] give separately).
+fn among_samples(i: usize, x: &[Point], tree: &PointTree, h: f64) -> (f64, Vector, Vector) {
+    let xi = x[i];
+    let mut c = Matrix3::zeros();
+    let (mut cw, mut rw) = (0.0, 0.0);
+    let mut rep = Vector::zeros();
+    let eps2 = (1e-9 * h) * (1e-9 * h);
+    tree.within(&xi, h, |k, r2| {
+        if k == i {
+            return;
+        }
+        let d = x[k] - xi;
+        let th = theta(r2, h);
+        c += d * d.transpose() * th;
+        cw += th;
+        if r2 >= eps2 {
+            let b = th / r2;
+            rep -= d * b;
+            rw += b;
+        }
+    });
+    let (sigma, dir) = principal(&c, cw);
+    (
+        sigma,
+        dir,
+        if rw > 0.0 { rep / rw } else { Vector::zeros() },
     )
 }
 

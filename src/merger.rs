@@ -119,7 +119,11 @@ impl Merger {
     /// its key skeleton, and the key frame starts the next segment.
     fn close_ready(&mut self) -> Vec<Event> {
         let mut out = Vec::new();
-        while let Some(end) = self.segment.iter().position(|f| f.key && self.keys.contains_key(&f.index)) {
+        while let Some(end) = self
+            .segment
+            .iter()
+            .position(|f| f.key && self.keys.contains_key(&f.index))
+        {
             for f in self.segment.drain(..end) {
                 out.push(Self::event(&f, Stage::Final, &f.skeleton));
             }
@@ -136,7 +140,10 @@ impl Merger {
     pub fn finish(&mut self) -> Vec<Event> {
         let mut out = self.close_ready();
         for f in std::mem::take(&mut self.segment) {
-            let s = self.keys.remove(&f.index).unwrap_or_else(|| f.skeleton.clone());
+            let s = self
+                .keys
+                .remove(&f.index)
+                .unwrap_or_else(|| f.skeleton.clone());
             out.push(Self::event(&f, Stage::Final, &s));
         }
         out
@@ -154,7 +161,10 @@ mod tests {
             key,
             points: 10,
             warnings: vec![],
-            skeleton: Skeleton::new(vec![Point::origin(), Point::new(1.0, 0.0, 0.0)], vec![[0, 1]]),
+            skeleton: Skeleton::new(
+                vec![Point::origin(), Point::new(1.0, 0.0, 0.0)],
+                vec![[0, 1]],
+            ),
         })
     }
 
@@ -190,7 +200,11 @@ mod tests {
             Event::Skeleton(s) if s.stage == Stage::Final && s.frame == 3 => Some(s.nodes.len()),
             _ => None,
         });
-        assert_eq!(key_final, Some(3), "a key frame's final is its key skeleton");
+        assert_eq!(
+            key_final,
+            Some(3),
+            "a key frame's final is its key skeleton"
+        );
         assert_eq!(m.held(), 0);
     }
 }

@@ -142,7 +142,13 @@ pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
                 ids: Vec<u64>,
             }
             let j: J = serde_json::from_str(&text).map_err(|e| e.to_string())?;
-            let mut s = Skeleton::new(j.nodes.iter().map(|&[x, y, z]| Point::new(x, y, z)).collect(), j.edges);
+            let mut s = Skeleton::new(
+                j.nodes
+                    .iter()
+                    .map(|&[x, y, z]| Point::new(x, y, z))
+                    .collect(),
+                j.edges,
+            );
             if j.ids.len() == s.nodes.len() {
                 s.ids = j.ids;
             }
@@ -155,7 +161,11 @@ pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
                 let mut t = line.split_whitespace();
                 match t.next() {
                     Some("v") => {
-                        let v: Vec<f64> = t.take(3).map(|w| w.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("line {}: bad vertex", k + 1))?;
+                        let v: Vec<f64> = t
+                            .take(3)
+                            .map(|w| w.parse::<f64>())
+                            .collect::<Result<_, _>>()
+                            .map_err(|_| format!("line {}: bad vertex", k + 1))?;
                         if v.len() < 3 {
                             return Err(format!("line {}: bad vertex", k + 1));
                         }
@@ -195,9 +205,21 @@ fn read_ascii_ply_skeleton(text: &str) -> Result<Skeleton, String> {
         match w.as_slice() {
             ["format", "ascii", _] => {}
             ["format", f, _] => return Err(format!("skeleton PLY must be ascii, not {f}")),
-            ["element", name, n] => elements.push((name.to_string(), n.parse().map_err(|_| "bad element count")?, vec![])),
-            ["property", "list", ..] => elements.last_mut().ok_or("property before element")?.2.push("list".into()),
-            ["property", _, name] => elements.last_mut().ok_or("property before element")?.2.push(name.to_string()),
+            ["element", name, n] => elements.push((
+                name.to_string(),
+                n.parse().map_err(|_| "bad element count")?,
+                vec![],
+            )),
+            ["property", "list", ..] => elements
+                .last_mut()
+                .ok_or("property before element")?
+                .2
+                .push("list".into()),
+            ["property", _, name] => elements
+                .last_mut()
+                .ok_or("property before element")?
+                .2
+                .push(name.to_string()),
             ["end_header"] => break,
             _ => {}
         }
@@ -208,8 +230,17 @@ fn read_ascii_ply_skeleton(text: &str) -> Result<Skeleton, String> {
     for (name, count, props) in &elements {
         for _ in 0..*count {
             let line = lines.next().ok_or("file ends before its elements")?;
-            let v: Vec<f64> = line.split_whitespace().map(|w| w.parse::<f64>()).collect::<Result<_, _>>().map_err(|_| format!("bad {name} line '{line}'"))?;
-            let get = |p: &str| props.iter().position(|q| q == p).and_then(|k| v.get(k).copied());
+            let v: Vec<f64> = line
+                .split_whitespace()
+                .map(|w| w.parse::<f64>())
+                .collect::<Result<_, _>>()
+                .map_err(|_| format!("bad {name} line '{line}'"))?;
+            let get = |p: &str| {
+                props
+                    .iter()
+                    .position(|q| q == p)
+                    .and_then(|k| v.get(k).copied())
+            };
             match name.as_str() {
                 "vertex" => {
                     let (Some(x), Some(y), Some(z)) = (get("x"), get("y"), get("z")) else {
@@ -242,13 +273,21 @@ mod tests {
     #[test]
     fn skeleton_files_round_trip() {
         let s = Skeleton {
-            nodes: vec![Point::new(0.0, 1.0, 2.0), Point::new(3.0, 4.0, 5.0), Point::new(6.0, 7.0, 8.5)],
+            nodes: vec![
+                Point::new(0.0, 1.0, 2.0),
+                Point::new(3.0, 4.0, 5.0),
+                Point::new(6.0, 7.0, 8.5),
+            ],
             edges: vec![[0, 1], [1, 2]],
             ids: vec![7, 8, 9],
         };
         let dir = std::env::temp_dir().join(format!("skelstream-io-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for f in [SkeletonFormat::Ply, SkeletonFormat::Obj, SkeletonFormat::Json] {
+        for f in [
+            SkeletonFormat::Ply,
+            SkeletonFormat::Obj,
+            SkeletonFormat::Json,
+        ] {
             let path = dir.join(format!("s.{}", f.extension()));
             let mut out = Vec::new();
             write_skeleton(&mut out, &s, f).unwrap();

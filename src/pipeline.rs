@@ -133,19 +133,33 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
         let key_tx = needs_keys.then_some(key_tx);
         let stages = [
             spawn(scope, "reader", move || read_stage(reader, frame_tx))?,
-            spawn(scope, "window", move || window_stage(config, frame_rx, win_tx, key_tx))?,
+            spawn(scope, "window", move || {
+                window_stage(config, frame_rx, win_tx, key_tx)
+            })?,
             spawn(scope, "key", move || key_stage(config, key_rx, keyed_tx))?,
-            spawn(scope, "initial", move || live_stage(config, win_rx, live_tx))?,
-            spawn(scope, "merger", move || merge_stage(config, live_rx, keyed_rx, ev_tx))?,
+            spawn(scope, "initial", move || {
+                live_stage(config, win_rx, live_tx)
+            })?,
+            spawn(scope, "merger", move || {
+                merge_stage(config, live_rx, keyed_rx, ev_tx)
+            })?,
         ];
         let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
-        let (report, writer_time) = writer.join().map_err(|_| "the writer thread panicked".to_string())??;
+        let (report, writer_time) = writer
+            .join()
+            .map_err(|_| "the writer thread panicked".to_string())??;
         let mut times = Vec::new();
         for h in stages {
-            times.push(h.join().map_err(|_| "a stage thread panicked".to_string())?);
+            times.push(
+                h.join()
+                    .map_err(|_| "a stage thread panicked".to_string())?,
+            );
         }
         times.push(writer_time);
-        Ok(RunReport { stages: times, ..report })
+        Ok(RunReport {
+            stages: times,
+            ..report
+        })
     })
 }
 
@@ -182,7 +196,10 @@ fn window_stage(
     let mut arrivals = std::collections::VecDeque::new();
     let mut key_due = false;
     let mut last_key = None;
-    let mut release = |w: Windowed, key_due: &mut bool, last: bool, arrivals: &mut std::collections::VecDeque<Instant>| {
+    let mut release = |w: Windowed,
+                       key_due: &mut bool,
+                       last: bool,
+                       arrivals: &mut std::collections::VecDeque<Instant>| {
         let index = slot_index(&w.center);
         *key_due |= config.keys.scheduled(index);
         let key = w.center.is_ok() && (*key_due || last);
@@ -197,7 +214,12 @@ fn window_stage(
             }
         }
         let arrived = arrivals.pop_front().unwrap_or_else(Instant::now);
-        tx.send(Released { windowed: w, key, arrived }).is_ok()
+        tx.send(Released {
+            windowed: w,
+            key,
+            arrived,
+        })
+        .is_ok()
     };
     for (item, at) in rx {
         let t = Instant::now();
@@ -237,9 +259,18 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
     for job in rx {
         let t = Instant::now();
         let f = &job.frame.frame;
-        let s = crate::l1_medial::l1_medial_skeleton(&f.points, &config.l1, config.seed ^ f.index as u64);
+        let s = crate::l1_medial::l1_medial_skeleton(
+            &f.points,
+            &config.l1,
+            config.seed ^ f.index as u64,
+        );
         time.add(t);
-        tracing::debug!(frame = f.index, nodes = s.len(), ms = t.elapsed().as_millis() as u64, "key skeleton");
+        tracing::debug!(
+            frame = f.index,
+            nodes = s.len(),
+            ms = t.elapsed().as_millis() as u64,
+            "key skeleton"
+        );
         if tx.send((f.index, s)).is_err() {
             break;
         }
@@ -354,11 +385,17 @@ pub fn extract_one(frame: &Frame, config: &Config) -> Skeleton {
     let seed = config.seed ^ frame.index as u64;
     match config.mode {
         Mode::Baseline => crate::baseline::baseline_skeleton(&frame.points, &config.baseline, seed),
-        Mode::Independent | Mode::Initial => crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed),
+        Mode::Independent | Mode::Initial => {
+            crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed)
+        }
     }
 }
 
-fn write_stage(rx: Receiver<Outgoing>, mut sink: Sink, start: Instant) -> Result<(RunReport, StageTime), String> {
+fn write_stage(
+    rx: Receiver<Outgoing>,
+    mut sink: Sink,
+    start: Instant,
+) -> Result<(RunReport, StageTime), String> {
     let mut time = StageTime::new("writer");
     let mut progress = Progress::new(None, sink.progress);
     let (mut frames, mut errors) = (0usize, 0usize);
@@ -366,7 +403,8 @@ fn write_stage(rx: Receiver<Outgoing>, mut sink: Sink, start: Instant) -> Result
     let mut latency = Duration::ZERO;
     let out_err = |e: std::io::Error| format!("cannot write the event stream: {e}");
     if let Some((dir, _)) = &sink.files {
-        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     }
     for msg in rx {
         let t = Instant::now();
@@ -388,7 +426,8 @@ fn write_stage(rx: Receiver<Outgoing>, mut sink: Sink, start: Instant) -> Result
                 if let Some((dir, format)) = &sink.files {
                     let path = dir.join(format!("frame_{:05}.{}", s.frame, format.extension()));
                     let mut f = std::io::BufWriter::new(
-                        std::fs::File::create(&path).map_err(|e| format!("cannot write {}: {e}", path.display()))?,
+                        std::fs::File::create(&path)
+                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?,
                     );
                     write_skeleton(&mut f, &s.skeleton(), *format)
                         .and_then(|_| f.flush())
@@ -407,7 +446,11 @@ fn write_stage(rx: Receiver<Outgoing>, mut sink: Sink, start: Instant) -> Result
     }
     progress.finish();
     let seconds = start.elapsed().as_secs_f64();
-    let summary = Event::Summary(SummaryEvent { frames, errors, seconds });
+    let summary = Event::Summary(SummaryEvent {
+        frames,
+        errors,
+        seconds,
+    });
     write_event(&mut sink.events, &summary).map_err(out_err)?;
     let report = RunReport {
         frames,

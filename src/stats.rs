@@ -23,9 +23,17 @@ pub fn format_report(r: &RunReport) -> String {
         r.frames as f64 / r.seconds.max(1e-9)
     );
     for t in &r.stages {
-        s += &format!("  {:<18} {:>8.2} ms/item over {} items\n", t.stage, t.mean_ms(), t.items);
+        s += &format!(
+            "  {:<18} {:>8.2} ms/item over {} items\n",
+            t.stage,
+            t.mean_ms(),
+            t.items
+        );
     }
-    s += &format!("  latency (arrival to first event) {:.1} ms\n", r.latency_ms);
+    s += &format!(
+        "  latency (arrival to first event) {:.1} ms\n",
+        r.latency_ms
+    );
     if let Some(b) = peak_rss_bytes() {
         s += &format!("  peak memory {:.1} MiB\n", b as f64 / (1024.0 * 1024.0));
     }

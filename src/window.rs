@@ -49,7 +49,7 @@ impl std::fmt::Debug for WindowFrame {
 pub struct WindowParams {
     /// Window radius `r` (default 2).
     pub radius: usize,
-    /// Points in each frame's coarse subsample (default 4000).
+    /// Points in each frame's coarse subsample (default 3000).
     pub coarse_points: usize,
     /// Radius of the coarse density weights, fraction of the diagonal
     /// (default 0.08).
@@ -62,7 +62,7 @@ impl Default for WindowParams {
     fn default() -> Self {
         WindowParams {
             radius: 2,
-            coarse_points: 4000,
+            coarse_points: 3000,
             density_radius: 0.08,
             icp: IcpParams::default(),
         }
@@ -78,13 +78,16 @@ impl WindowFrame {
         let tree = PointTree::new(&frame.points);
         let coarse = crate::icp::strided(&frame.points, p.coarse_points);
         let ctree = PointTree::new(&coarse);
-        let coarse_inv_density = crate::l1_median::inverse_density(&coarse, &ctree, p.density_radius * diag);
+        let coarse_inv_density =
+            crate::l1_median::inverse_density(&coarse, &ctree, p.density_radius * diag);
         let to_prev = prev.map(|q| {
+            // Start from the motion between the two frames before: a body
+            // that keeps walking keeps moving about the same way.
             let init = q.to_prev.map_or(Rigid::identity(), |(_, a)| a.transform);
-            let a = align(&frame.points, &q.tree, &q.frame.points, init, diag, &p.icp);
-            // A poor start can be worse than none.
-            let b = align(&frame.points, &q.tree, &q.frame.points, Rigid::identity(), diag, &p.icp);
-            (q.frame.index, if b.residual < a.residual { b } else { a })
+            (
+                q.frame.index,
+                align(&frame.points, &q.tree, &q.frame.points, init, diag, &p.icp),
+            )
         });
         WindowFrame {
             frame,
@@ -194,14 +197,23 @@ impl Window {
         let c = slots.iter().find(|s| slot_index(s) == center)?.clone();
         let mut neighbours = Vec::new();
         if let Ok(cf) = &c {
-            let frames: Vec<&Arc<WindowFrame>> = slots.iter().filter_map(|s| s.as_ref().ok()).collect();
+            let frames: Vec<&Arc<WindowFrame>> =
+                slots.iter().filter_map(|s| s.as_ref().ok()).collect();
             for f in &frames {
                 let k = f.frame.index;
                 if k == center || k + r < center || k > center + r {
                     continue;
                 }
-                let Some(to_center) = motion(&frames, k, center) else { continue };
-                let residual = residual(&f.frame.points, &cf.tree, &cf.frame.points, &to_center, &self.params.icp);
+                let Some(to_center) = motion(&frames, k, center) else {
+                    continue;
+                };
+                let residual = residual(
+                    &f.frame.points,
+                    &cf.tree,
+                    &cf.frame.points,
+                    &to_center,
+                    &self.params.icp,
+                );
                 neighbours.push(Neighbour {
                     frame: (*f).clone(),
                     to_center,
@@ -210,7 +222,10 @@ impl Window {
             }
             neighbours.sort_by_key(|n| n.frame.frame.index);
         }
-        Some(Windowed { center: c, neighbours })
+        Some(Windowed {
+            center: c,
+            neighbours,
+        })
     }
 
     /// Slots held now.
@@ -248,7 +263,11 @@ mod tests {
         let pts = (0..2000)
             .map(|k| {
                 let f = k as f64;
-                Point::new((f * 0.754).fract() + dx, (f * 0.569).fract(), (f * 0.347).fract() * 0.5)
+                Point::new(
+                    (f * 0.754).fract() + dx,
+                    (f * 0.569).fract(),
+                    (f * 0.347).fract() * 0.5,
+                )
             })
             .collect();
         Frame::new(i, "t", pts)
@@ -267,7 +286,11 @@ mod tests {
                 })
             } else {
                 let prev = w.last_frame().cloned();
-                Ok(Arc::new(WindowFrame::new(frame(i, 0.01 * i as f64), prev.as_deref(), &p)))
+                Ok(Arc::new(WindowFrame::new(
+                    frame(i, 0.01 * i as f64),
+                    prev.as_deref(),
+                    &p,
+                )))
             };
             out.extend(w.push(slot));
             assert!(w.len() <= 5);
@@ -281,7 +304,13 @@ mod tests {
         let out = run(7, 3);
         let centers: Vec<usize> = out.iter().map(|o| slot_index(&o.center)).collect();
         assert_eq!(centers, (0..7).collect::<Vec<_>>());
-        let idx = |k: usize| out[k].neighbours.iter().map(|n| n.frame.frame.index).collect::<Vec<_>>();
+        let idx = |k: usize| {
+            out[k]
+                .neighbours
+                .iter()
+                .map(|n| n.frame.frame.index)
+                .collect::<Vec<_>>()
+        };
         assert_eq!(idx(4), vec![2, 5, 6]);
         assert_eq!(idx(0), vec![1, 2]);
         assert!(out[3].center.is_err());

@@ -42,7 +42,7 @@ fn sandwiched(name: &str, bad: &[u8], want: &str) {
         msg.contains(want),
         "message {msg:?} should contain {want:?}"
     );
-    assert_eq!(of_type(&ev, "skeleton").len(), 2);
+    assert_eq!(finals(&ev).len(), 2);
 }
 
 #[test]
@@ -144,7 +144,7 @@ fn garbage_between_frames_of_a_stdin_stream() {
     let ev = events(&out);
     // good, good (after garbage), truncated, good, trailing junk
     assert_eq!(check_accounting(&ev), 5, "{ev:?}");
-    let sk = of_type(&ev, "skeleton");
+    let sk = finals(&ev);
     assert_eq!(sk.len(), 3);
     let warned = sk.iter().find(|e| e["frame"] == 1).unwrap();
     let w = warned["warnings"][0].as_str().unwrap();
@@ -180,7 +180,7 @@ fn nan_points_are_dropped_with_a_warning() {
     let out = run(&["run", "-"], &ply_binary(&pts, false, false));
     assert!(out.status.success());
     let ev = events(&out);
-    let sk = of_type(&ev, "skeleton");
+    let sk = finals(&ev);
     assert_eq!(sk[0]["points"], 1500 - 151);
     assert!(
         sk[0]["warnings"][0]

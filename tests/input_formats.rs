@@ -50,13 +50,16 @@ fn every_file_format_gives_a_skeleton() {
             .as_bytes(),
         ),
     ];
-    let args: Vec<String> = std::iter::once("run".to_string())
+    // Unrelated frames: each gets its complete skeleton on its own.
+    let args: Vec<String> = ["run", "--mode", "independent"]
+        .iter()
+        .map(|s| s.to_string())
         .chain(files.iter().map(|p| p.display().to_string()))
         .collect();
     let args: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
     let (n, ev) = skeleton_count(&args, b"");
     assert_eq!(n, files.len());
-    let sk = of_type(&ev, "skeleton");
+    let sk = finals(&ev);
     assert_eq!(sk.len(), files.len());
     for s in &sk {
         assert_eq!(s["points"], 3000, "every point read: {s}");
@@ -76,9 +79,9 @@ fn directory_is_read_in_natural_order() {
     }
     write(dir.path(), "notes.txt.bak", b"ignored");
     let d = dir.path().display().to_string();
-    let (n, ev) = skeleton_count(&["run", &d], b"");
+    let (n, ev) = skeleton_count(&["run", "--mode", "independent", &d], b"");
     assert_eq!(n, 3);
-    let mean_x: Vec<f64> = of_type(&ev, "skeleton")
+    let mean_x: Vec<f64> = finals(&ev)
         .iter()
         .map(|s| {
             let nodes = s["nodes"].as_array().unwrap();
@@ -107,7 +110,7 @@ fn stdin_ply_and_xyz_streams() {
     }
     let (n, ev) = skeleton_count(&["run", "-"], &ply);
     assert_eq!(n, 4);
-    assert_eq!(of_type(&ev, "skeleton").len(), 4);
+    assert_eq!(finals(&ev).len(), 4);
     let (n, _) = skeleton_count(&["run", "-"], &xyzs);
     assert_eq!(n, 4);
 }

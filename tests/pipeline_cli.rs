@@ -24,13 +24,22 @@ fn synth(shape: &str, dir: &std::path::Path, extra: &[&str]) {
     );
 }
 
+/// The skeleton event lines, forward ones first then final ones, each in
+/// the order written. (Events of one stage come in frame order; how the
+/// stages interleave depends on thread timing, their content does not.)
 fn skeleton_lines(stdout: &[u8]) -> Vec<String> {
-    String::from_utf8(stdout.to_vec())
-        .unwrap()
-        .lines()
-        .filter(|l| l.contains("\"type\":\"skeleton\""))
-        .map(String::from)
-        .collect()
+    let text = String::from_utf8(stdout.to_vec()).unwrap();
+    let of = |stage: &str| {
+        text.lines()
+            .filter(|l| {
+                l.contains("\"type\":\"skeleton\"") && l.contains(&format!("\"stage\":\"{stage}\""))
+            })
+            .map(String::from)
+            .collect::<Vec<_>>()
+    };
+    let mut out = of("forward");
+    out.extend(of("final"));
+    out
 }
 
 #[test]
@@ -53,7 +62,11 @@ fn piped_stream_gives_the_same_events_as_the_directory() {
         skeleton_lines(&from_dir.stdout),
         skeleton_lines(&from_stdin.stdout),
     );
-    assert_eq!(a.len(), 6);
+    assert_eq!(
+        a.len(),
+        12,
+        "a forward and a final event for each of 6 frames"
+    );
     assert_eq!(a, b, "cat frames | run - must equal run DIR");
 }
 

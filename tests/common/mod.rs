@@ -134,3 +134,10 @@ pub fn check_accounting(ev: &[serde_json::Value]) -> usize {
     );
     n
 }
+
+/// The `final` skeleton events, in the order written.
+pub fn finals(ev: &[serde_json::Value]) -> Vec<&serde_json::Value> {
+    ev.iter()
+        .filter(|e| e["type"] == "skeleton" && e["stage"] == "final")
+        .collect()
+}

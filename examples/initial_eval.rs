@@ -1,0 +1,94 @@
+//! The spatio-temporal initial extractor on a synthetic sequence, in
+//! process: per-frame time, chain count, recall; then the sequence's
+//! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]`
+
+use clap::ValueEnum;
+use skelstream::event::{Event, SkeletonEvent, Stage};
+use skelstream::initial::{initial_skeleton, InitialParams};
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::window::{Window, WindowFrame, WindowParams, Windowed};
+use skelstream::Frame;
+use std::sync::Arc;
+use std::time::Instant;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
+    let frames: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(30);
+    let radius: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(2);
+    let scan = a.iter().any(|x| x == "--scan");
+    let cold = a.iter().any(|x| x == "--cold");
+    let opts = SynthOptions {
+        frames,
+        scan,
+        noise: if scan { 0.005 } else { 0.0 },
+        outliers: if scan { 0.01 } else { 0.0 },
+        ..Default::default()
+    };
+    let synth = Synth::new(shape, &opts);
+    let wp = WindowParams {
+        radius,
+        ..Default::default()
+    };
+    let mut window = Window::new(wp);
+    let mut released: Vec<Windowed> = Vec::new();
+    let mut prep = 0.0;
+    for t in 0..frames {
+        let f = Frame::new(t, "synth", synth.frame_points(t));
+        let s = Instant::now();
+        let prev = window.last_frame().cloned();
+        let wf = WindowFrame::new(f, prev.as_deref(), &wp);
+        prep += s.elapsed().as_secs_f64();
+        released.extend(window.push(Ok(Arc::new(wf))));
+    }
+    released.extend(window.finish());
+    let p = InitialParams {
+        warm_start: !cold,
+        ..Default::default()
+    };
+    let mut events = Vec::new();
+    let mut warm: Option<Vec<skelstream::Point>> = None;
+    let mut total = 0.0;
+    for w in &released {
+        let Ok(c) = &w.center else { continue };
+        let start = warm.as_ref().and_then(|pts| {
+            c.to_prev.map(|(_, a)| {
+                pts.iter()
+                    .map(|q| a.transform.inverse().apply(q))
+                    .collect::<Vec<_>>()
+            })
+        });
+        let s = Instant::now();
+        let out = initial_skeleton(w, start.as_deref(), &p, 1 ^ c.frame.index as u64);
+        total += s.elapsed().as_secs_f64();
+        warm = Some(out.samples.clone());
+        let t = out.skeleton.topology();
+        if c.frame.index % 10 == 0 {
+            println!(
+                "frame {:3}: {:5.1} ms  nodes {:4} components {:2} endpoints {:2} residuals {:?}",
+                c.frame.index,
+                s.elapsed().as_secs_f64() * 1e3,
+                out.skeleton.len(),
+                t.components,
+                t.endpoints,
+                w.neighbours
+                    .iter()
+                    .map(|n| format!("{:.4}", n.residual / c.diag))
+                    .collect::<Vec<_>>()
+            );
+        }
+        events.push(Event::Skeleton(SkeletonEvent::new(
+            &c.frame,
+            Stage::Initial,
+            false,
+            &out.skeleton,
+        )));
+    }
+    let r = skelstream::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
+    println!(
+        "window prep {:.1} ms/frame, initial {:.1} ms/frame",
+        prep * 1e3 / frames as f64,
+        total * 1e3 / frames as f64
+    );
+    println!("{}", r.summary_line());
+}
