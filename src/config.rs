@@ -47,7 +47,7 @@ impl KeyPolicy {
     /// the stream is one too, and a scheduled frame that cannot be read
     /// passes its role to the next readable one).
     pub fn scheduled(&self, index: usize) -> bool {
-        (self.every > 0 && index % self.every == 0)
+        (self.every > 0 && index.is_multiple_of(self.every))
             || self.explicit.contains(&index)
             || self.user.iter().any(|(k, _)| *k == index)
     }

@@ -176,7 +176,7 @@ pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
                             .map(|w| w.split('/').next().unwrap_or("").parse::<usize>())
                             .collect::<Result<_, _>>()
                             .map_err(|_| format!("line {}: bad line element", k + 1))?;
-                        if ids.iter().any(|&i| i == 0) {
+                        if ids.contains(&0) {
                             return Err(format!("line {}: OBJ indices start at 1", k + 1));
                         }
                         edges.extend(ids.windows(2).map(|w| [w[0] - 1, w[1] - 1]));
