@@ -256,14 +256,27 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
             return time;
         }
     }
+    // Its own single worker: in the shared pool a key frame's long
+    // extraction would queue ahead of the live path's work.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "key-worker".into())
+        .build()
+        .ok();
     for job in rx {
         let t = Instant::now();
         let f = &job.frame.frame;
-        let s = crate::l1_medial::l1_medial_skeleton(
-            &f.points,
-            &config.l1,
-            config.seed ^ f.index as u64,
-        );
+        let extract = || {
+            crate::l1_medial::l1_medial_skeleton(
+                &f.points,
+                &config.l1,
+                config.seed ^ f.index as u64,
+            )
+        };
+        let s = match &pool {
+            Some(p) => p.install(extract),
+            None => extract(),
+        };
         time.add(t);
         tracing::debug!(
             frame = f.index,

@@ -1,0 +1,132 @@
+//! End-to-end: the stage graph under a slow consumer (backpressure) and a
+//! paced producer (latency).
+
+mod common;
+use common::*;
+use std::io::{BufRead, BufReader, Write};
+use std::process::{Command, Stdio};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+/// The tests here measure timing: one at a time.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+/// Binary PLY frames of a synthetic walker.
+fn frames(n: usize, points: usize) -> Vec<Vec<u8>> {
+    use skelstream::synth::{Shape, Synth, SynthOptions};
+    let synth = Synth::new(
+        Shape::Walker,
+        &SynthOptions {
+            frames: n,
+            points,
+            ..Default::default()
+        },
+    );
+    (0..n)
+        .map(|t| {
+            let mut b = Vec::new();
+            skelstream::output::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
+                .unwrap();
+            b
+        })
+        .collect()
+}
+
+#[test]
+fn a_slow_consumer_slows_the_reader() {
+    let _one = SERIAL.lock();
+    let n = 100;
+    let data = frames(n, 5000);
+    let mut child = Command::new(bin())
+        .args(["run", "-", "--key-every", "0", "--quiet"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let fed = Arc::new(AtomicUsize::new(0));
+    let mut stdin = child.stdin.take().unwrap();
+    let f2 = fed.clone();
+    let feeder = std::thread::spawn(move || {
+        for frame in data {
+            if stdin.write_all(&frame).is_err() {
+                return;
+            }
+            f2.fetch_add(1, Ordering::SeqCst);
+        }
+    });
+    let out = BufReader::new(child.stdout.take().unwrap());
+    let (mut seen, mut worst) = (0usize, 0usize);
+    for line in out.lines() {
+        let line = line.unwrap();
+        if line.contains("\"stage\":\"forward\"") {
+            seen += 1;
+            // Frames read ahead of what the consumer has taken.
+            worst = worst.max(fed.load(Ordering::SeqCst).saturating_sub(seen));
+        }
+        std::thread::sleep(Duration::from_millis(25));
+    }
+    feeder.join().unwrap();
+    assert!(child.wait().unwrap().success());
+    assert_eq!(seen, n);
+    // Bounded channels, a 5-frame window and the pipes hold a few dozen
+    // frames at most; without backpressure the reader would run ~all 100
+    // frames ahead of a consumer this slow.
+    assert!(
+        worst <= 40,
+        "the reader ran {worst} frames ahead of the consumer"
+    );
+}
+
+#[test]
+fn live_events_come_within_the_window_at_30_frames_per_second() {
+    let _one = SERIAL.lock();
+    let (n, r) = (45, 2);
+    let data = frames(n, 20_000);
+    let mut child = Command::new(bin())
+        .args(["run", "-", "--quiet"])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let written = Arc::new(Mutex::new(vec![Duration::ZERO; n]));
+    let w2 = written.clone();
+    let mut stdin = child.stdin.take().unwrap();
+    let feeder = std::thread::spawn(move || {
+        for (k, frame) in data.iter().enumerate() {
+            let due = Duration::from_secs_f64(k as f64 / 30.0);
+            if let Some(wait) = due.checked_sub(start.elapsed()) {
+                std::thread::sleep(wait);
+            }
+            w2.lock().unwrap()[k] = start.elapsed();
+            stdin.write_all(frame).unwrap();
+            stdin.flush().unwrap();
+        }
+    });
+    let mut first = vec![None; n];
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let v: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
+        if let Some(f) = v["frame"].as_u64() {
+            first[f as usize].get_or_insert(start.elapsed());
+        }
+    }
+    feeder.join().unwrap();
+    assert!(child.wait().unwrap().success());
+    let written = written.lock().unwrap();
+    let late: Vec<String> = (0..n - r - 2)
+        .filter_map(|s| {
+            let event = first[s].expect("every frame has an event");
+            (event >= written[s + r + 2]).then(|| {
+                format!(
+                    "frame {s}: event at {event:?}, frame {} read at {:?}",
+                    s + r + 2,
+                    written[s + r + 2]
+                )
+            })
+        })
+        .collect();
+    assert!(late.is_empty(), "late events:\n{}", late.join("\n"));
+}
