@@ -15,6 +15,7 @@ pub mod branch;
 pub mod bridge;
 pub mod cli;
 pub mod config;
+pub mod correspond;
 pub mod eval;
 pub mod event;
 pub mod frame;
@@ -35,6 +36,7 @@ pub mod render;
 pub mod skeleton;
 pub mod stats;
 pub mod synth;
+pub mod tps;
 pub mod window;
 
 /// A point in 3D space, in the input's units.
