@@ -1,0 +1,75 @@
+//! Sparse symmetric positive definite solves with faer's sparse Cholesky
+//! (see ../shared/CRATES.md: nalgebra-sparse does not reorder and is far
+//! too slow for the normal equations of embedded deformation).
+
+use faer::linalg::solvers::Solve;
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
+
+/// Accumulates a sparse symmetric matrix by its lower triangle.
+#[derive(Debug, Clone, Default)]
+pub struct SymmetricBuilder {
+    n: usize,
+    entries: std::collections::HashMap<(usize, usize), f64>,
+}
+
+impl SymmetricBuilder {
+    /// An `n × n` zero matrix.
+    pub fn new(n: usize) -> Self {
+        SymmetricBuilder {
+            n,
+            entries: Default::default(),
+        }
+    }
+
+    /// Adds `v` at `(r, c)` (and so at `(c, r)`).
+    pub fn add(&mut self, r: usize, c: usize, v: f64) {
+        let key = if r >= c { (r, c) } else { (c, r) };
+        *self.entries.entry(key).or_insert(0.0) += v;
+    }
+
+    /// Adds `w · gᵀg` for a residual whose gradient is `g` (sparse, as
+    /// `(unknown, value)` pairs).
+    pub fn add_outer(&mut self, g: &[(usize, f64)], w: f64) {
+        for &(a, va) in g {
+            for &(b, vb) in g {
+                if a >= b {
+                    self.add(a, b, w * va * vb);
+                }
+            }
+        }
+    }
+
+    /// Solves `A x = b` by sparse Cholesky; `None` if `A` is not positive
+    /// definite.
+    pub fn solve(&self, b: &[f64]) -> Option<Vec<f64>> {
+        let mut keys: Vec<(&(usize, usize), &f64)> = self.entries.iter().collect();
+        keys.sort_by_key(|(k, _)| (k.1, k.0));
+        let triplets: Vec<Triplet<usize, usize, f64>> = keys.into_iter().map(|(&(r, c), &v)| Triplet::new(r, c, v)).collect();
+        let a = SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &triplets).ok()?;
+        let llt = a.sp_cholesky(Side::Lower).ok()?;
+        let mut rhs = Mat::<f64>::from_fn(self.n, 1, |i, _| b[i]);
+        llt.solve_in_place(&mut rhs);
+        let x: Vec<f64> = (0..self.n).map(|i| rhs[(i, 0)]).collect();
+        x.iter().all(|v| v.is_finite()).then_some(x)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn solves_a_small_spd_system() {
+        // [4 1 0; 1 3 1; 0 1 2] x = [1 2 3]
+        let mut a = SymmetricBuilder::new(3);
+        for (r, c, v) in [(0, 0, 4.0), (1, 0, 1.0), (1, 1, 3.0), (2, 1, 1.0), (2, 2, 2.0)] {
+            a.add(r, c, v);
+        }
+        let x = a.solve(&[1.0, 2.0, 3.0]).unwrap();
+        let ax = [4.0 * x[0] + x[1], x[0] + 3.0 * x[1] + x[2], x[1] + 2.0 * x[2]];
+        for (got, want) in ax.iter().zip([1.0, 2.0, 3.0]) {
+            assert!((got - want).abs() < 1e-12);
+        }
+    }
+}
