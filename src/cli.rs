@@ -119,12 +119,18 @@ struct RunArgs {
     /// separated XYZ frames on stdin.
     #[arg(required = true)]
     inputs: Vec<String>,
-    /// Extractor: `initial` (spatio-temporal initial skeletons live, key
-    /// frames complete), `independent` (complete L1-medial skeleton of
-    /// every frame alone), `baseline` (per-frame L1-median contraction +
-    /// minimum spanning tree + spur pruning, no temporal coherence).
-    #[arg(long, value_enum, default_value = "initial")]
+    /// Extractor: `propagate` (the paper's method: key skeletons propagated
+    /// by registration onto spatio-temporal initial skeletons, forward
+    /// live, revised backward when a segment closes), `initial`
+    /// (spatio-temporal initial skeletons only; key frames complete),
+    /// `independent` (complete L1-medial skeleton of every frame alone),
+    /// `baseline` (per-frame L1-median contraction + minimum spanning tree
+    /// + spur pruning, no temporal coherence).
+    #[arg(long, value_enum, default_value = "propagate")]
     mode: Mode,
+    /// Skip the backward pass: final skeletons are the forward ones.
+    #[arg(long)]
+    forward_only: bool,
     /// Also write one skeleton file per frame into this directory.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -234,6 +240,7 @@ fn cmd_run(a: RunArgs) -> Result<i32, String> {
     };
     config.window.radius = a.window;
     config.initial.warm_start = !a.no_warm_start;
+    config.forward_only = a.forward_only;
     config.keys.every = a.key_every;
     config.keys.explicit = a.keys.clone();
     for spec in &a.key_skeleton {

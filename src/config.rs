@@ -7,6 +7,7 @@ use crate::baseline::BaselineParams;
 use crate::initial::InitialParams;
 use crate::input::ReadLimits;
 use crate::l1_medial::L1Params;
+use crate::register::RegisterParams;
 use crate::skeleton::Skeleton;
 use crate::window::WindowParams;
 
@@ -27,6 +28,19 @@ pub enum Mode {
     /// skeleton, the key skeleton on key frames) follow when the next key
     /// frame or the end of the stream closes the segment.
     Initial,
+    /// The paper's method (§5): the complete skeleton is propagated from
+    /// frame to frame by registration onto each initial skeleton, written
+    /// live as `forward` events; when the next key frame closes a segment,
+    /// a backward pass from it revises the segment's frames into their
+    /// `final` events.
+    Propagate,
+}
+
+impl Mode {
+    /// Whether the mode uses key frames (and the key extractor).
+    pub fn uses_keys(self) -> bool {
+        matches!(self, Mode::Initial | Mode::Propagate)
+    }
 }
 
 /// Which frames are key frames.
@@ -59,7 +73,7 @@ pub struct Config {
     /// Seed of every random choice (default 1). Same input and seed give
     /// the same output.
     pub seed: u64,
-    /// Which extractor runs (default [`Mode::Initial`]).
+    /// Which extractor runs (default [`Mode::Propagate`]).
     pub mode: Mode,
     /// Input limits.
     pub limits: ReadLimits,
@@ -77,6 +91,11 @@ pub struct Config {
     /// Also write the initial skeletons as `stage:"initial"` events
     /// (default false).
     pub emit_initial: bool,
+    /// Registration and merging of the propagation.
+    pub register: RegisterParams,
+    /// Skip the backward pass (default false): final skeletons are the
+    /// forward ones.
+    pub forward_only: bool,
     /// Capacity of each channel between stages, in messages (default 4).
     pub channel_capacity: usize,
 }
@@ -85,7 +104,7 @@ impl Default for Config {
     fn default() -> Self {
         Config {
             seed: 1,
-            mode: Mode::Initial,
+            mode: Mode::Propagate,
             limits: ReadLimits::default(),
             window: WindowParams::default(),
             keys: KeyPolicy {
@@ -96,6 +115,8 @@ impl Default for Config {
             l1: L1Params::default(),
             initial: InitialParams::default(),
             emit_initial: false,
+            register: RegisterParams::default(),
+            forward_only: false,
             channel_capacity: 4,
         }
     }

@@ -1,12 +1,31 @@
-//! The segment store and the events it releases: live skeletons become
-//! `forward` events at once; when the next key frame (or the end of the
-//! stream) closes a segment, its frames get their `final` events. Holds
-//! only skeleton-sized data, for the frames since the last key frame.
+//! The segment store and the events it releases (the paper's §5.5,
+//! streaming).
+//!
+//! - Live: every frame's initial skeleton arrives in order. In `propagate`
+//!   mode the complete skeleton of the frame before is moved rigidly onto
+//!   it, warped onto the initial skeleton and merged with it
+//!   ([`crate::register::propagate`]): that is the frame's `forward`
+//!   skeleton, written at once. Node ids travel with the propagation.
+//! - Key skeletons arrive later, from their own thread. When the key
+//!   skeleton of the key frame that ends the open segment is there, the
+//!   segment closes: the key skeleton inherits the ids of the forward
+//!   skeleton it replaces, is propagated backward through the segment, and
+//!   each frame's `final` skeleton is the combination of its forward and
+//!   backward skeletons ([`crate::register::combine`]). The forward chain
+//!   is then rebuilt from the new key skeleton, so drift does not carry
+//!   over from segment to segment.
+//!
+//! The store holds skeleton-sized data only: per frame of the open segment
+//! its initial and forward skeletons and a few hundred surface points.
 
 use crate::config::Mode;
 use crate::event::{ErrorEvent, Event, SkeletonEvent, Stage};
+use crate::icp::Rigid;
+use crate::register::{combine, inherit_ids, moved, propagate, RegisterParams};
 use crate::skeleton::Skeleton;
+use crate::Point;
 use std::collections::HashMap;
+use std::sync::Arc;
 
 /// What the live path delivers for one readable frame.
 #[derive(Debug, Clone)]
@@ -22,6 +41,14 @@ pub struct LiveFrame {
     /// The frame's live skeleton: the spatio-temporal initial skeleton, or
     /// the per-frame skeleton in the `baseline` and `independent` modes.
     pub skeleton: Skeleton,
+    /// The previous readable frame and the rigid motion of this frame onto
+    /// it (from the window's ICP).
+    pub to_prev: Option<(usize, Rigid)>,
+    /// Bounding-box diagonal of the frame (input units).
+    pub diag: f64,
+    /// A few hundred of the frame's points: what tells whether a branch is
+    /// there in this frame.
+    pub surface: Arc<Vec<Point>>,
 }
 
 /// One item of the live path, in arrival order.
@@ -33,28 +60,60 @@ pub enum Live {
     Error(ErrorEvent),
 }
 
+/// How the store propagates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MergerParams {
+    /// Which mode the run is in.
+    pub mode: Mode,
+    /// Write initial skeletons as `stage:"initial"` events.
+    pub emit_initial: bool,
+    /// Skip the backward pass: final skeletons are the forward ones
+    /// (key frames keep their key skeleton).
+    pub forward_only: bool,
+    /// Registration and merging.
+    pub register: RegisterParams,
+    /// A new key skeleton takes the id of a forward node within this
+    /// fraction of the diagonal (default 0.05).
+    pub inherit: f64,
+    /// A branch only the backward pass knows is kept as far as its nodes
+    /// stay within this fraction of the diagonal of the frame's points
+    /// (default 0.04).
+    pub support: f64,
+    /// Seed of the random choices.
+    pub seed: u64,
+}
+
+/// A frame of the open segment.
+#[derive(Debug, Clone)]
+struct Entry {
+    live: LiveFrame,
+    /// Its forward skeleton (complete, with ids).
+    forward: Skeleton,
+}
+
 /// The segment store.
 pub struct Merger {
-    mode: Mode,
-    emit_initial: bool,
+    p: MergerParams,
     /// The key frame that opened the current segment, with its skeleton.
     start: Option<(usize, Skeleton)>,
     /// Frames after it, waiting for their final events.
-    segment: Vec<LiveFrame>,
+    segment: Vec<Entry>,
     /// Key skeletons that arrived, by frame.
     keys: HashMap<usize, Skeleton>,
+    /// The latest forward skeleton and its frame: the live chain.
+    chain: Option<(usize, Skeleton)>,
     next_id: u64,
 }
 
 impl Merger {
-    /// An empty store for a run in `mode`.
-    pub fn new(mode: Mode, emit_initial: bool) -> Self {
+    /// An empty store.
+    pub fn new(p: MergerParams) -> Self {
         Merger {
-            mode,
-            emit_initial,
+            p,
             start: None,
             segment: Vec::new(),
             keys: HashMap::new(),
+            chain: None,
             next_id: 0,
         }
     }
@@ -92,45 +151,128 @@ impl Merger {
             Live::Error(e) => return vec![Event::Error(e)],
             Live::Frame(f) => f,
         };
-        self.fresh_ids(&mut f.skeleton);
-        if self.mode != Mode::Initial {
-            return vec![Self::event(&f, Stage::Final, &f.skeleton)];
+        match self.p.mode {
+            Mode::Baseline | Mode::Independent => {
+                self.fresh_ids(&mut f.skeleton);
+                return vec![Self::event(&f, Stage::Final, &f.skeleton)];
+            }
+            Mode::Initial => self.fresh_ids(&mut f.skeleton),
+            Mode::Propagate => {}
         }
         let mut out = Vec::new();
-        if self.emit_initial {
+        if self.p.emit_initial {
             out.push(Self::event(&f, Stage::Initial, &f.skeleton));
         }
-        out.push(Self::event(&f, Stage::Forward, &f.skeleton));
-        self.segment.push(f);
+        let forward = match self.p.mode {
+            Mode::Propagate => self.forward_step(&f),
+            _ => f.skeleton.clone(),
+        };
+        out.push(Self::event(&f, Stage::Forward, &forward));
+        self.segment.push(Entry { live: f, forward });
         out.extend(self.close_ready());
         out
     }
 
+    /// The forward skeleton of `f`: the chain's skeleton propagated onto
+    /// it; its key skeleton if that is known already; its initial skeleton
+    /// with fresh ids at the very start.
+    fn forward_step(&mut self, f: &LiveFrame) -> Skeleton {
+        let propagated = self.chain.as_ref().map(|(k, s)| {
+            let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
+            propagate(&onto, &f.skeleton, f.diag, &self.p.register, self.p.seed ^ f.index as u64)
+        });
+        let forward = match (f.key.then(|| self.keys.get(&f.index).cloned()).flatten(), propagated) {
+            (Some(mut key), Some(prop)) => {
+                inherit_ids(&mut key, &prop, self.p.inherit * f.diag, &mut self.next_id);
+                key
+            }
+            (Some(mut key), None) => {
+                self.fresh_ids(&mut key);
+                key
+            }
+            (None, Some(prop)) => prop,
+            (None, None) => {
+                let mut s = f.skeleton.clone();
+                self.fresh_ids(&mut s);
+                s
+            }
+        };
+        self.chain = Some((f.index, forward.clone()));
+        forward
+    }
+
     /// The key skeleton of frame `index` arrived; returns the events it
     /// releases.
-    pub fn key(&mut self, index: usize, mut skeleton: Skeleton) -> Vec<Event> {
-        self.fresh_ids(&mut skeleton);
+    pub fn key(&mut self, index: usize, skeleton: Skeleton) -> Vec<Event> {
         self.keys.insert(index, skeleton);
         self.close_ready()
     }
 
     /// Closes every segment whose end key frame has both its live item and
-    /// its key skeleton: its frames get their final events, the key frame
-    /// its key skeleton, and the key frame starts the next segment.
+    /// its key skeleton.
     fn close_ready(&mut self) -> Vec<Event> {
         let mut out = Vec::new();
-        while let Some(end) = self
-            .segment
-            .iter()
-            .position(|f| f.key && self.keys.contains_key(&f.index))
-        {
-            for f in self.segment.drain(..end) {
-                out.push(Self::event(&f, Stage::Final, &f.skeleton));
+        while let Some(end) = self.segment.iter().position(|e| e.live.key && self.keys.contains_key(&e.live.index)) {
+            out.extend(self.close(end));
+        }
+        out
+    }
+
+    /// Closes the segment at entry `end`, a key frame whose skeleton is in.
+    fn close(&mut self, end: usize) -> Vec<Event> {
+        let k = self.segment[end].live.index;
+        let mut key = self.keys.remove(&k).expect("ready key");
+        let kf = self.segment[end].live.clone();
+        let propagating = self.p.mode == Mode::Propagate;
+        if key.is_empty() {
+            key = self.segment[end].forward.clone();
+        } else if propagating {
+            let diag = kf.diag;
+            inherit_ids(&mut key, &self.segment[end].forward, self.p.inherit * diag, &mut self.next_id);
+        } else {
+            self.fresh_ids(&mut key);
+        }
+        let mut out = Vec::new();
+        let before: Vec<Entry> = self.segment.drain(..end).collect();
+        if propagating && !self.p.forward_only && !before.is_empty() {
+            // Backward from the key frame, then combine with forward.
+            let mut finals = Vec::with_capacity(before.len());
+            let mut back = key.clone();
+            let mut later = kf.clone();
+            for e in before.iter().rev() {
+                let onto = motion_to_prev(&later, e.live.index).map_or_else(|| back.clone(), |t| moved(&back, &t));
+                back = propagate(&onto, &e.live.skeleton, e.live.diag, &self.p.register, self.p.seed ^ e.live.index as u64);
+                let support = self.p.support * e.live.diag;
+                finals.push(combine(&e.forward, &back, &e.live.surface, e.live.diag, support, &self.p.register, self.p.seed));
+                later = e.live.clone();
             }
-            let k = self.segment.remove(0);
-            let key = self.keys.remove(&k.index).expect("ready key");
-            out.push(Self::event(&k, Stage::Final, &key));
-            self.start = Some((k.index, key));
+            for (e, s) in before.iter().zip(finals.into_iter().rev()) {
+                out.push(Self::event(&e.live, Stage::Final, &s));
+            }
+        } else {
+            for e in &before {
+                let s = if propagating { &e.forward } else { &e.live.skeleton };
+                out.push(Self::event(&e.live, Stage::Final, s));
+            }
+        }
+        self.segment.remove(0);
+        out.push(Self::event(&kf, Stage::Final, &key));
+        self.start = Some((k, key.clone()));
+        if propagating {
+            // Rebuild the forward chain from the new key skeleton through
+            // the frames that arrived meanwhile.
+            let mut chain = (k, key);
+            let mut rebuilt = Vec::with_capacity(self.segment.len());
+            for e in &self.segment {
+                let onto = motion_from(chain.0, &e.live).map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
+                let f = propagate(&onto, &e.live.skeleton, e.live.diag, &self.p.register, self.p.seed ^ e.live.index as u64);
+                rebuilt.push(f.clone());
+                chain = (e.live.index, f);
+            }
+            for (e, f) in self.segment.iter_mut().zip(rebuilt) {
+                e.forward = f;
+            }
+            self.chain = Some(chain);
         }
         out
     }
@@ -139,21 +281,57 @@ impl Merger {
     /// skeletons at hand.
     pub fn finish(&mut self) -> Vec<Event> {
         let mut out = self.close_ready();
-        for f in std::mem::take(&mut self.segment) {
-            let s = self
-                .keys
-                .remove(&f.index)
-                .unwrap_or_else(|| f.skeleton.clone());
-            out.push(Self::event(&f, Stage::Final, &s));
+        for e in std::mem::take(&mut self.segment) {
+            let s = match self.p.mode {
+                Mode::Propagate => e.forward.clone(),
+                _ => self.keys.remove(&e.live.index).unwrap_or_else(|| e.live.skeleton.clone()),
+            };
+            out.push(Self::event(&e.live, Stage::Final, &s));
         }
         out
+    }
+}
+
+/// The rigid motion from frame `from` onto frame `f`, when `from` is the
+/// frame `f` was aligned to.
+fn motion_from(from: usize, f: &LiveFrame) -> Option<Rigid> {
+    match f.to_prev {
+        Some((prev, t)) if prev == from => Some(t.inverse()),
+        _ => None,
+    }
+}
+
+/// The rigid motion from `later` back onto frame `earlier`, when `later`
+/// was aligned to it.
+fn motion_to_prev(later: &LiveFrame, earlier: usize) -> Option<Rigid> {
+    match later.to_prev {
+        Some((prev, t)) if prev == earlier => Some(t),
+        _ => None,
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Point;
+
+    fn params(mode: Mode) -> MergerParams {
+        MergerParams {
+            mode,
+            emit_initial: false,
+            forward_only: false,
+            register: RegisterParams::default(),
+            inherit: 0.05,
+            support: 0.04,
+            seed: 1,
+        }
+    }
+
+    fn line(n: usize, y: f64) -> Skeleton {
+        Skeleton::new(
+            (0..n).map(|k| Point::new(k as f64 * 0.05, y, 0.0)).collect(),
+            (0..n - 1).map(|k| [k, k + 1]).collect(),
+        )
+    }
 
     fn live(index: usize, key: bool) -> Live {
         Live::Frame(LiveFrame {
@@ -161,10 +339,10 @@ mod tests {
             key,
             points: 10,
             warnings: vec![],
-            skeleton: Skeleton::new(
-                vec![Point::origin(), Point::new(1.0, 0.0, 0.0)],
-                vec![[0, 1]],
-            ),
+            skeleton: line(12, 0.0),
+            to_prev: index.checked_sub(1).map(|p| (p, Rigid::identity())),
+            diag: 1.0,
+            surface: Arc::new(line(40, 0.0).nodes),
         })
     }
 
@@ -179,32 +357,52 @@ mod tests {
 
     #[test]
     fn segments_close_on_key_frames_and_every_frame_is_final_once() {
-        let mut m = Merger::new(Mode::Initial, false);
-        let key = || Skeleton::new(vec![Point::origin(); 3], vec![[0, 1], [1, 2]]);
+        for mode in [Mode::Initial, Mode::Propagate] {
+            let mut m = Merger::new(params(mode));
+            let key = || line(15, 0.0);
+            let mut all = Vec::new();
+            all.extend(m.live(live(0, true)));
+            assert!(finals(&all).is_empty(), "key 0 not extracted yet");
+            all.extend(m.live(live(1, false)));
+            all.extend(m.key(0, key()));
+            assert_eq!(finals(&all), vec![0]);
+            all.extend(m.live(live(2, false)));
+            all.extend(m.live(live(3, true)));
+            all.extend(m.live(live(4, false)));
+            assert_eq!(finals(&all), vec![0]);
+            all.extend(m.key(3, key()));
+            assert_eq!(finals(&all), vec![0, 1, 2, 3]);
+            all.extend(m.live(live(5, true)));
+            all.extend(m.finish());
+            assert_eq!(finals(&all), vec![0, 1, 2, 3, 4, 5], "{mode:?}");
+            assert_eq!(m.held(), 0);
+        }
+    }
+
+    #[test]
+    fn ids_persist_through_propagation_and_key_frames() {
+        let mut m = Merger::new(params(Mode::Propagate));
         let mut all = Vec::new();
-        all.extend(m.live(live(0, true)));
-        assert!(finals(&all).is_empty(), "key 0 not extracted yet");
-        all.extend(m.live(live(1, false)));
-        all.extend(m.key(0, key()));
-        assert_eq!(finals(&all), vec![0]);
-        all.extend(m.live(live(2, false)));
-        all.extend(m.live(live(3, true)));
-        all.extend(m.live(live(4, false)));
-        assert_eq!(finals(&all), vec![0]);
-        all.extend(m.key(3, key()));
-        assert_eq!(finals(&all), vec![0, 1, 2, 3]);
-        all.extend(m.live(live(5, true)));
+        all.extend(m.key(0, line(15, 0.0)));
+        for t in 0..7 {
+            all.extend(m.live(live(t, t % 3 == 0)));
+            if t == 3 {
+                all.extend(m.key(3, line(15, 0.001)));
+            }
+        }
+        all.extend(m.key(6, line(15, 0.0)));
         all.extend(m.finish());
-        assert_eq!(finals(&all), vec![0, 1, 2, 3, 4, 5]);
-        let key_final = all.iter().find_map(|e| match e {
-            Event::Skeleton(s) if s.stage == Stage::Final && s.frame == 3 => Some(s.nodes.len()),
-            _ => None,
-        });
-        assert_eq!(
-            key_final,
-            Some(3),
-            "a key frame's final is its key skeleton"
-        );
-        assert_eq!(m.held(), 0);
+        let ids: Vec<Vec<u64>> = all
+            .iter()
+            .filter_map(|e| match e {
+                Event::Skeleton(s) if s.stage == Stage::Final => Some(s.ids.clone()),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(ids.len(), 7);
+        for w in ids.windows(2) {
+            let kept = w[1].iter().filter(|i| w[0].contains(i)).count();
+            assert!(kept as f64 >= 0.9 * w[1].len() as f64, "{:?} -> {:?}", w[0], w[1]);
+        }
     }
 }

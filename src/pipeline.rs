@@ -19,7 +19,7 @@ use crate::config::{Config, Mode};
 use crate::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
 use crate::initial::{initial_skeleton, Initial};
 use crate::input::{FrameError, FrameReader};
-use crate::merger::{Live, LiveFrame, Merger};
+use crate::merger::{Live, LiveFrame, Merger, MergerParams};
 use crate::output::{write_skeleton, SkeletonFormat};
 use crate::progress::Progress;
 use crate::skeleton::Skeleton;
@@ -128,7 +128,7 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
     let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
     let (live_tx, live_rx) = bounded::<(Live, Instant)>(cap);
     let (ev_tx, ev_rx) = bounded::<Outgoing>(cap);
-    let needs_keys = config.mode == Mode::Initial;
+    let needs_keys = config.mode.uses_keys();
     std::thread::scope(|scope| {
         let key_tx = needs_keys.then_some(key_tx);
         let stages = [
@@ -252,7 +252,7 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
     let _span = tracing::info_span!("key").entered();
     let mut time = StageTime::new("key extractor");
     for (k, s) in &config.keys.user {
-        if config.mode == Mode::Initial && tx.send((*k, s.clone())).is_err() {
+        if config.mode.uses_keys() && tx.send((*k, s.clone())).is_err() {
             return time;
         }
     }
@@ -307,7 +307,7 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
             Ok(f) => {
                 let seed = config.seed ^ f.frame.index as u64;
                 let skeleton = match config.mode {
-                    Mode::Initial => {
+                    Mode::Initial | Mode::Propagate => {
                         // The previous frame's samples, moved into this frame.
                         let start = match (&warm, f.to_prev) {
                             (Some((k, pts)), Some((prev, a))) if *k == prev => {
@@ -329,6 +329,9 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                     points: f.frame.points.len(),
                     warnings: f.frame.warnings.clone(),
                     skeleton,
+                    to_prev: f.to_prev.map(|(k, a)| (k, a.transform)),
+                    diag: f.diag,
+                    surface: Arc::new(crate::icp::strided(&f.coarse, 600)),
                 })
             }
         };
@@ -350,7 +353,15 @@ fn merge_stage(
 ) -> StageTime {
     let _span = tracing::info_span!("merger").entered();
     let mut time = StageTime::new("merger");
-    let mut merger = Merger::new(config.mode, config.emit_initial);
+    let mut merger = Merger::new(MergerParams {
+        mode: config.mode,
+        emit_initial: config.emit_initial,
+        forward_only: config.forward_only,
+        register: config.register,
+        inherit: 0.05,
+        support: 0.04,
+        seed: config.seed,
+    });
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
     let send = |events: Vec<Event>, arrived: &mut std::collections::HashMap<usize, Instant>| {
@@ -398,7 +409,7 @@ pub fn extract_one(frame: &Frame, config: &Config) -> Skeleton {
     let seed = config.seed ^ frame.index as u64;
     match config.mode {
         Mode::Baseline => crate::baseline::baseline_skeleton(&frame.points, &config.baseline, seed),
-        Mode::Independent | Mode::Initial => {
+        Mode::Independent | Mode::Initial | Mode::Propagate => {
             crate::l1_medial::l1_medial_skeleton(&frame.points, &config.l1, seed)
         }
     }
