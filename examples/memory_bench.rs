@@ -16,13 +16,28 @@ fn main() {
         .and_then(|d| d.parent())
         .map(|d| d.join("skelstream"))
         .expect("target dir");
-    let counts: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let counts = if counts.is_empty() { vec![300, 3000] } else { counts };
+    let counts: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let counts = if counts.is_empty() {
+        vec![300, 3000]
+    } else {
+        counts
+    };
     let mut peaks = Vec::new();
     for n in counts {
         let start = Instant::now();
         let mut synth = Command::new(&bin)
-            .args(["synth", "walker", "-", "--frames", &n.to_string(), "--points", "20000"])
+            .args([
+                "synth",
+                "walker",
+                "-",
+                "--frames",
+                &n.to_string(),
+                "--points",
+                "20000",
+            ])
             .stdout(Stdio::piped())
             .spawn()
             .expect("synth");
@@ -38,13 +53,31 @@ fn main() {
         let stderr = String::from_utf8_lossy(&run.stderr);
         let peak = stderr
             .lines()
-            .find_map(|l| l.trim().strip_prefix("peak memory ")?.strip_suffix(" MiB")?.parse::<f64>().ok())
+            .find_map(|l| {
+                l.trim()
+                    .strip_prefix("peak memory ")?
+                    .strip_suffix(" MiB")?
+                    .parse::<f64>()
+                    .ok()
+            })
             .expect("--stats prints the peak memory");
-        let fps = stderr.lines().find(|l| l.contains("frames/s")).unwrap_or_default().to_string();
-        println!("{n:>5} frames: peak {peak:7.1} MiB   ({fps}; {:.0} s)", start.elapsed().as_secs_f64());
+        let fps = stderr
+            .lines()
+            .find(|l| l.contains("frames/s"))
+            .unwrap_or_default()
+            .to_string();
+        println!(
+            "{n:>5} frames: peak {peak:7.1} MiB   ({fps}; {:.0} s)",
+            start.elapsed().as_secs_f64()
+        );
         peaks.push((n, peak));
     }
     if let (Some(a), Some(b)) = (peaks.first(), peaks.last()) {
-        println!("peak at {} frames / peak at {} frames = {:.3}", b.0, a.0, b.1 / a.1);
+        println!(
+            "peak at {} frames / peak at {} frames = {:.3}",
+            b.0,
+            a.0,
+            b.1 / a.1
+        );
     }
 }

@@ -65,7 +65,12 @@ impl<'a> Branched<'a> {
 }
 
 /// Matches `key` to `target` (lengths in input units).
-pub fn correspond(key: &Branched, target: &Branched, radius: f64, min_pairs: usize) -> Correspondence {
+pub fn correspond(
+    key: &Branched,
+    target: &Branched,
+    radius: f64,
+    min_pairs: usize,
+) -> Correspondence {
     let tree = PointTree::new(&target.skeleton.nodes);
     let all = |_: usize| true;
     let first = plane_matches(key, target, &tree, radius, &all);
@@ -86,12 +91,22 @@ pub fn correspond(key: &Branched, target: &Branched, radius: f64, min_pairs: usi
     let branches: Vec<(usize, usize)> = best.iter().map(|(&bk, &(bt, _))| (bk, bt)).collect();
     // Re-estimate inside each branch pair.
     let partner: std::collections::HashMap<usize, usize> = branches.iter().copied().collect();
-    let inside = |i: usize, j: usize| partner.get(&key.branch_of[i]).is_some_and(|&bt| target.branch_of[j] == bt);
+    let inside = |i: usize, j: usize| {
+        partner
+            .get(&key.branch_of[i])
+            .is_some_and(|&bt| target.branch_of[j] == bt)
+    };
     let pairs = plane_matches_with(key, target, &tree, radius, &inside);
     Correspondence { pairs, branches }
 }
 
-fn plane_matches(key: &Branched, target: &Branched, tree: &PointTree, radius: f64, ok: &dyn Fn(usize) -> bool) -> Vec<(usize, usize)> {
+fn plane_matches(
+    key: &Branched,
+    target: &Branched,
+    tree: &PointTree,
+    radius: f64,
+    ok: &dyn Fn(usize) -> bool,
+) -> Vec<(usize, usize)> {
     plane_matches_with(key, target, tree, radius, &|_, j| ok(j))
 }
 
@@ -128,19 +143,32 @@ fn plane_matches_with(
         });
         if let Some((_, j)) = best {
             let d = (tn[j] - x).norm();
-            if best_for_target.get(&j).is_none_or(|&(bd, bi)| d < bd || (d == bd && i < bi)) {
+            if best_for_target
+                .get(&j)
+                .is_none_or(|&(bd, bi)| d < bd || (d == bd && i < bi))
+            {
                 best_for_target.insert(j, (d, i));
             }
         }
     }
-    let mut pairs: Vec<(usize, usize)> = best_for_target.into_iter().map(|(j, (_, i))| (i, j)).collect();
+    let mut pairs: Vec<(usize, usize)> = best_for_target
+        .into_iter()
+        .map(|(j, (_, i))| (i, j))
+        .collect();
     pairs.sort_unstable();
     pairs
 }
 
 /// Control pairs `(key point, target point)` of a correspondence.
-pub fn controls(key: &Skeleton, target: &Skeleton, pairs: &[(usize, usize)]) -> (Vec<Point>, Vec<Point>) {
-    pairs.iter().map(|&(i, j)| (key.nodes[i], target.nodes[j])).unzip()
+pub fn controls(
+    key: &Skeleton,
+    target: &Skeleton,
+    pairs: &[(usize, usize)],
+) -> (Vec<Point>, Vec<Point>) {
+    pairs
+        .iter()
+        .map(|&(i, j)| (key.nodes[i], target.nodes[j]))
+        .unzip()
 }
 
 #[cfg(test)]
@@ -161,16 +189,24 @@ mod tests {
         ke.push([0, 11]);
         ke.extend((11..17).map(|k| [k, k + 1]));
         let key = Skeleton::new(kn, ke);
-        let tn: Vec<Point> = (0..14).map(|k| Point::new(0.3 + k as f64 * 0.05, 0.02, 0.0)).collect();
+        let tn: Vec<Point> = (0..14)
+            .map(|k| Point::new(0.3 + k as f64 * 0.05, 0.02, 0.0))
+            .collect();
         let target = Skeleton::new(tn, (0..13).map(|k| [k, k + 1]).collect());
         let (kb, tb) = (Branched::new(&key), Branched::new(&target));
         let c = correspond(&kb, &tb, 0.1, 4);
         assert_eq!(c.branches.len(), 1, "{c:?}");
         assert!(c.pairs.len() >= 5);
         for &(i, j) in &c.pairs {
-            assert!((key.nodes[i].x - target.nodes[j].x).abs() < 0.03, "{i}->{j}");
+            assert!(
+                (key.nodes[i].x - target.nodes[j].x).abs() < 0.03,
+                "{i}->{j}"
+            );
         }
         let mut seen = std::collections::HashSet::new();
-        assert!(c.pairs.iter().all(|&(_, j)| seen.insert(j)), "one key point per target point");
+        assert!(
+            c.pairs.iter().all(|&(_, j)| seen.insert(j)),
+            "one key point per target point"
+        );
     }
 }

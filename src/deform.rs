@@ -60,6 +60,19 @@ impl Default for DeformParams {
     }
 }
 
+/// A fitting constraint: node `node` of the skeleton should move to
+/// `target`, with weight `weight` (1 for a correspondence; less for an
+/// anchor that only holds an unmatched part in place).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fit {
+    /// Skeleton node.
+    pub node: usize,
+    /// Where it should go (input units).
+    pub target: Point,
+    /// Weight in E_fit.
+    pub weight: f64,
+}
+
 /// One graph node's affine map.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Affine {
@@ -67,10 +80,10 @@ struct Affine {
     b: Vector,
 }
 
-/// Deforms `skeleton` so that its nodes `fits[k].0` move onto the targets
-/// `fits[k].1` (input units; `diag` scales the parameters). Topology and
-/// ids are kept. With no fits the skeleton is returned unchanged.
-pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &DeformParams) -> Skeleton {
+/// Deforms `skeleton` so that the nodes of `fits` move onto their targets
+/// (input units; `diag` scales the parameters). Topology and ids are kept.
+/// With no fits the skeleton is returned unchanged.
+pub fn deform(skeleton: &Skeleton, fits: &[Fit], diag: f64, p: &DeformParams) -> Skeleton {
     if fits.is_empty() || skeleton.is_empty() {
         return skeleton.clone();
     }
@@ -78,17 +91,26 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
     // Graph nodes: fitted nodes, thinned to the node spacing.
     let spacing = p.node_spacing * diag;
     let mut graph: Vec<(usize, Point)> = Vec::new();
-    for &(i, target) in fits {
-        let g = skeleton.nodes[i];
-        if graph.iter().all(|&(j, _)| (skeleton.nodes[j] - g).norm() >= spacing) {
-            graph.push((i, target));
+    let mut weight: Vec<f64> = Vec::new();
+    for f in fits {
+        let g = skeleton.nodes[f.node];
+        if graph
+            .iter()
+            .all(|&(j, _)| (skeleton.nodes[j] - g).norm() >= spacing)
+        {
+            graph.push((f.node, f.target));
+            weight.push(f.weight);
         }
     }
     let n = graph.len();
     let r = p.radius * diag;
     // Geodesic neighbourhoods of the graph nodes along the skeleton.
     let near: Vec<Vec<(usize, f64)>> = graph.iter().map(|&(i, _)| geodesic(&adj, i, r)).collect();
-    let graph_index: std::collections::HashMap<usize, usize> = graph.iter().enumerate().map(|(k, &(i, _))| (i, k)).collect();
+    let graph_index: std::collections::HashMap<usize, usize> = graph
+        .iter()
+        .enumerate()
+        .map(|(k, &(i, _))| (i, k))
+        .collect();
     let mut smooth_pairs: Vec<(usize, usize, f64)> = Vec::new();
     let mut shape_pairs: Vec<(usize, usize)> = Vec::new();
     for (k, nb) in near.iter().enumerate() {
@@ -127,7 +149,11 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
             let ai = |k: usize, row: usize, col: usize| 12 * k + 3 * col + row;
             let bi = |k: usize, d: usize| 12 * k + 9 + d;
             for (k, xk) in x.iter().enumerate() {
-                let c: [Vector; 3] = [xk.a.column(0).into(), xk.a.column(1).into(), xk.a.column(2).into()];
+                let c: [Vector; 3] = [
+                    xk.a.column(0).into(),
+                    xk.a.column(1).into(),
+                    xk.a.column(2).into(),
+                ];
                 for (u, v) in [(0, 1), (0, 2), (1, 2)] {
                     let mut grad = Vec::with_capacity(6);
                     for d in 0..3 {
@@ -137,13 +163,19 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
                     add(&grad, c[u].dot(&c[v]), a_r, &mut jtr);
                 }
                 for (u, cu) in c.iter().enumerate() {
-                    let grad: Vec<(usize, f64)> = (0..3).map(|d| (ai(k, d, u), -2.0 * cu[d])).collect();
+                    let grad: Vec<(usize, f64)> =
+                        (0..3).map(|d| (ai(k, d, u), -2.0 * cu[d])).collect();
                     add(&grad, 1.0 - cu.dot(cu), a_r, &mut jtr);
                 }
                 // E_fit on the node's own target, and a whisper of damping.
                 let target = graph[k].1;
                 for d in 0..3 {
-                    add(&[(bi(k, d), 1.0)], g[k][d] + xk.b[d] - target[d], p.fit, &mut jtr);
+                    add(
+                        &[(bi(k, d), 1.0)],
+                        g[k][d] + xk.b[d] - target[d],
+                        p.fit * weight[k],
+                        &mut jtr,
+                    );
                 }
             }
             for &(k, l, w) in &smooth_pairs {
@@ -151,7 +183,8 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
                 let pred = x[k].a * dg + g[k].coords + x[k].b;
                 let actual = g[l].coords + x[l].b;
                 for d in 0..3 {
-                    let mut grad: Vec<(usize, f64)> = (0..3).map(|c| (ai(k, d, c), dg[c])).collect();
+                    let mut grad: Vec<(usize, f64)> =
+                        (0..3).map(|c| (ai(k, d, c), dg[c])).collect();
                     grad.push((bi(k, d), 1.0));
                     grad.push((bi(l, d), -1.0));
                     add(&grad, pred[d] - actual[d], a_s * w, &mut jtr);
@@ -160,7 +193,9 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
             for &(k, l) in &shape_pairs {
                 let rest = (g[k] - g[l]).norm_squared();
                 let e = (g[k] + x[k].b) - (g[l] + x[l].b);
-                let grad: Vec<(usize, f64)> = (0..3).flat_map(|d| [(bi(k, d), -2.0 * e[d]), (bi(l, d), 2.0 * e[d])]).collect();
+                let grad: Vec<(usize, f64)> = (0..3)
+                    .flat_map(|d| [(bi(k, d), -2.0 * e[d]), (bi(l, d), 2.0 * e[d])])
+                    .collect();
                 add(&grad, rest - e.norm_squared(), p.shape, &mut jtr);
             }
             for u in 0..12 * n {
@@ -189,7 +224,14 @@ pub fn deform(skeleton: &Skeleton, fits: &[(usize, Point)], diag: f64, p: &Defor
 /// affine maps of the graph nodes nearest along the skeleton (up to four
 /// within `r`, weights `(1 − d/d_max)²`; the nearest one alone if none is
 /// within `r`).
-fn apply(s: &Skeleton, adj: &[Vec<(usize, f64)>], graph: &[(usize, Point)], g: &[Point], x: &[Affine], r: f64) -> Skeleton {
+fn apply(
+    s: &Skeleton,
+    adj: &[Vec<(usize, f64)>],
+    graph: &[(usize, Point)],
+    g: &[Point],
+    x: &[Affine],
+    r: f64,
+) -> Skeleton {
     let mut near: Vec<Vec<(usize, f64)>> = vec![Vec::new(); s.len()];
     for (k, &(i, _)) in graph.iter().enumerate() {
         for (node, d) in geodesic(adj, i, r) {
@@ -298,13 +340,22 @@ mod tests {
     fn bends_a_line_onto_its_targets_and_keeps_lengths() {
         let n = 21;
         let s = Skeleton::new(
-            (0..n).map(|k| Point::new(k as f64 * 0.05, 0.0, 0.0)).collect(),
+            (0..n)
+                .map(|k| Point::new(k as f64 * 0.05, 0.0, 0.0))
+                .collect(),
             (0..n - 1).map(|k| [k, k + 1]).collect(),
         );
         // Targets: the same line turned by 20° about the origin.
         let (c, si) = (20f64.to_radians().cos(), 20f64.to_radians().sin());
         let turned = |p: &Point| Point::new(c * p.x - si * p.y, si * p.x + c * p.y, p.z);
-        let fits: Vec<(usize, Point)> = (0..n).step_by(2).map(|k| (k, turned(&s.nodes[k]))).collect();
+        let fits: Vec<Fit> = (0..n)
+            .step_by(2)
+            .map(|k| Fit {
+                node: k,
+                target: turned(&s.nodes[k]),
+                weight: 1.0,
+            })
+            .collect();
         let out = deform(&s, &fits, 1.0, &DeformParams::default());
         assert_eq!(out.edges, s.edges);
         for k in 0..n {

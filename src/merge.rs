@@ -39,13 +39,20 @@ impl Default for MergeParams {
 /// Merges `key` (complete, already warped onto the target) with the
 /// `target` points matched to its nodes (`pairs`: key node → target node).
 /// The result has the key skeleton's edges and ids.
-pub fn merge(key: &Skeleton, target: &Skeleton, pairs: &[(usize, usize)], p: &MergeParams) -> Skeleton {
+pub fn merge(
+    key: &Skeleton,
+    target: &Skeleton,
+    pairs: &[(usize, usize)],
+    p: &MergeParams,
+) -> Skeleton {
     let n = key.len();
     let mut other: Vec<Option<Point>> = vec![None; n];
     for &(i, j) in pairs {
         other[i] = Some(target.nodes[j]);
     }
-    let mut m: Vec<Point> = (0..n).map(|i| other[i].map_or(key.nodes[i], |t| nalgebra::center(&key.nodes[i], &t))).collect();
+    let mut m: Vec<Point> = (0..n)
+        .map(|i| other[i].map_or(key.nodes[i], |t| nalgebra::center(&key.nodes[i], &t)))
+        .collect();
     let adj = key.adjacency();
     let mean_edge = if key.edges.is_empty() {
         0.0
@@ -71,7 +78,13 @@ pub fn merge(key: &Skeleton, target: &Skeleton, pairs: &[(usize, usize)], p: &Me
 }
 
 /// ∂ξ/∂m_i summed over the edges at `i`.
-fn gradient(i: usize, m: &[Point], adj: &[Vec<usize>], key: &Skeleton, other: &[Option<Point>]) -> Vector {
+fn gradient(
+    i: usize,
+    m: &[Point],
+    adj: &[Vec<usize>],
+    key: &Skeleton,
+    other: &[Option<Point>],
+) -> Vector {
     let mut g = Vector::zeros();
     for &j in &adj[i] {
         let e = m[i] - m[j];
@@ -107,11 +120,15 @@ mod tests {
     #[test]
     fn merged_points_lie_between_and_keep_the_key_graph() {
         let key = Skeleton::new(
-            (0..11).map(|k| Point::new(k as f64 * 0.1, 0.0, 0.0)).collect(),
+            (0..11)
+                .map(|k| Point::new(k as f64 * 0.1, 0.0, 0.0))
+                .collect(),
             (0..10).map(|k| [k, k + 1]).collect(),
         );
         let target = Skeleton::new(
-            (0..6).map(|k| Point::new(k as f64 * 0.1, 0.04, 0.0)).collect(),
+            (0..6)
+                .map(|k| Point::new(k as f64 * 0.1, 0.04, 0.0))
+                .collect(),
             (0..5).map(|k| [k, k + 1]).collect(),
         );
         let pairs: Vec<(usize, usize)> = (0..6).map(|k| (k, k)).collect();
@@ -119,7 +136,11 @@ mod tests {
         assert_eq!(m.edges, key.edges);
         assert_eq!(m.ids, key.ids);
         for k in 1..5 {
-            assert!(m.nodes[k].y > 0.005 && m.nodes[k].y < 0.035, "{k}: {}", m.nodes[k]);
+            assert!(
+                m.nodes[k].y > 0.005 && m.nodes[k].y < 0.035,
+                "{k}: {}",
+                m.nodes[k]
+            );
         }
         // Unmatched tail stays near the key.
         assert!(m.nodes[10].y.abs() < 0.02);

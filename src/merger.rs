@@ -179,9 +179,18 @@ impl Merger {
     fn forward_step(&mut self, f: &LiveFrame) -> Skeleton {
         let propagated = self.chain.as_ref().map(|(k, s)| {
             let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-            propagate(&onto, &f.skeleton, f.diag, &self.p.register, self.p.seed ^ f.index as u64)
+            propagate(
+                &onto,
+                &f.skeleton,
+                f.diag,
+                &self.p.register,
+                self.p.seed ^ f.index as u64,
+            )
         });
-        let forward = match (f.key.then(|| self.keys.get(&f.index).cloned()).flatten(), propagated) {
+        let forward = match (
+            f.key.then(|| self.keys.get(&f.index).cloned()).flatten(),
+            propagated,
+        ) {
             (Some(mut key), Some(prop)) => {
                 inherit_ids(&mut key, &prop, self.p.inherit * f.diag, &mut self.next_id);
                 key
@@ -212,7 +221,11 @@ impl Merger {
     /// its key skeleton.
     fn close_ready(&mut self) -> Vec<Event> {
         let mut out = Vec::new();
-        while let Some(end) = self.segment.iter().position(|e| e.live.key && self.keys.contains_key(&e.live.index)) {
+        while let Some(end) = self
+            .segment
+            .iter()
+            .position(|e| e.live.key && self.keys.contains_key(&e.live.index))
+        {
             out.extend(self.close(end));
         }
         out
@@ -228,7 +241,12 @@ impl Merger {
             key = self.segment[end].forward.clone();
         } else if propagating {
             let diag = kf.diag;
-            inherit_ids(&mut key, &self.segment[end].forward, self.p.inherit * diag, &mut self.next_id);
+            inherit_ids(
+                &mut key,
+                &self.segment[end].forward,
+                self.p.inherit * diag,
+                &mut self.next_id,
+            );
         } else {
             self.fresh_ids(&mut key);
         }
@@ -240,10 +258,25 @@ impl Merger {
             let mut back = key.clone();
             let mut later = kf.clone();
             for e in before.iter().rev() {
-                let onto = motion_to_prev(&later, e.live.index).map_or_else(|| back.clone(), |t| moved(&back, &t));
-                back = propagate(&onto, &e.live.skeleton, e.live.diag, &self.p.register, self.p.seed ^ e.live.index as u64);
+                let onto = motion_to_prev(&later, e.live.index)
+                    .map_or_else(|| back.clone(), |t| moved(&back, &t));
+                back = propagate(
+                    &onto,
+                    &e.live.skeleton,
+                    e.live.diag,
+                    &self.p.register,
+                    self.p.seed ^ e.live.index as u64,
+                );
                 let support = self.p.support * e.live.diag;
-                finals.push(combine(&e.forward, &back, &e.live.surface, e.live.diag, support, &self.p.register, self.p.seed));
+                finals.push(combine(
+                    &e.forward,
+                    &back,
+                    &e.live.surface,
+                    e.live.diag,
+                    support,
+                    &self.p.register,
+                    self.p.seed,
+                ));
                 later = e.live.clone();
             }
             for (e, s) in before.iter().zip(finals.into_iter().rev()) {
@@ -251,7 +284,11 @@ impl Merger {
             }
         } else {
             for e in &before {
-                let s = if propagating { &e.forward } else { &e.live.skeleton };
+                let s = if propagating {
+                    &e.forward
+                } else {
+                    &e.live.skeleton
+                };
                 out.push(Self::event(&e.live, Stage::Final, s));
             }
         }
@@ -264,8 +301,15 @@ impl Merger {
             let mut chain = (k, key);
             let mut rebuilt = Vec::with_capacity(self.segment.len());
             for e in &self.segment {
-                let onto = motion_from(chain.0, &e.live).map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-                let f = propagate(&onto, &e.live.skeleton, e.live.diag, &self.p.register, self.p.seed ^ e.live.index as u64);
+                let onto = motion_from(chain.0, &e.live)
+                    .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
+                let f = propagate(
+                    &onto,
+                    &e.live.skeleton,
+                    e.live.diag,
+                    &self.p.register,
+                    self.p.seed ^ e.live.index as u64,
+                );
                 rebuilt.push(f.clone());
                 chain = (e.live.index, f);
             }
@@ -284,7 +328,10 @@ impl Merger {
         for e in std::mem::take(&mut self.segment) {
             let s = match self.p.mode {
                 Mode::Propagate => e.forward.clone(),
-                _ => self.keys.remove(&e.live.index).unwrap_or_else(|| e.live.skeleton.clone()),
+                _ => self
+                    .keys
+                    .remove(&e.live.index)
+                    .unwrap_or_else(|| e.live.skeleton.clone()),
             };
             out.push(Self::event(&e.live, Stage::Final, &s));
         }
@@ -328,7 +375,9 @@ mod tests {
 
     fn line(n: usize, y: f64) -> Skeleton {
         Skeleton::new(
-            (0..n).map(|k| Point::new(k as f64 * 0.05, y, 0.0)).collect(),
+            (0..n)
+                .map(|k| Point::new(k as f64 * 0.05, y, 0.0))
+                .collect(),
             (0..n - 1).map(|k| [k, k + 1]).collect(),
         )
     }
@@ -402,7 +451,12 @@ mod tests {
         assert_eq!(ids.len(), 7);
         for w in ids.windows(2) {
             let kept = w[1].iter().filter(|i| w[0].contains(i)).count();
-            assert!(kept as f64 >= 0.9 * w[1].len() as f64, "{:?} -> {:?}", w[0], w[1]);
+            assert!(
+                kept as f64 >= 0.9 * w[1].len() as f64,
+                "{:?} -> {:?}",
+                w[0],
+                w[1]
+            );
         }
     }
 }

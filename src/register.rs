@@ -6,7 +6,7 @@
 //! of the complete skeleton are kept.
 
 use crate::correspond::{controls, correspond, Branched};
-use crate::deform::{deform, DeformParams};
+use crate::deform::{deform, DeformParams, Fit};
 use crate::merge::{merge, MergeParams};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
@@ -25,6 +25,16 @@ pub struct RegisterParams {
     pub others: usize,
     /// TPS regulariser λ (default 0.01).
     pub lambda: f64,
+    /// Nodes farther than this from every match are anchored (default
+    /// 0.08).
+    pub anchor: f64,
+    /// Anchors are thinned to this spacing (default 0.05).
+    pub anchor_spacing: f64,
+    /// Weight of an anchor in the deformation's E_fit (default 0.2).
+    pub anchor_weight: f64,
+    /// A stage moving a node farther than this is not applied (default
+    /// 0.1).
+    pub max_move: f64,
     /// Fine alignment.
     pub deform: DeformParams,
     /// Merging.
@@ -38,6 +48,10 @@ impl Default for RegisterParams {
             min_pairs: 4,
             others: 4,
             lambda: 0.01,
+            anchor: 0.08,
+            anchor_spacing: 0.05,
+            anchor_weight: 0.2,
+            max_move: 0.1,
             deform: DeformParams::default(),
             merge: MergeParams::default(),
         }
@@ -47,11 +61,27 @@ impl Default for RegisterParams {
 /// Warps `complete` (already moved rigidly into the target's frame) onto
 /// `target` and merges them; `diag` is the frame's diagonal. Returns
 /// `complete` unchanged when nothing corresponds.
-pub fn propagate(complete: &Skeleton, target: &Skeleton, diag: f64, p: &RegisterParams, seed: u64) -> Skeleton {
+///
+/// Beyond the paper: parts of the complete skeleton farther than
+/// `p.anchor` from every matched node are anchored — they enter each TPS
+/// as controls mapped onto themselves and the deformation as weak fits to
+/// where they are — so a warp fitted to a few matched branches moves those
+/// and leaves the rest in place instead of extrapolating it (an initial
+/// skeleton often holds only two or three limbs). A stage that would move
+/// some node farther than `p.max_move` is not applied.
+pub fn propagate(
+    complete: &Skeleton,
+    target: &Skeleton,
+    diag: f64,
+    p: &RegisterParams,
+    seed: u64,
+) -> Skeleton {
     if complete.is_empty() || target.is_empty() {
         return complete.clone();
     }
     let radius = p.radius * diag;
+    let lambda = p.lambda * diag;
+    let max_move = p.max_move * diag;
     let tb = Branched::new(target);
     // 1. Correspondence.
     let kb = Branched::new(complete);
@@ -62,7 +92,7 @@ pub fn propagate(complete: &Skeleton, target: &Skeleton, diag: f64, p: &Register
     // 2a. Local TPS: each branch pair with its own pairs and a few from the
     // other branch pairs; it moves that key branch only.
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let lambda = p.lambda * diag;
+    let anchors = anchors(complete, &c.pairs, p.anchor * diag, p.anchor_spacing * diag);
     let mut local = complete.clone();
     for &(bk, bt) in &c.branches {
         let own: Vec<(usize, usize)> = c
@@ -71,7 +101,12 @@ pub fn propagate(complete: &Skeleton, target: &Skeleton, diag: f64, p: &Register
             .copied()
             .filter(|&(i, j)| kb.branch_of[i] == bk && tb.branch_of[j] == bt)
             .collect();
-        let rest: Vec<(usize, usize)> = c.pairs.iter().copied().filter(|&(i, _)| kb.branch_of[i] != bk).collect();
+        let rest: Vec<(usize, usize)> = c
+            .pairs
+            .iter()
+            .copied()
+            .filter(|&(i, _)| kb.branch_of[i] != bk)
+            .collect();
         let mut chosen = own.clone();
         if !rest.is_empty() {
             let k = p.others.min(rest.len());
@@ -79,33 +114,96 @@ pub fn propagate(complete: &Skeleton, target: &Skeleton, diag: f64, p: &Register
             pick.sort_unstable();
             chosen.extend(pick.into_iter().map(|i| rest[i]));
         }
-        let (from, to) = controls(complete, target, &chosen);
+        let (mut from, mut to) = controls(complete, target, &chosen);
+        add_anchors(complete, &anchors, &mut from, &mut to);
         if let Some(tps) = Tps::fit(&from, &to, lambda) {
-            for &i in &kb.branches[bk] {
-                local.nodes[i] = tps.apply(&complete.nodes[i]);
+            let warped: Vec<Point> = kb.branches[bk]
+                .iter()
+                .map(|&i| tps.apply(&complete.nodes[i]))
+                .collect();
+            let ok = kb.branches[bk]
+                .iter()
+                .zip(&warped)
+                .all(|(&i, w)| (w - complete.nodes[i]).norm() <= max_move);
+            if ok {
+                for (&i, w) in kb.branches[bk].iter().zip(warped) {
+                    local.nodes[i] = w;
+                }
             }
         }
     }
     // 2b. Global TPS on correspondences recomputed after the local step.
     let lb = Branched::new(&local);
     let c2 = correspond(&lb, &tb, radius, p.min_pairs);
-    let (from, to) = controls(&local, target, &c2.pairs);
+    let (mut from, mut to) = controls(&local, target, &c2.pairs);
+    add_anchors(&local, &anchors, &mut from, &mut to);
     let global = match Tps::fit(&from, &to, lambda) {
-        Some(tps) => Skeleton {
-            nodes: local.nodes.iter().map(|x| tps.apply(x)).collect(),
-            ..local.clone()
-        },
+        Some(tps) => guarded(
+            &local,
+            local.nodes.iter().map(|x| tps.apply(x)).collect(),
+            max_move,
+        ),
         None => local,
     };
     // 3. Embedded-deformation fine alignment.
     let gb = Branched::new(&global);
     let c3 = correspond(&gb, &tb, radius, p.min_pairs);
-    let fits: Vec<(usize, Point)> = c3.pairs.iter().map(|&(i, j)| (i, target.nodes[j])).collect();
+    let mut fits: Vec<Fit> = c3
+        .pairs
+        .iter()
+        .map(|&(i, j)| Fit {
+            node: i,
+            target: target.nodes[j],
+            weight: 1.0,
+        })
+        .collect();
+    fits.extend(anchors.iter().map(|&i| Fit {
+        node: i,
+        target: global.nodes[i],
+        weight: p.anchor_weight,
+    }));
     let fine = deform(&global, &fits, diag, &p.deform);
+    let fine = guarded(&global, fine.nodes.clone(), max_move);
     // 4. Merge with the target, re-linked by the complete skeleton's graph.
     let fb = Branched::new(&fine);
     let c4 = correspond(&fb, &tb, radius, p.min_pairs);
     merge(&fine, target, &c4.pairs, &p.merge)
+}
+
+/// Nodes farther than `distance` from every matched node, thinned to
+/// `spacing`.
+fn anchors(s: &Skeleton, pairs: &[(usize, usize)], distance: f64, spacing: f64) -> Vec<usize> {
+    let matched: Vec<Point> = pairs.iter().map(|&(i, _)| s.nodes[i]).collect();
+    let tree = PointTree::new(&matched);
+    let mut out: Vec<usize> = Vec::new();
+    for (i, p) in s.nodes.iter().enumerate() {
+        let far = tree.nearest(p).is_none_or(|(_, d)| d > distance);
+        if far && out.iter().all(|&j| (s.nodes[j] - p).norm() >= spacing) {
+            out.push(i);
+        }
+    }
+    out
+}
+
+/// Adds anchor controls (each node onto itself).
+fn add_anchors(s: &Skeleton, anchors: &[usize], from: &mut Vec<Point>, to: &mut Vec<Point>) {
+    for &i in anchors {
+        from.push(s.nodes[i]);
+        to.push(s.nodes[i]);
+    }
+}
+
+/// `s` with `nodes`, unless some node would move farther than `max_move`.
+fn guarded(s: &Skeleton, nodes: Vec<Point>, max_move: f64) -> Skeleton {
+    if nodes
+        .iter()
+        .zip(&s.nodes)
+        .all(|(a, b)| (a - b).norm() <= max_move)
+    {
+        Skeleton { nodes, ..s.clone() }
+    } else {
+        s.clone()
+    }
 }
 
 /// Moves every node of `s` by the rigid motion `t`.
@@ -153,7 +251,15 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// could not know, such as a branch that grows in later) are added, as far
 /// as the frame's points support them: their nodes up to the first one
 /// farther than `support` (input units) from every point in `surface`.
-pub fn combine(forward: &Skeleton, backward: &Skeleton, surface: &[Point], diag: f64, support: f64, p: &RegisterParams, seed: u64) -> Skeleton {
+pub fn combine(
+    forward: &Skeleton,
+    backward: &Skeleton,
+    surface: &[Point],
+    diag: f64,
+    support: f64,
+    p: &RegisterParams,
+    seed: u64,
+) -> Skeleton {
     if forward.is_empty() {
         return backward.clone();
     }
@@ -168,7 +274,8 @@ pub fn combine(forward: &Skeleton, backward: &Skeleton, surface: &[Point], diag:
     // Branches of the backward skeleton that nothing in forward matches.
     let matched: std::collections::HashSet<usize> = c.branches.iter().map(|&(_, b)| b).collect();
     let reverse = correspond(&wb, &fb, p.radius * diag, p.min_pairs);
-    let matched_rev: std::collections::HashSet<usize> = reverse.branches.iter().map(|&(b, _)| b).collect();
+    let matched_rev: std::collections::HashSet<usize> =
+        reverse.branches.iter().map(|&(b, _)| b).collect();
     let surface_tree = PointTree::new(surface);
     let out_tree = PointTree::new(&out.nodes);
     for (b, chain) in wb.branches.iter().enumerate() {
@@ -176,10 +283,20 @@ pub fn combine(forward: &Skeleton, backward: &Skeleton, surface: &[Point], diag:
             continue;
         }
         // Orient the chain from its end nearest to the merged skeleton.
-        let d0 = out_tree.nearest(&warped.nodes[chain[0]]).map_or(f64::INFINITY, |x| x.1);
-        let d1 = out_tree.nearest(&warped.nodes[*chain.last().unwrap()]).map_or(f64::INFINITY, |x| x.1);
-        let chain: Vec<usize> = if d0 <= d1 { chain.clone() } else { chain.iter().rev().copied().collect() };
-        let Some((attach, gap)) = out_tree.nearest(&warped.nodes[chain[0]]) else { continue };
+        let d0 = out_tree
+            .nearest(&warped.nodes[chain[0]])
+            .map_or(f64::INFINITY, |x| x.1);
+        let d1 = out_tree
+            .nearest(&warped.nodes[*chain.last().unwrap()])
+            .map_or(f64::INFINITY, |x| x.1);
+        let chain: Vec<usize> = if d0 <= d1 {
+            chain.clone()
+        } else {
+            chain.iter().rev().copied().collect()
+        };
+        let Some((attach, gap)) = out_tree.nearest(&warped.nodes[chain[0]]) else {
+            continue;
+        };
         if gap > p.radius * diag {
             continue;
         }
@@ -187,7 +304,11 @@ pub fn combine(forward: &Skeleton, backward: &Skeleton, surface: &[Point], diag:
             .iter()
             .copied()
             .skip(1)
-            .take_while(|&i| surface_tree.nearest(&warped.nodes[i]).is_some_and(|(_, d)| d <= support))
+            .take_while(|&i| {
+                surface_tree
+                    .nearest(&warped.nodes[i])
+                    .is_some_and(|(_, d)| d <= support)
+            })
             .collect();
         if supported.len() < 2 {
             continue;
@@ -231,10 +352,19 @@ mod tests {
         assert_eq!(out.ids, complete.ids);
         // The matched part now lies on the target.
         let tree = PointTree::new(&target.sample(0.005));
-        let near = out.nodes.iter().take(25).filter(|p| tree.nearest(p).unwrap().1 < 0.01).count();
+        let near = out
+            .nodes
+            .iter()
+            .take(25)
+            .filter(|p| tree.nearest(p).unwrap().1 < 0.01)
+            .count();
         assert!(near >= 22, "{near} of 25 nodes on the target");
         // The unmatched tail stays attached and about as long.
-        assert!((out.length() - complete.length()).abs() < 0.1, "{}", out.length());
+        assert!(
+            (out.length() - complete.length()).abs() < 0.1,
+            "{}",
+            out.length()
+        );
     }
 
     #[test]

@@ -45,8 +45,12 @@ impl SymmetricBuilder {
     pub fn solve(&self, b: &[f64]) -> Option<Vec<f64>> {
         let mut keys: Vec<(&(usize, usize), &f64)> = self.entries.iter().collect();
         keys.sort_by_key(|(k, _)| (k.1, k.0));
-        let triplets: Vec<Triplet<usize, usize, f64>> = keys.into_iter().map(|(&(r, c), &v)| Triplet::new(r, c, v)).collect();
-        let a = SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &triplets).ok()?;
+        let triplets: Vec<Triplet<usize, usize, f64>> = keys
+            .into_iter()
+            .map(|(&(r, c), &v)| Triplet::new(r, c, v))
+            .collect();
+        let a =
+            SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &triplets).ok()?;
         let llt = a.sp_cholesky(Side::Lower).ok()?;
         let mut rhs = Mat::<f64>::from_fn(self.n, 1, |i, _| b[i]);
         llt.solve_in_place(&mut rhs);
@@ -63,11 +67,21 @@ mod tests {
     fn solves_a_small_spd_system() {
         // [4 1 0; 1 3 1; 0 1 2] x = [1 2 3]
         let mut a = SymmetricBuilder::new(3);
-        for (r, c, v) in [(0, 0, 4.0), (1, 0, 1.0), (1, 1, 3.0), (2, 1, 1.0), (2, 2, 2.0)] {
+        for (r, c, v) in [
+            (0, 0, 4.0),
+            (1, 0, 1.0),
+            (1, 1, 3.0),
+            (2, 1, 1.0),
+            (2, 2, 2.0),
+        ] {
             a.add(r, c, v);
         }
         let x = a.solve(&[1.0, 2.0, 3.0]).unwrap();
-        let ax = [4.0 * x[0] + x[1], x[0] + 3.0 * x[1] + x[2], x[1] + 2.0 * x[2]];
+        let ax = [
+            4.0 * x[0] + x[1],
+            x[0] + 3.0 * x[1] + x[2],
+            x[1] + 2.0 * x[2],
+        ];
         for (got, want) in ax.iter().zip([1.0, 2.0, 3.0]) {
             assert!((got - want).abs() < 1e-12);
         }

@@ -27,7 +27,12 @@ impl Tps {
             return None;
         }
         if n < 4 {
-            let shift = targets.iter().zip(controls).map(|(t, c)| t - c).sum::<Vector>() / n as f64;
+            let shift = targets
+                .iter()
+                .zip(controls)
+                .map(|(t, c)| t - c)
+                .sum::<Vector>()
+                / n as f64;
             return Some(Tps {
                 controls: Vec::new(),
                 weights: Vec::new(),
@@ -60,7 +65,9 @@ impl Tps {
         if sol.iter().any(|v| !v.is_finite()) {
             return None;
         }
-        let weights = (0..n).map(|i| Vector::new(sol[(i, 0)], sol[(i, 1)], sol[(i, 2)])).collect();
+        let weights = (0..n)
+            .map(|i| Vector::new(sol[(i, 0)], sol[(i, 1)], sol[(i, 2)]))
+            .collect();
         let translation = Vector::new(sol[(n, 0)], sol[(n, 1)], sol[(n, 2)]);
         let mut affine = Matrix3::zeros();
         for r in 0..3 {
@@ -95,7 +102,11 @@ mod tests {
         let c: Vec<Point> = (0..12)
             .map(|i| {
                 let f = i as f64;
-                Point::new((f * 0.754).fract(), (f * 0.569).fract(), (f * 0.347).fract())
+                Point::new(
+                    (f * 0.754).fract(),
+                    (f * 0.569).fract(),
+                    (f * 0.347).fract(),
+                )
             })
             .collect();
         // An affine map is reproduced everywhere.
@@ -105,7 +116,10 @@ mod tests {
         let q = Point::new(0.3, 0.7, 0.2);
         assert!((tps.apply(&q) - a(&q)).norm() < 1e-9);
         // A bend is interpolated at the controls.
-        let bent: Vec<Point> = c.iter().map(|p| p + Vector::new(0.0, 0.2 * p.x * p.x, 0.0)).collect();
+        let bent: Vec<Point> = c
+            .iter()
+            .map(|p| p + Vector::new(0.0, 0.2 * p.x * p.x, 0.0))
+            .collect();
         let tps = Tps::fit(&c, &bent, 0.0).unwrap();
         for (p, b) in c.iter().zip(&bent) {
             assert!((tps.apply(p) - b).norm() < 1e-9);

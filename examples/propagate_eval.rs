@@ -1,0 +1,116 @@
+//! Registration-based propagation on a synthetic sequence, in process and
+//! in order (every key skeleton available at once): per-frame metrics of
+//! the forward skeletons, then the sequence's forward and final metrics,
+//! and the time per propagation step.
+//! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]`
+
+use clap::ValueEnum;
+use skelstream::config::Mode;
+use skelstream::event::{Event, Stage};
+use skelstream::initial::{initial_skeleton, InitialParams};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::merger::{Live, LiveFrame, Merger, MergerParams};
+use skelstream::register::RegisterParams;
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::window::{Window, WindowFrame, WindowParams, Windowed};
+use skelstream::Frame;
+use std::sync::Arc;
+use std::time::Instant;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
+    let frames: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(30);
+    let every: usize = a.get(3).and_then(|s| s.parse().ok()).unwrap_or(30);
+    let scan = a.iter().any(|x| x == "--scan");
+    let opts = SynthOptions {
+        frames,
+        scan,
+        noise: if scan { 0.005 } else { 0.0 },
+        outliers: if scan { 0.01 } else { 0.0 },
+        ..Default::default()
+    };
+    let synth = Synth::new(shape, &opts);
+    let wp = WindowParams::default();
+    let mut window = Window::new(wp);
+    let mut released: Vec<Windowed> = Vec::new();
+    for t in 0..frames {
+        let prev = window.last_frame().cloned();
+        let wf = WindowFrame::new(
+            Frame::new(t, "synth", synth.frame_points(t)),
+            prev.as_deref(),
+            &wp,
+        );
+        released.extend(window.push(Ok(Arc::new(wf))));
+    }
+    released.extend(window.finish());
+    let mut merger = Merger::new(MergerParams {
+        mode: Mode::Propagate,
+        emit_initial: false,
+        forward_only: a.iter().any(|x| x == "--forward-only"),
+        register: RegisterParams::default(),
+        inherit: 0.05,
+        support: 0.04,
+        seed: 1,
+    });
+    let mut events: Vec<Event> = Vec::new();
+    let mut warm: Option<Vec<skelstream::Point>> = None;
+    let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);
+    for w in &released {
+        let Ok(c) = &w.center else { continue };
+        let s = c.frame.index;
+        let key = (every > 0 && s % every == 0) || s + 1 == frames;
+        if key {
+            let t = Instant::now();
+            let k = l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64);
+            t_key += t.elapsed().as_secs_f64();
+            nk += 1;
+            events.extend(merger.key(s, k));
+        }
+        let start = warm.as_ref().and_then(|pts| {
+            c.to_prev.map(|(_, a)| {
+                pts.iter()
+                    .map(|q| a.transform.inverse().apply(q))
+                    .collect::<Vec<_>>()
+            })
+        });
+        let init = initial_skeleton(w, start.as_deref(), &InitialParams::default(), 1 ^ s as u64);
+        warm = Some(init.samples.clone());
+        let live = LiveFrame {
+            index: s,
+            key,
+            points: c.frame.points.len(),
+            warnings: vec![],
+            skeleton: init.skeleton,
+            to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
+            diag: c.diag,
+            surface: Arc::new(skelstream::icp::strided(&c.coarse, 600)),
+        };
+        let t = Instant::now();
+        events.extend(merger.live(Live::Frame(live)));
+        t_live += t.elapsed().as_secs_f64();
+    }
+    events.extend(merger.finish());
+    let gt = synth.ground_truth();
+    let fwd = skelstream::eval::evaluate(gt, &events, Stage::Forward);
+    for f in fwd.per_frame.iter().step_by(5) {
+        println!(
+            "frame {:3}: forward precision {:.2}% recall {:.1}% nodes {} components {}",
+            f.frame,
+            f.precision.unwrap_or(f64::NAN) * 100.0,
+            f.recall * 100.0,
+            f.nodes,
+            f.components
+        );
+    }
+    println!(
+        "key {:.0} ms each ({nk}), merger {:.1} ms/frame (forward + backward + combine)",
+        t_key * 1e3 / nk.max(1) as f64,
+        t_live * 1e3 / frames as f64
+    );
+    println!("{}", fwd.summary_line());
+    println!(
+        "{}",
+        skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
+    );
+}

@@ -1,0 +1,79 @@
+//! Pictures of one propagation step, stage by stage: the key skeleton of
+//! frame 0 warped onto frame T's initial skeleton.
+//! `cargo run --release --example register_debug [SHAPE] [T] [OUTDIR]`
+use clap::ValueEnum;
+use skelstream::correspond::{controls, correspond, Branched};
+use skelstream::initial::{initial_skeleton, InitialParams};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::register::{propagate, RegisterParams};
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::window::{Window, WindowFrame, WindowParams};
+use skelstream::{Frame, Skeleton};
+use std::sync::Arc;
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
+    let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let dir = std::path::PathBuf::from(a.get(3).map_or("/tmp/reg", |s| s));
+    std::fs::create_dir_all(&dir).unwrap();
+    let synth = Synth::new(
+        shape,
+        &SynthOptions {
+            frames: 60,
+            ..Default::default()
+        },
+    );
+    let wp = WindowParams::default();
+    let mut window = Window::new(wp);
+    let mut released = Vec::new();
+    for k in 0..t + 3 {
+        let prev = window.last_frame().cloned();
+        released.extend(window.push(Ok(Arc::new(WindowFrame::new(
+            Frame::new(k, "s", synth.frame_points(k)),
+            prev.as_deref(),
+            &wp,
+        )))));
+    }
+    let w0 = &released[0];
+    let wt = released
+        .iter()
+        .find(|w| w.center.as_ref().unwrap().frame.index == t)
+        .unwrap();
+    let f0 = w0.center.as_ref().unwrap();
+    let ft = wt.center.as_ref().unwrap();
+    let key = l1_medial_skeleton(&f0.frame.points, &L1Params::default(), 1);
+    let init = initial_skeleton(wt, None, &InitialParams::default(), 2).skeleton;
+    let diag = ft.diag;
+    let kb = Branched::new(&key);
+    let tb = Branched::new(&init);
+    let c = correspond(&kb, &tb, 0.08 * diag, 4);
+    println!(
+        "key {} nodes {} branches; initial {} nodes {} branches; pairs {} branch pairs {:?}",
+        key.len(),
+        kb.branches.len(),
+        init.len(),
+        tb.branches.len(),
+        c.pairs.len(),
+        c.branches
+    );
+    let (from, to) = controls(&key, &init, &c.pairs);
+    let mut nodes = from.clone();
+    nodes.extend(to.iter().copied());
+    let m = from.len();
+    let pairs = Skeleton::new(nodes, (0..m).map(|k| [k, m + k]).collect());
+    skelstream::render::render(&ft.frame.points, Some(&pairs), &dir.join("pairs.png"), 400)
+        .unwrap();
+    skelstream::render::render(&ft.frame.points, Some(&key), &dir.join("key.png"), 400).unwrap();
+    skelstream::render::render(&ft.frame.points, Some(&init), &dir.join("initial.png"), 400)
+        .unwrap();
+    let out = propagate(&key, &init, diag, &RegisterParams::default(), 1);
+    skelstream::render::render(
+        &ft.frame.points,
+        Some(&out),
+        &dir.join("propagated.png"),
+        400,
+    )
+    .unwrap();
+    println!("wrote {}", dir.display());
+}
