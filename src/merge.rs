@@ -20,7 +20,8 @@ use crate::{Point, Vector};
 pub struct MergeParams {
     /// Gradient-descent sweeps over the points (default 10).
     pub sweeps: usize,
-    /// Step size, a fraction of the mean edge length (default 0.2).
+    /// Largest move of a point in one update, a fraction of the mean edge
+    /// length (default 0.2).
     pub step: f64,
     /// Laplacian smoothing iterations afterwards (default 2, λ = 0.5).
     pub smoothing: usize,
@@ -62,10 +63,13 @@ pub fn merge(
     let step = p.step * mean_edge;
     for _ in 0..p.sweeps {
         for i in 0..n {
-            let g = gradient(i, &m, &adj, key, &other);
-            let len = g.norm();
+            let (g, terms) = gradient(i, &m, &adj, key, &other);
+            // Newton step for the length terms (each has curvature 2 along
+            // its edge), capped at `step`: a plain fixed step diverges.
+            let d = g / (2.0 * terms.max(1) as f64);
+            let len = d.norm();
             if len > 0.0 {
-                m[i] -= g * (step / len).min(1.0) * 0.5;
+                m[i] -= d * (step / len).min(1.0);
             }
         }
     }
@@ -77,15 +81,17 @@ pub fn merge(
     crate::graph::smooth(&merged, 0.5, p.smoothing)
 }
 
-/// ∂ξ/∂m_i summed over the edges at `i`.
+/// ∂ξ/∂m_i summed over the edges at `i`, and how many (edge, skeleton)
+/// terms it sums.
 fn gradient(
     i: usize,
     m: &[Point],
     adj: &[Vec<usize>],
     key: &Skeleton,
     other: &[Option<Point>],
-) -> Vector {
+) -> (Vector, usize) {
     let mut g = Vector::zeros();
+    let mut terms = 0;
     for &j in &adj[i] {
         let e = m[i] - m[j];
         let len = e.norm();
@@ -103,6 +109,7 @@ fn gradient(
                 continue;
             }
             let fu = f / fl;
+            terms += 1;
             // d/dm_i of (|e| − |f|)² = 2 (|e| − |f|) u
             g += u * (2.0 * (len - fl));
             // d/dm_i of (1 − u·fu)² = −2 (1 − u·fu) (fu − (u·fu) u) / |e|
@@ -110,7 +117,7 @@ fn gradient(
             g -= (fu - u * c) * (2.0 * (1.0 - c) / len);
         }
     }
-    g
+    (g, terms)
 }
 
 #[cfg(test)]

@@ -449,6 +449,20 @@ mod tests {
             })
             .collect();
         assert_eq!(ids.len(), 7);
+        for e in &all {
+            if let Event::Skeleton(s) = e {
+                if s.stage == Stage::Forward {
+                    eprintln!(
+                        "fwd {} {:?}",
+                        s.frame,
+                        s.nodes
+                            .iter()
+                            .map(|n| (n[0] * 1000.0).round() / 1000.0)
+                            .collect::<Vec<_>>()
+                    );
+                }
+            }
+        }
         for w in ids.windows(2) {
             let kept = w[1].iter().filter(|i| w[0].contains(i)).count();
             assert!(

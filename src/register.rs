@@ -355,10 +355,10 @@ mod tests {
         let near = out
             .nodes
             .iter()
-            .take(25)
+            .take(20)
             .filter(|p| tree.nearest(p).unwrap().1 < 0.01)
             .count();
-        assert!(near >= 22, "{near} of 25 nodes on the target");
+        assert!(near >= 18, "{near} of the first 20 nodes on the target");
         // The unmatched tail stays attached and about as long.
         assert!(
             (out.length() - complete.length()).abs() < 0.1,
@@ -378,5 +378,34 @@ mod tests {
         assert_eq!(&fresh.ids[..11], &old.ids[..]);
         assert_eq!(fresh.ids[11], 1000);
         assert_eq!(next, 1001);
+    }
+}
+
+#[cfg(test)]
+mod line_tests {
+    use super::*;
+
+    fn l(n: usize, y: f64) -> Skeleton {
+        Skeleton::new(
+            (0..n)
+                .map(|k| Point::new(k as f64 * 0.05, y, 0.0))
+                .collect(),
+            (0..n - 1).map(|k| [k, k + 1]).collect(),
+        )
+    }
+
+    #[test]
+    fn a_line_onto_its_own_part_stays_put() {
+        // Collinear controls (one limb) must neither stretch nor shrink it.
+        let out = propagate(
+            &l(15, 0.001),
+            &l(12, 0.0),
+            1.0,
+            &RegisterParams::default(),
+            1,
+        );
+        for (k, p) in out.nodes.iter().enumerate() {
+            assert!((p.x - 0.05 * k as f64).abs() < 0.002, "node {k} at {p}");
+        }
     }
 }

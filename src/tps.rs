@@ -2,6 +2,12 @@
 //! `f(x) = A x + t + Σ_k w_k U(‖x − c_k‖)` with the 3D biharmonic kernel
 //! `U(r) = r`, fitted to control pairs `c_k → d_k` with a regulariser λ so
 //! that near-duplicate controls cannot make the system singular.
+//!
+//! The spline is fitted to the displacements `d_k − c_k` with a small ridge
+//! on their affine part: controls along one limb are collinear, which
+//! leaves the affine part undetermined across it (a singular system whose
+//! solution stretches and shears); the ridge makes the warp the identity
+//! in the directions the controls do not see.
 
 use crate::{Point, Vector};
 use nalgebra::{DMatrix, Matrix3};
@@ -55,10 +61,16 @@ impl Tps {
                 l[(n + k, i)] = v;
             }
         }
+        // Ridge on the affine part of the displacement, relative to the
+        // kernel's scale.
+        let scale = (0..n).map(|i| l[(i, (i + 1) % n)]).sum::<f64>() / n as f64;
+        for k in 0..4 {
+            l[(n + k, n + k)] = -1e-6 * scale.max(1e-12);
+        }
         let mut rhs = DMatrix::<f64>::zeros(m, 3);
-        for (i, t) in targets.iter().enumerate() {
+        for (i, (t, c)) in targets.iter().zip(controls).enumerate() {
             for d in 0..3 {
-                rhs[(i, d)] = t[d];
+                rhs[(i, d)] = t[d] - c[d];
             }
         }
         let sol = l.lu().solve(&rhs)?;
@@ -69,10 +81,10 @@ impl Tps {
             .map(|i| Vector::new(sol[(i, 0)], sol[(i, 1)], sol[(i, 2)]))
             .collect();
         let translation = Vector::new(sol[(n, 0)], sol[(n, 1)], sol[(n, 2)]);
-        let mut affine = Matrix3::zeros();
+        let mut affine = Matrix3::identity();
         for r in 0..3 {
             for d in 0..3 {
-                affine[(d, r)] = sol[(n + 1 + r, d)];
+                affine[(d, r)] += sol[(n + 1 + r, d)];
             }
         }
         Some(Tps {
@@ -114,7 +126,8 @@ mod tests {
         let t: Vec<Point> = c.iter().map(a).collect();
         let tps = Tps::fit(&c, &t, 0.0).unwrap();
         let q = Point::new(0.3, 0.7, 0.2);
-        assert!((tps.apply(&q) - a(&q)).norm() < 1e-9);
+        // Up to the small ridge on the affine part.
+        assert!((tps.apply(&q) - a(&q)).norm() < 1e-4);
         // A bend is interpolated at the controls.
         let bent: Vec<Point> = c
             .iter()
