@@ -49,6 +49,7 @@ fn main() {
         emit_initial: false,
         forward_only: a.iter().any(|x| x == "--forward-only"),
         register: RegisterParams::default(),
+        track: skelstream::track::TrackParams::default(),
         inherit: 0.05,
         support: 0.04,
         seed: 1,
@@ -84,13 +85,27 @@ fn main() {
             skeleton: init.skeleton,
             to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
             diag: c.diag,
-            surface: Arc::new(skelstream::icp::strided(&c.coarse, 600)),
+            cloud: Arc::new(skelstream::track::Cloud {
+                points: c.coarse.clone(),
+                inv_density: c.coarse_inv_density.clone(),
+            }),
         };
         let t = Instant::now();
         events.extend(merger.live(Live::Frame(live)));
         t_live += t.elapsed().as_secs_f64();
     }
     events.extend(merger.finish());
+    if let Some(dir) = a.iter().find_map(|x| x.strip_prefix("--render=")) {
+        std::fs::create_dir_all(dir).unwrap();
+        for e in &events {
+            if let Event::Skeleton(s) = e {
+                if s.stage == Stage::Forward && [1, 2, 5, 10].contains(&s.frame) {
+                    let path = std::path::Path::new(dir).join(format!("forward_{:02}.png", s.frame));
+                    skelstream::render::render(&synth.frame_points(s.frame), Some(&s.skeleton()), &path, 400).unwrap();
+                }
+            }
+        }
+    }
     let gt = synth.ground_truth();
     let fwd = skelstream::eval::evaluate(gt, &events, Stage::Forward);
     for f in fwd.per_frame.iter().step_by(5) {

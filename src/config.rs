@@ -8,6 +8,7 @@ use crate::initial::InitialParams;
 use crate::input::ReadLimits;
 use crate::l1_medial::L1Params;
 use crate::register::RegisterParams;
+use crate::track::TrackParams;
 use crate::skeleton::Skeleton;
 use crate::window::WindowParams;
 
@@ -93,6 +94,8 @@ pub struct Config {
     pub emit_initial: bool,
     /// Registration and merging of the propagation.
     pub register: RegisterParams,
+    /// Tracking of propagated skeletons onto each frame's points.
+    pub track: TrackParams,
     /// Skip the backward pass (default false): final skeletons are the
     /// forward ones.
     pub forward_only: bool,
@@ -116,6 +119,7 @@ impl Default for Config {
             initial: InitialParams::default(),
             emit_initial: false,
             register: RegisterParams::default(),
+            track: TrackParams::default(),
             forward_only: false,
             channel_capacity: 4,
         }

@@ -41,6 +41,7 @@ pub mod sparse;
 pub mod stats;
 pub mod synth;
 pub mod tps;
+pub mod track;
 pub mod window;
 
 /// A point in 3D space, in the input's units.

@@ -16,13 +16,15 @@
 //!   over from segment to segment.
 //!
 //! The store holds skeleton-sized data only: per frame of the open segment
-//! its initial and forward skeletons and a few hundred surface points.
+//! its initial and forward skeletons and a subsample of its points.
 
 use crate::config::Mode;
 use crate::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::icp::Rigid;
 use crate::register::{combine, inherit_ids, moved, propagate, RegisterParams};
 use crate::skeleton::Skeleton;
+use crate::track::{track, Cloud, TrackParams};
+#[cfg(test)]
 use crate::Point;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -46,9 +48,10 @@ pub struct LiveFrame {
     pub to_prev: Option<(usize, Rigid)>,
     /// Bounding-box diagonal of the frame (input units).
     pub diag: f64,
-    /// A few hundred of the frame's points: what tells whether a branch is
-    /// there in this frame.
-    pub surface: Arc<Vec<Point>>,
+    /// A few thousand of the frame's points with their densities: what the
+    /// propagated skeleton is tracked onto, and what tells whether a branch
+    /// is there in this frame.
+    pub cloud: Arc<Cloud>,
 }
 
 /// One item of the live path, in arrival order.
@@ -72,6 +75,8 @@ pub struct MergerParams {
     pub forward_only: bool,
     /// Registration and merging.
     pub register: RegisterParams,
+    /// Tracking onto the frame's points after each registration.
+    pub track: TrackParams,
     /// A new key skeleton takes the id of a forward node within this
     /// fraction of the diagonal (default 0.05).
     pub inherit: f64,
@@ -179,13 +184,7 @@ impl Merger {
     fn forward_step(&mut self, f: &LiveFrame) -> Skeleton {
         let propagated = self.chain.as_ref().map(|(k, s)| {
             let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-            propagate(
-                &onto,
-                &f.skeleton,
-                f.diag,
-                &self.p.register,
-                self.p.seed ^ f.index as u64,
-            )
+            self.step(&onto, f)
         });
         let forward = match (
             f.key.then(|| self.keys.get(&f.index).cloned()).flatten(),
@@ -208,6 +207,13 @@ impl Merger {
         };
         self.chain = Some((f.index, forward.clone()));
         forward
+    }
+
+    /// One propagation step onto frame `f`: registration onto its initial
+    /// skeleton, then tracking onto its points.
+    fn step(&self, complete: &Skeleton, f: &LiveFrame) -> Skeleton {
+        let registered = propagate(complete, &f.skeleton, f.diag, &self.p.register, self.p.seed ^ f.index as u64);
+        track(&registered, &f.cloud, f.diag, &self.p.track)
     }
 
     /// The key skeleton of frame `index` arrived; returns the events it
@@ -260,18 +266,12 @@ impl Merger {
             for e in before.iter().rev() {
                 let onto = motion_to_prev(&later, e.live.index)
                     .map_or_else(|| back.clone(), |t| moved(&back, &t));
-                back = propagate(
-                    &onto,
-                    &e.live.skeleton,
-                    e.live.diag,
-                    &self.p.register,
-                    self.p.seed ^ e.live.index as u64,
-                );
+                back = self.step(&onto, &e.live);
                 let support = self.p.support * e.live.diag;
                 finals.push(combine(
                     &e.forward,
                     &back,
-                    &e.live.surface,
+                    &e.live.cloud.points,
                     e.live.diag,
                     support,
                     &self.p.register,
@@ -303,13 +303,7 @@ impl Merger {
             for e in &self.segment {
                 let onto = motion_from(chain.0, &e.live)
                     .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-                let f = propagate(
-                    &onto,
-                    &e.live.skeleton,
-                    e.live.diag,
-                    &self.p.register,
-                    self.p.seed ^ e.live.index as u64,
-                );
+                let f = self.step(&onto, &e.live);
                 rebuilt.push(f.clone());
                 chain = (e.live.index, f);
             }
@@ -367,6 +361,7 @@ mod tests {
             emit_initial: false,
             forward_only: false,
             register: RegisterParams::default(),
+            track: TrackParams::default(),
             inherit: 0.05,
             support: 0.04,
             seed: 1,
@@ -391,7 +386,10 @@ mod tests {
             skeleton: line(12, 0.0),
             to_prev: index.checked_sub(1).map(|p| (p, Rigid::identity())),
             diag: 1.0,
-            surface: Arc::new(line(40, 0.0).nodes),
+            cloud: Arc::new(Cloud {
+                points: line(40, 0.0).nodes,
+                inv_density: vec![1.0; 40],
+            }),
         })
     }
 

@@ -331,7 +331,10 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                     skeleton,
                     to_prev: f.to_prev.map(|(k, a)| (k, a.transform)),
                     diag: f.diag,
-                    surface: Arc::new(crate::icp::strided(&f.coarse, 600)),
+                    cloud: Arc::new(crate::track::Cloud {
+                        points: f.coarse.clone(),
+                        inv_density: f.coarse_inv_density.clone(),
+                    }),
                 })
             }
         };
@@ -358,6 +361,7 @@ fn merge_stage(
         emit_initial: config.emit_initial,
         forward_only: config.forward_only,
         register: config.register,
+        track: config.track,
         inherit: 0.05,
         support: 0.04,
         seed: config.seed,
