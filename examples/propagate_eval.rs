@@ -100,8 +100,15 @@ fn main() {
         for e in &events {
             if let Event::Skeleton(s) = e {
                 if s.stage == Stage::Forward && [1, 2, 5, 10].contains(&s.frame) {
-                    let path = std::path::Path::new(dir).join(format!("forward_{:02}.png", s.frame));
-                    skelstream::render::render(&synth.frame_points(s.frame), Some(&s.skeleton()), &path, 400).unwrap();
+                    let path =
+                        std::path::Path::new(dir).join(format!("forward_{:02}.png", s.frame));
+                    skelstream::render::render(
+                        &synth.frame_points(s.frame),
+                        Some(&s.skeleton()),
+                        &path,
+                        400,
+                    )
+                    .unwrap();
                 }
             }
         }

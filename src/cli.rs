@@ -30,6 +30,9 @@ enum Command {
     /// Draw a frame's points and skeleton (three orthographic views,
     /// junctions red, endpoints green) to PNG or SVG.
     Render(RenderArgs),
+    /// One frame's complete L1-medial skeleton, written to a file (PLY with
+    /// edges, OBJ or JSON by its extension) or as JSON on stdout.
+    Skeleton(SkeletonArgs),
     /// Score skeleton events against a ground-truth rig (gt.json): coverage,
     /// precision, recall at 3%, jitter, connected, topo_flips, id_drift,
     /// id_kept. One summary line on stdout.
@@ -83,6 +86,21 @@ struct EvalArgs {
     /// Also write every metric and the per-frame values to this JSON file.
     #[arg(long)]
     json: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct SkeletonArgs {
+    /// The frame file (the first frame of it).
+    frame: String,
+    /// Output file (.ply, .obj or .json); stdout (JSON) when absent.
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Extractor.
+    #[arg(long, value_enum, default_value = "independent")]
+    mode: Mode,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Debug, Args)]
@@ -214,6 +232,7 @@ pub fn main() -> i32 {
     let result = match cli.command {
         Command::Run(a) => cmd_run(a),
         Command::Render(a) => cmd_render(a),
+        Command::Skeleton(a) => cmd_skeleton(a),
         Command::Eval(a) => cmd_eval(a),
         Command::Synth(a) => cmd_synth(a),
         Command::Demo(a) => cmd_demo(a),
@@ -277,6 +296,44 @@ fn load_key_skeleton(spec: &str) -> Result<(usize, crate::Skeleton), String> {
     let s = crate::output::read_skeleton(std::path::Path::new(file))
         .map_err(|e| format!("--key-skeleton {file}: {e}"))?;
     Ok((frame, s))
+}
+
+fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, String> {
+    let config = Config {
+        seed: a.seed,
+        mode: a.mode,
+        ..Config::default()
+    };
+    let frame = read_one_frame(&a.frame, config.limits)?;
+    let s = extract(&frame, &config);
+    let t = s.topology();
+    eprintln!(
+        "{} nodes, {} edges, {} endpoints, {} junctions, {} components, {} loops",
+        s.len(),
+        s.edges.len(),
+        t.endpoints,
+        t.junctions,
+        t.components,
+        t.loops
+    );
+    match &a.output {
+        Some(path) => {
+            let format = SkeletonFormat::from_path(path)
+                .ok_or_else(|| format!("{}: use a .ply, .obj or .json file", path.display()))?;
+            let mut out = std::io::BufWriter::new(
+                std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?,
+            );
+            crate::output::write_skeleton(&mut out, &s, format)
+                .and_then(|_| std::io::Write::flush(&mut out))
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        None => {
+            let mut out = std::io::stdout().lock();
+            crate::output::write_skeleton(&mut out, &s, SkeletonFormat::Json)
+                .map_err(|e| format!("stdout: {e}"))?;
+        }
+    }
+    Ok(0)
 }
 
 /// Reads the first frame of one input, or says why it cannot.

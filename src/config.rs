@@ -8,8 +8,8 @@ use crate::initial::InitialParams;
 use crate::input::ReadLimits;
 use crate::l1_medial::L1Params;
 use crate::register::RegisterParams;
-use crate::track::TrackParams;
 use crate::skeleton::Skeleton;
+use crate::track::TrackParams;
 use crate::window::WindowParams;
 
 /// Which extractor `skelstream run` uses.

@@ -212,7 +212,13 @@ impl Merger {
     /// One propagation step onto frame `f`: registration onto its initial
     /// skeleton, then tracking onto its points.
     fn step(&self, complete: &Skeleton, f: &LiveFrame) -> Skeleton {
-        let registered = propagate(complete, &f.skeleton, f.diag, &self.p.register, self.p.seed ^ f.index as u64);
+        let registered = propagate(
+            complete,
+            &f.skeleton,
+            f.diag,
+            &self.p.register,
+            self.p.seed ^ f.index as u64,
+        );
         track(&registered, &f.cloud, f.diag, &self.p.track)
     }
 

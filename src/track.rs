@@ -79,7 +79,9 @@ pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleto
             for _ in 0..p.steps {
                 let depth = tree.nearest(&x).map_or(0.0, |(_, d)| d);
                 let h = (p.depth_factor * depth).clamp(p.min_radius * diag, p.max_radius * diag);
-                let Some(m) = attraction(&x, &support, h, true, |_, _| true) else { break };
+                let Some(m) = attraction(&x, &support, h, true, |_, _| true) else {
+                    break;
+                };
                 let mut step: Vector = m - x;
                 if let Some(t) = tangent {
                     step -= t * step.dot(&t);
@@ -112,15 +114,23 @@ mod tests {
             })
             .collect();
         let inv = vec![1.0; pts.len()];
-        let cloud = Cloud { points: pts, inv_density: inv };
+        let cloud = Cloud {
+            points: pts,
+            inv_density: inv,
+        };
         let s = Skeleton::new(
-            (0..21).map(|k| Point::new(-0.5 + k as f64 * 0.05, 0.04, 0.0)).collect(),
+            (0..21)
+                .map(|k| Point::new(-0.5 + k as f64 * 0.05, 0.04, 0.0))
+                .collect(),
             (0..20).map(|k| [k, k + 1]).collect(),
         );
         let out = track(&s, &cloud, 2.0, &TrackParams::default());
         for (a, b) in s.nodes.iter().zip(&out.nodes) {
             assert!(b.y.abs() < 0.02, "still off axis: {b}");
-            assert!((a.x - b.x).abs() < 1e-9 || (a.x - b.x).abs() < 0.01, "slid along: {a} -> {b}");
+            assert!(
+                (a.x - b.x).abs() < 1e-9 || (a.x - b.x).abs() < 0.01,
+                "slid along: {a} -> {b}"
+            );
         }
     }
 }
