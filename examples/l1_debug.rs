@@ -1,7 +1,9 @@
-//! Debug view of the L1-medial graph stages of one synthetic frame.
-//! `cargo run --release --example l1_debug SHAPE T OUT.png`
+//! Debug view of the key-frame skeleton of one synthetic frame: the raw
+//! graph (before clean-up) in `OUT`, the final skeleton in `OUT_final.png`.
+//!
+//! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]`
 use clap::ValueEnum;
-use skelstream::l1_medial::{contract, L1Params};
+use skelstream::l1_medial::{l1_medial_skeleton, level_set_graph, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 
 fn main() {
@@ -9,35 +11,28 @@ fn main() {
     let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
     let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let out = a.get(3).map_or("/tmp/dbg.png", |s| s).to_string();
+    let scan = a.iter().any(|x| x == "--scan");
     let synth = Synth::new(
         shape,
         &SynthOptions {
             frames: 60,
+            scan,
+            noise: if scan { 0.005 } else { 0.0 },
+            outliers: if scan { 0.01 } else { 0.0 },
             ..Default::default()
         },
     );
     let pts = synth.frame_points(t);
     let p = L1Params::default();
-    let c = contract(&pts, &p, 1, &mut |_, _| {});
-    println!(
-        "h {:.3} rounds {} samples {} chains {:?}",
-        c.h / skelstream::frame::diagonal(&pts),
-        c.rounds,
-        c.pieces.points.len(),
-        c.pieces.chains.iter().map(|c| c.len()).collect::<Vec<_>>()
-    );
-    let raw = skelstream::l1_medial::link(&c, &pts, &p);
+    let raw = level_set_graph(&pts, &p);
     println!("raw {:?}", raw.topology());
     skelstream::render::render(&pts, Some(&raw), std::path::Path::new(&out), 400).unwrap();
-    let mut edges = Vec::new();
-    for ch in &c.pieces.chains {
-        edges.extend(ch.windows(2).map(|w| [w[0], w[1]]));
-    }
-    let chains = skelstream::Skeleton::new(c.pieces.points.clone(), edges);
+    let s = l1_medial_skeleton(&pts, &p, 1);
+    println!("final {:?}", s.topology());
     skelstream::render::render(
         &pts,
-        Some(&chains),
-        std::path::Path::new(&out.replace(".png", "_chains.png")),
+        Some(&s),
+        std::path::Path::new(&out.replace(".png", "_final.png")),
         400,
     )
     .unwrap();

@@ -133,13 +133,25 @@ fn close_loops(
 }
 
 /// Whether a cycle of skeleton points goes round a hole of the sampled
-/// shape: its centroid is [`outside`] the shape.
+/// shape: its centroid, or the midpoint of one of eight chords across it
+/// (from a point to the one half way round), is [`outside`] the shape.
+/// The chords find the hole of a lopsided cycle whose centroid falls in
+/// the solid part.
 pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> bool {
-    if cycle.len() < 3 {
+    let n = cycle.len();
+    if n < 3 {
         return false;
     }
-    let c = Point::from(cycle.iter().map(|p| p.coords).sum::<crate::Vector>() / cycle.len() as f64);
-    outside(surface, &c, eps, reach)
+    let c = Point::from(cycle.iter().map(|p| p.coords).sum::<crate::Vector>() / n as f64);
+    if outside(surface, &c, eps, reach) {
+        return true;
+    }
+    let chords = 8.min(n / 2);
+    (0..chords).any(|k| {
+        let i = k * n / (2 * chords);
+        let m = nalgebra::center(&cycle[i], &cycle[(i + n / 2) % n]);
+        outside(surface, &m, eps, reach)
+    })
 }
 
 /// Whether point `c` lies outside the sampled shape, in a hole or gap that
@@ -339,6 +351,19 @@ fn join_components(
             .or(pairs.first());
         let &(_, a, b) = pick.expect("another component exists");
         edges.push([a, b]);
+    }
+}
+
+/// `s` with its components joined one by one, each time by the shortest
+/// link between the longest component and any other.
+pub fn join_pieces(s: &Skeleton) -> Skeleton {
+    let mut edges = s.edges.clone();
+    let alive = vec![true; s.len()];
+    join_components(&s.nodes, &mut edges, &alive, &|_, _| true);
+    Skeleton {
+        nodes: s.nodes.clone(),
+        edges,
+        ids: s.ids.clone(),
     }
 }
 

@@ -180,6 +180,311 @@ impl SurfaceGraph {
     }
 }
 
+/// The k-nearest-neighbour graph of a sampled surface: point `i` is linked
+/// to each of its `k` nearest neighbours (both ways) closer than
+/// `link_factor` × the sampling spacing, so a gap wider than the sampling
+/// is not bridged and isolated outliers stay alone. Stored as compressed
+/// adjacency lists in index order (deterministic).
+#[derive(Debug, Clone)]
+pub struct NeighbourGraph {
+    offsets: Vec<usize>,
+    targets: Vec<u32>,
+    lengths: Vec<f64>,
+    /// Median distance of a point to its `k`-th nearest neighbour (input
+    /// units): the sampling spacing.
+    pub spacing: f64,
+}
+
+impl NeighbourGraph {
+    /// Builds the graph of `points` (with `tree` over them).
+    pub fn new(points: &[Point], tree: &PointTree, k: usize, link_factor: f64) -> Self {
+        use rayon::prelude::*;
+        let knn: Vec<Vec<(usize, f64)>> = points
+            .par_iter()
+            .map(|p| tree.nearest_n(p, k + 1))
+            .collect();
+        let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
+        kth.sort_by(f64::total_cmp);
+        let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+        let link_max = link_factor * spacing;
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for (i, nbrs) in knn.iter().enumerate() {
+            for &(j, d) in nbrs {
+                if j != i && d <= link_max {
+                    pairs.push((i as u32, j as u32));
+                    pairs.push((j as u32, i as u32));
+                }
+            }
+        }
+        pairs.par_sort_unstable();
+        pairs.dedup();
+        let mut offsets = vec![0usize; points.len() + 1];
+        for &(a, _) in &pairs {
+            offsets[a as usize + 1] += 1;
+        }
+        for i in 0..points.len() {
+            offsets[i + 1] += offsets[i];
+        }
+        let targets: Vec<u32> = pairs.iter().map(|&(_, b)| b).collect();
+        let lengths: Vec<f64> = pairs
+            .iter()
+            .map(|&(a, b)| (points[a as usize] - points[b as usize]).norm())
+            .collect();
+        NeighbourGraph {
+            offsets,
+            targets,
+            lengths,
+            spacing,
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.offsets.len() - 1
+    }
+
+    /// True for a graph over no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Neighbours of point `i` with the distances to them, in index order.
+    pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
+        let r = self.offsets[i]..self.offsets[i + 1];
+        self.targets[r.clone()]
+            .iter()
+            .zip(&self.lengths[r])
+            .map(|(&j, &d)| (j as usize, d))
+    }
+
+    /// Connected component of every point (labels `0..count` in order of
+    /// each component's lowest index) and the count.
+    pub fn components(&self) -> (Vec<usize>, usize) {
+        let n = self.len();
+        let mut label = vec![usize::MAX; n];
+        let mut count = 0;
+        let mut stack = Vec::new();
+        for s in 0..n {
+            if label[s] != usize::MAX {
+                continue;
+            }
+            label[s] = count;
+            stack.push(s);
+            while let Some(u) = stack.pop() {
+                for (v, _) in self.neighbours(u) {
+                    if label[v] == usize::MAX {
+                        label[v] = count;
+                        stack.push(v);
+                    }
+                }
+            }
+            count += 1;
+        }
+        (label, count)
+    }
+
+    /// Graph distances from the nearest of `sources` (infinite where not
+    /// reached).
+    pub fn distances(&self, sources: &[usize]) -> Vec<f64> {
+        let mut dist = vec![f64::INFINITY; self.len()];
+        let mut heap = BinaryHeap::new();
+        for &s in sources {
+            dist[s] = 0.0;
+            heap.push((Reverse(Ordered(0.0)), s));
+        }
+        while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
+            if d > dist[u] {
+                continue;
+            }
+            for (v, w) in self.neighbours(u) {
+                let nd = d + w;
+                if nd < dist[v] {
+                    dist[v] = nd;
+                    heap.push((Reverse(Ordered(nd)), v));
+                }
+            }
+        }
+        dist
+    }
+}
+
+/// The level-set graph (a discrete Reeb graph) of a distance function on a
+/// [`NeighbourGraph`]: the points are binned by `⌊f / width⌋`; every
+/// connected piece of a bin (linked by graph edges inside the bin) is a
+/// node; two nodes are linked when a graph edge joins their pieces. On a
+/// tube, with `f` the distance along the surface from a far point, the
+/// pieces are rings round the tube and the nodes follow its axis.
+#[derive(Debug, Clone, Default)]
+pub struct LevelSets {
+    /// Node of every point (`u32::MAX` where `f` is infinite).
+    pub node_of: Vec<u32>,
+    /// Points of every node, ascending.
+    pub members: Vec<Vec<usize>>,
+    /// Bin of every node.
+    pub level: Vec<i64>,
+    /// Links between nodes, `[a, b]` with `a < b`, sorted.
+    pub edges: Vec<[usize; 2]>,
+}
+
+impl LevelSets {
+    /// Bins `f` (one value per point of `g`) by `width`.
+    pub fn new(g: &NeighbourGraph, f: &[f64], width: f64) -> Self {
+        let n = g.len();
+        let bin: Vec<i64> = f
+            .iter()
+            .map(|&x| {
+                if x.is_finite() {
+                    (x / width).floor() as i64
+                } else {
+                    -1
+                }
+            })
+            .collect();
+        let mut node_of = vec![u32::MAX; n];
+        let mut members: Vec<Vec<usize>> = Vec::new();
+        let mut level = Vec::new();
+        let mut stack = Vec::new();
+        for s in 0..n {
+            if bin[s] < 0 || node_of[s] != u32::MAX {
+                continue;
+            }
+            let id = members.len() as u32;
+            let mut m = vec![s];
+            node_of[s] = id;
+            stack.push(s);
+            while let Some(u) = stack.pop() {
+                for (v, _) in g.neighbours(u) {
+                    if bin[v] == bin[s] && node_of[v] == u32::MAX {
+                        node_of[v] = id;
+                        m.push(v);
+                        stack.push(v);
+                    }
+                }
+            }
+            m.sort_unstable();
+            members.push(m);
+            level.push(bin[s]);
+        }
+        let mut edges: Vec<[usize; 2]> = Vec::new();
+        for u in 0..n {
+            let a = node_of[u];
+            if a == u32::MAX {
+                continue;
+            }
+            for (v, _) in g.neighbours(u) {
+                let b = node_of[v];
+                if b != u32::MAX && a < b {
+                    edges.push([a as usize, b as usize]);
+                }
+            }
+        }
+        edges.sort_unstable();
+        edges.dedup();
+        LevelSets {
+            node_of,
+            members,
+            level,
+            edges,
+        }
+    }
+}
+
+/// A cross-section of the surface: the circle fitted to the points of one
+/// connected piece of a planar slab.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Section {
+    /// Centre of the fitted circle, in the slab's plane.
+    pub centre: Point,
+    /// Its radius.
+    pub radius: f64,
+    /// Points in the piece.
+    pub count: usize,
+}
+
+/// The cross-section of the surface through `x` perpendicular to the unit
+/// vector `t`: the points within `half_width` of that plane and `reach` of
+/// `x`, the connected piece (along `g`'s links inside the slab) of the one
+/// nearest to `x`, and the circle fitted to it (algebraic least squares in
+/// the plane, so a half ring seen from one side gives the same centre as
+/// the whole). `None` when the piece runs out to `reach` (not a closed
+/// section round `x`: a junction, or the plane cuts along a part), has
+/// fewer than 8 points, or the fit is degenerate.
+pub fn section(
+    points: &[Point],
+    tree: &PointTree,
+    g: &NeighbourGraph,
+    x: &Point,
+    t: &crate::Vector,
+    half_width: f64,
+    reach: f64,
+) -> Option<Section> {
+    let mut slab: Vec<usize> = Vec::new();
+    tree.within(x, reach, |j, _| {
+        if (points[j] - x).dot(t).abs() <= half_width {
+            slab.push(j);
+        }
+    });
+    slab.sort_unstable();
+    let seed = *slab.iter().min_by(|&&a, &&b| {
+        (points[a] - x)
+            .norm_squared()
+            .total_cmp(&(points[b] - x).norm_squared())
+            .then(a.cmp(&b))
+    })?;
+    let mut seen = vec![false; slab.len()];
+    let pos = |j: usize| slab.binary_search(&j).ok();
+    let mut piece = vec![seed];
+    seen[pos(seed)?] = true;
+    let mut k = 0;
+    let edge = 0.9 * reach;
+    while k < piece.len() {
+        let u = piece[k];
+        k += 1;
+        if (points[u] - x).norm() > edge {
+            return None;
+        }
+        for (v, _) in g.neighbours(u) {
+            if let Some(i) = pos(v) {
+                if !seen[i] {
+                    seen[i] = true;
+                    piece.push(v);
+                }
+            }
+        }
+    }
+    if piece.len() < 8 {
+        return None;
+    }
+    // Plane basis.
+    let a = if t.x.abs() < 0.9 {
+        crate::Vector::x()
+    } else {
+        crate::Vector::y()
+    };
+    let e1 = t.cross(&a).normalize();
+    let e2 = t.cross(&e1);
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for &j in &piece {
+        let d = points[j] - x;
+        let (u, v) = (d.dot(&e1), d.dot(&e2));
+        let row = nalgebra::Vector3::new(u, v, 1.0);
+        m += row * row.transpose();
+        r -= row * (u * u + v * v);
+    }
+    let sol = m.cholesky()?.solve(&r);
+    let (cu, cv) = (-0.5 * sol[0], -0.5 * sol[1]);
+    let r2 = cu * cu + cv * cv - sol[2];
+    if !(r2 > 0.0) {
+        return None;
+    }
+    Some(Section {
+        centre: x + e1 * cu + e2 * cv,
+        radius: r2.sqrt(),
+        count: piece.len(),
+    })
+}
+
 /// A totally ordered f64, for Dijkstra heaps.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Ordered(pub(crate) f64);

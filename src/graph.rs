@@ -157,6 +157,99 @@ pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
     out
 }
 
+/// The minimum spanning forest of `s` (edges by length, shortest first;
+/// ties by index) plus the loops worth keeping: an edge the forest left out
+/// is added back, shortest first, when the graph so far reaches its ends
+/// only the long way round — farther than `min_cycle` — and the cycle it
+/// closes (node indices in order) passes `keep(cycle)`.
+/// A handle's loop comes back; the little cycles of a noisy graph do not.
+pub fn spanning_forest_with_loops(
+    s: &Skeleton,
+    min_cycle: f64,
+    keep: &dyn Fn(&[usize]) -> bool,
+) -> Skeleton {
+    let n = s.len();
+    let len = |&[a, b]: &[usize; 2]| (s.nodes[a] - s.nodes[b]).norm();
+    let mut order: Vec<[usize; 2]> = s.edges.iter().map(|&[a, b]| [a.min(b), a.max(b)]).collect();
+    order.sort_by(|x, y| len(x).total_cmp(&len(y)).then(x.cmp(y)));
+    order.dedup();
+    let mut uf = crate::skeleton::UnionFind::new(n);
+    let mut edges = Vec::new();
+    let mut left = Vec::new();
+    for e in order {
+        if uf.union(e[0], e[1]) {
+            edges.push(e);
+        } else {
+            left.push(e);
+        }
+    }
+    let mut adj = vec![Vec::new(); n];
+    for &[a, b] in &edges {
+        adj[a].push(b);
+        adj[b].push(a);
+    }
+    for [a, b] in left {
+        let limit = min_cycle;
+        let Some(path) = shortest_path(&s.nodes, &adj, a, b, f64::INFINITY) else {
+            continue;
+        };
+        let path_len: f64 = path
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        if path_len <= limit || !keep(&path) {
+            continue;
+        }
+        adj[a].push(b);
+        adj[b].push(a);
+        edges.push([a, b]);
+    }
+    Skeleton {
+        nodes: s.nodes.clone(),
+        edges,
+        ids: s.ids.clone(),
+    }
+}
+
+/// The nodes of a shortest path from `a` to `b` (both included) no longer
+/// than `limit`, by Dijkstra over `adj` with Euclidean edge lengths.
+pub fn shortest_path(
+    nodes: &[Point],
+    adj: &[Vec<usize>],
+    a: usize,
+    b: usize,
+    limit: f64,
+) -> Option<Vec<usize>> {
+    use std::cmp::Reverse;
+    let mut dist = std::collections::HashMap::new();
+    let mut prev = std::collections::HashMap::new();
+    let mut heap = std::collections::BinaryHeap::new();
+    dist.insert(a, 0.0f64);
+    heap.push((Reverse(crate::geodesic::Ordered(0.0)), a));
+    while let Some((Reverse(crate::geodesic::Ordered(d)), u)) = heap.pop() {
+        if u == b {
+            let mut path = vec![b];
+            while *path.last().unwrap() != a {
+                path.push(prev[path.last().unwrap()]);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        if d > dist[&u] {
+            continue;
+        }
+        for &v in &adj[u] {
+            let nd = d + (nodes[u] - nodes[v]).norm();
+            if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
+                dist.insert(v, nd);
+                prev.insert(v, u);
+                heap.push((Reverse(crate::geodesic::Ordered(nd)), v));
+            }
+        }
+    }
+    None
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

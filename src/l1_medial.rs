@@ -17,7 +17,7 @@
 
 use crate::branch::{trace_branches, Directional, TraceParams};
 use crate::bridge::{connect, Pieces};
-use crate::geodesic::{PatchSet, SurfaceGraph};
+use crate::geodesic::{LevelSets, NeighbourGraph, PatchSet, SurfaceGraph};
 use crate::l1_median::{contract_step, directionality, inverse_density, Samples, Support};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
@@ -65,6 +65,20 @@ pub struct L1Params {
     /// Patch radius of the surface graph behind the geodesic support
     /// (default 0.015).
     pub patch: f64,
+    /// How the branches are found (default [`Structure::LevelSets`]).
+    pub structure: Structure,
+    /// Width of the level-set bands (default 0.03).
+    pub band: f64,
+    /// Neighbours of a point in the surface graph (default 10).
+    pub neighbours: usize,
+    /// Longest surface-graph link, in sampling spacings (default 1.5).
+    pub link: f64,
+    /// Smallest piece of surface skeletonized, as a fraction of the points
+    /// (default 0.005): smaller pieces are outliers.
+    pub min_piece: f64,
+    /// Rounds of moving the chain nodes to the centres of the surface's
+    /// cross-sections (default 3).
+    pub recentre: usize,
 }
 
 impl Default for L1Params {
@@ -84,6 +98,12 @@ impl Default for L1Params {
             min_cycle: 0.15,
             geodesic: 1.3,
             patch: 0.015,
+            structure: Structure::LevelSets,
+            band: 0.03,
+            neighbours: 10,
+            link: 1.5,
+            min_piece: 0.005,
+            recentre: 3,
         }
     }
 }
@@ -111,9 +131,78 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
     if points.len() < 4 || diag <= 0.0 {
         return Skeleton::default();
     }
+    if p.structure == Structure::LevelSets {
+        let raw = level_set_graph(points, p);
+        return finish(&raw, points, diag, p);
+    }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
     finish(&raw, points, diag, p)
+}
+
+/// How [`l1_medial_skeleton`] finds the branches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Structure {
+    /// Level sets of the distance along the surface (see
+    /// [`level_set_graph`]).
+    LevelSets,
+    /// Huang et al.'s contraction rounds, branch tracing and bridging.
+    Contraction,
+}
+
+/// The level-set graph of the surface: a [`NeighbourGraph`] over the input,
+/// on each of its connected pieces (large enough) the distance along the
+/// surface from a far point (the far end of a double sweep), binned into
+/// bands `p.band` wide; every connected piece of a band becomes a node at
+/// its centroid, linked to the pieces it touches. Then the minimum spanning
+/// forest with the loops that go round holes, and the pieces of the
+/// surface joined by their shortest links.
+pub fn level_set_graph(points: &[Point], p: &L1Params) -> Skeleton {
+    let diag = crate::frame::diagonal(points);
+    let tree = PointTree::new(points);
+    let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+    let (label, count) = g.components();
+    let mut size = vec![0usize; count];
+    for &l in &label {
+        size[l] += 1;
+    }
+    let min_size = ((p.min_piece * points.len() as f64).ceil() as usize).max(p.neighbours + 1);
+    let kept: Vec<bool> = size.iter().map(|&s| s >= min_size).collect();
+    // Double sweep per piece: from its first point to the farthest point,
+    // then from that point.
+    let mut first = vec![usize::MAX; count];
+    for (i, &l) in label.iter().enumerate() {
+        if kept[l] && first[l] == usize::MAX {
+            first[l] = i;
+        }
+    }
+    let starts: Vec<usize> = first.iter().copied().filter(|&i| i != usize::MAX).collect();
+    let d0 = g.distances(&starts);
+    let mut far = vec![usize::MAX; count];
+    for (i, &l) in label.iter().enumerate() {
+        if kept[l] && (far[l] == usize::MAX || d0[i] > d0[far[l]]) {
+            far[l] = i;
+        }
+    }
+    let sources: Vec<usize> = far.iter().copied().filter(|&i| i != usize::MAX).collect();
+    let f = g.distances(&sources);
+    let sets = LevelSets::new(&g, &f, p.band * diag);
+    let nodes: Vec<Point> = sets
+        .members
+        .iter()
+        .map(|m| {
+            let s: crate::Vector = m.iter().map(|&i| points[i].coords).sum();
+            Point::from(s / m.len() as f64)
+        })
+        .collect();
+    let raw = Skeleton::new(nodes, sets.edges.clone());
+    let eps = (1.5 * g.spacing).max(1e-9 * diag);
+    let hole = |cycle: &[usize]| {
+        let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
+        crate::bridge::surrounds_hole(&pts, &tree, eps, 0.3 * diag)
+    };
+    let s = crate::graph::spanning_forest_with_loops(&raw, p.min_cycle * diag, &hole);
+    crate::bridge::join_pieces(&s)
 }
 
 /// Step 4's graph: the contraction's branches and bridge points joined by
@@ -519,8 +608,56 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
     }
     let s = crate::graph::resample(&s, p.spacing * diag);
     let mut s = crate::graph::smooth(&s, 0.5, 10);
+    if p.structure == Structure::LevelSets && p.recentre > 0 {
+        let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+        for _ in 0..p.recentre {
+            s = recentred(&s, points, &tree, &g, diag);
+            s = crate::graph::smooth(&s, 0.5, 2);
+        }
+    }
     s.ids = (0..s.len() as u64).collect();
     s
+}
+
+/// Every chain node (degree 2) of `s` moved to the centre of the surface's
+/// cross-section through it, perpendicular to the chain
+/// ([`crate::geodesic::section`]), where that section is a closed piece
+/// round the node; other nodes stay.
+fn recentred(
+    s: &Skeleton,
+    points: &[Point],
+    tree: &PointTree,
+    g: &NeighbourGraph,
+    diag: f64,
+) -> Skeleton {
+    let adj = s.adjacency();
+    let half = (0.004 * diag).max(0.75 * g.spacing);
+    let nodes: Vec<Point> = (0..s.len())
+        .into_par_iter()
+        .map(|i| {
+            let x = s.nodes[i];
+            if adj[i].len() != 2 {
+                return x;
+            }
+            let t = s.nodes[adj[i][1]] - s.nodes[adj[i][0]];
+            let Some(t) = t.try_normalize(1e-12) else {
+                return x;
+            };
+            let Some((_, rho)) = tree.nearest(&x) else {
+                return x;
+            };
+            let reach = 3.0 * rho + 3.0 * g.spacing;
+            match crate::geodesic::section(points, tree, g, &x, &t, half, reach) {
+                Some(sec) if (sec.centre - x).norm() < reach && sec.radius < reach => sec.centre,
+                _ => x,
+            }
+        })
+        .collect();
+    Skeleton {
+        nodes,
+        edges: s.edges.clone(),
+        ids: s.ids.clone(),
+    }
 }
 
 #[cfg(test)]
