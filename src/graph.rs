@@ -211,6 +211,70 @@ pub fn spanning_forest_with_loops(
     }
 }
 
+/// Merges the junctions (degree ≥ 3) that a branch shorter than
+/// `factor × max(depth)` of its two ends joins — two forks of one thick
+/// part: the branch goes, and the group of junctions becomes one node at
+/// its deepest member. `depth[k]` is node `k`'s distance to the surface.
+pub fn merge_junctions(s: &Skeleton, depth: &[f64], factor: f64) -> Skeleton {
+    let deg = s.degrees();
+    let n = s.len();
+    let mut uf = crate::skeleton::UnionFind::new(n);
+    let mut gone = vec![false; n];
+    let mut merged = false;
+    for b in s.branches() {
+        let (a, z) = (b[0], *b.last().unwrap());
+        if a == z || deg[a] < 3 || deg[z] < 3 {
+            continue;
+        }
+        let len: f64 = b
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        if len < factor * depth[a].max(depth[z]) && uf.find(a) != uf.find(z) {
+            uf.union(a, z);
+            merged = true;
+            for &k in &b[1..b.len() - 1] {
+                gone[k] = true;
+            }
+        }
+    }
+    if !merged {
+        return s.clone();
+    }
+    // Deepest member of every group.
+    let mut rep: Vec<usize> = (0..n).collect();
+    let mut best = vec![usize::MAX; n];
+    for k in 0..n {
+        let r = uf.find(k);
+        if best[r] == usize::MAX || depth[k] > depth[best[r]] {
+            best[r] = k;
+        }
+    }
+    for (k, rk) in rep.iter_mut().enumerate() {
+        *rk = best[uf.find(k)];
+    }
+    let mut out = Skeleton::default();
+    let mut index = vec![usize::MAX; n];
+    for k in 0..n {
+        if !gone[k] && rep[k] == k {
+            index[k] = out.nodes.len();
+            out.nodes.push(s.nodes[k]);
+            out.ids.push(s.ids[k]);
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for &[a, b] in &s.edges {
+        if gone[a] || gone[b] {
+            continue;
+        }
+        let (x, y) = (index[rep[a]], index[rep[b]]);
+        if x != y && seen.insert((x.min(y), x.max(y))) {
+            out.edges.push([x, y]);
+        }
+    }
+    out
+}
+
 /// The nodes of a shortest path from `a` to `b` (both included) no longer
 /// than `limit`, by Dijkstra over `adj` with Euclidean edge lengths.
 pub fn shortest_path(

@@ -79,6 +79,9 @@ pub struct L1Params {
     /// Rounds of moving the chain nodes to the centres of the surface's
     /// cross-sections (default 3).
     pub recentre: usize,
+    /// Junctions joined by a branch shorter than this many times their
+    /// depth are merged (default 1.5; 0 turns junction placement off).
+    pub junction_merge: f64,
 }
 
 impl Default for L1Params {
@@ -104,6 +107,7 @@ impl Default for L1Params {
             link: 1.5,
             min_piece: 0.005,
             recentre: 3,
+            junction_merge: 1.5,
         }
     }
 }
@@ -132,12 +136,13 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
         return Skeleton::default();
     }
     if p.structure == Structure::LevelSets {
-        let raw = level_set_graph(points, p);
-        return finish(&raw, points, diag, p);
+        let surface = Surface::new(points, p);
+        let raw = surface.level_set_graph(p);
+        return finish(&raw, points, diag, p, Some(&surface));
     }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
-    finish(&raw, points, diag, p)
+    finish(&raw, points, diag, p, None)
 }
 
 /// How [`l1_medial_skeleton`] finds the branches.
@@ -150,59 +155,175 @@ pub enum Structure {
     Contraction,
 }
 
-/// The level-set graph of the surface: a [`NeighbourGraph`] over the input,
-/// on each of its connected pieces (large enough) the distance along the
-/// surface from a far point (the far end of a double sweep), binned into
-/// bands `p.band` wide; every connected piece of a band becomes a node at
-/// its centroid, linked to the pieces it touches. Then the minimum spanning
-/// forest with the loops that go round holes, and the pieces of the
-/// surface joined by their shortest links.
+/// The level-set graph of the surface ([`Surface::level_set_graph`]).
 pub fn level_set_graph(points: &[Point], p: &L1Params) -> Skeleton {
-    let diag = crate::frame::diagonal(points);
-    let tree = PointTree::new(points);
-    let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
-    let (label, count) = g.components();
-    let mut size = vec![0usize; count];
-    for &l in &label {
-        size[l] += 1;
-    }
-    let min_size = ((p.min_piece * points.len() as f64).ceil() as usize).max(p.neighbours + 1);
-    let kept: Vec<bool> = size.iter().map(|&s| s >= min_size).collect();
-    // Double sweep per piece: from its first point to the farthest point,
-    // then from that point.
-    let mut first = vec![usize::MAX; count];
-    for (i, &l) in label.iter().enumerate() {
-        if kept[l] && first[l] == usize::MAX {
-            first[l] = i;
+    Surface::new(points, p).level_set_graph(p)
+}
+
+/// The input as the level-set skeleton sees it: its points, their k-d
+/// tree and [`NeighbourGraph`], and the level sets of the distance along
+/// the surface with the centroid of every piece.
+struct Surface<'a> {
+    points: &'a [Point],
+    diag: f64,
+    tree: PointTree,
+    graph: NeighbourGraph,
+    sets: LevelSets,
+    centroids: Vec<Point>,
+}
+
+impl<'a> Surface<'a> {
+    /// On each connected piece of the [`NeighbourGraph`] with at least
+    /// `p.min_piece` of the points, the distance along the surface from a
+    /// far point (the far end of a double sweep), binned into bands
+    /// `p.band` wide ([`LevelSets`]).
+    fn new(points: &'a [Point], p: &L1Params) -> Self {
+        let diag = crate::frame::diagonal(points);
+        let tree = PointTree::new(points);
+        let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+        let (label, count) = g.components();
+        let mut size = vec![0usize; count];
+        for &l in &label {
+            size[l] += 1;
+        }
+        let min_size = ((p.min_piece * points.len() as f64).ceil() as usize).max(p.neighbours + 1);
+        let kept: Vec<bool> = size.iter().map(|&s| s >= min_size).collect();
+        // Double sweep per piece: from its first point to the farthest
+        // point, then from that point.
+        let mut first = vec![usize::MAX; count];
+        for (i, &l) in label.iter().enumerate() {
+            if kept[l] && first[l] == usize::MAX {
+                first[l] = i;
+            }
+        }
+        let starts: Vec<usize> = first.iter().copied().filter(|&i| i != usize::MAX).collect();
+        let d0 = g.distances(&starts);
+        let mut far = vec![usize::MAX; count];
+        for (i, &l) in label.iter().enumerate() {
+            if kept[l] && (far[l] == usize::MAX || d0[i] > d0[far[l]]) {
+                far[l] = i;
+            }
+        }
+        let sources: Vec<usize> = far.iter().copied().filter(|&i| i != usize::MAX).collect();
+        let f = g.distances(&sources);
+        let sets = LevelSets::new(&g, &f, p.band * diag);
+        let centroids: Vec<Point> = sets
+            .members
+            .iter()
+            .map(|m| {
+                let s: crate::Vector = m.iter().map(|&i| points[i].coords).sum();
+                Point::from(s / m.len() as f64)
+            })
+            .collect();
+        Surface {
+            points,
+            diag,
+            tree,
+            graph: g,
+            sets,
+            centroids,
         }
     }
-    let starts: Vec<usize> = first.iter().copied().filter(|&i| i != usize::MAX).collect();
-    let d0 = g.distances(&starts);
-    let mut far = vec![usize::MAX; count];
-    for (i, &l) in label.iter().enumerate() {
-        if kept[l] && (far[l] == usize::MAX || d0[i] > d0[far[l]]) {
-            far[l] = i;
-        }
+
+    /// Distance from `x` to the nearest input point.
+    fn depth(&self, x: &Point) -> f64 {
+        self.tree.nearest(x).map_or(0.0, |(_, d)| d)
     }
-    let sources: Vec<usize> = far.iter().copied().filter(|&i| i != usize::MAX).collect();
-    let f = g.distances(&sources);
-    let sets = LevelSets::new(&g, &f, p.band * diag);
-    let nodes: Vec<Point> = sets
-        .members
-        .iter()
-        .map(|m| {
-            let s: crate::Vector = m.iter().map(|&i| points[i].coords).sum();
-            Point::from(s / m.len() as f64)
+
+    /// Whether `x`, near the surface, lies on its outer side: beyond its
+    /// nearest input point `q` as seen from the centroid of `q`'s level-set
+    /// piece (the middle of the ring round the part `q` is on).
+    fn beyond(&self, x: &Point) -> bool {
+        let Some((q, _)) = self.tree.nearest(x) else {
+            return false;
+        };
+        let node = self.sets.node_of[q];
+        if node == u32::MAX {
+            return false;
+        }
+        let at = self.points[q];
+        (x - at).dot(&(at - self.centroids[node as usize])) > 0.0
+    }
+
+    /// Whether the segment `a`–`b` leaves the shape: a point along it near
+    /// the surface (closer than half the smaller depth of the ends) lies on
+    /// the surface's outer side ([`Self::beyond`]).
+    fn leaves(&self, a: &Point, b: &Point) -> bool {
+        let floor = 0.5 * self.depth(a).min(self.depth(b));
+        let step = (0.5 * self.graph.spacing).max(1e-12);
+        let steps = (((b - a).norm() / step).ceil() as usize).clamp(1, 256);
+        (1..steps).any(|k| {
+            let x = a + (b - a) * (k as f64 / steps as f64);
+            self.depth(&x) < floor && self.beyond(&x)
         })
-        .collect();
-    let raw = Skeleton::new(nodes, sets.edges.clone());
-    let eps = (1.5 * g.spacing).max(1e-9 * diag);
-    let hole = |cycle: &[usize]| {
-        let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
-        crate::bridge::surrounds_hole(&pts, &tree, eps, 0.3 * diag)
-    };
-    let s = crate::graph::spanning_forest_with_loops(&raw, p.min_cycle * diag, &hole);
-    crate::bridge::join_pieces(&s)
+    }
+
+    /// The level-set graph: every connected piece of a band is a node at
+    /// its centroid, linked to the pieces it touches; then the minimum
+    /// spanning forest with the loops that go round holes, and the pieces
+    /// of the surface joined by their shortest links.
+    fn level_set_graph(&self, p: &L1Params) -> Skeleton {
+        let raw = Skeleton::new(self.centroids.clone(), self.sets.edges.clone());
+        let eps = (1.5 * self.graph.spacing).max(1e-9 * self.diag);
+        let hole = |cycle: &[usize]| {
+            let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
+            crate::bridge::surrounds_hole(&pts, &self.tree, eps, 0.3 * self.diag)
+        };
+        let s = crate::graph::spanning_forest_with_loops(&raw, p.min_cycle * self.diag, &hole);
+        let s = self.through_contacts(&s);
+        crate::bridge::join_pieces(&s)
+    }
+
+    /// Every link of `s` between two touching level-set pieces broken at
+    /// their contact: the centroid of the points on either side of the
+    /// boundary between them. Between two rings of a tube that is on the
+    /// axis anyway; between a limb's first ring and the large piece where
+    /// it forks from a body it is the limb's root, so the link follows the
+    /// limb into the body instead of cutting across from the body's middle.
+    fn through_contacts(&self, s: &Skeleton) -> Skeleton {
+        let n = self.centroids.len();
+        let mut sums: std::collections::HashMap<(u32, u32), (crate::Vector, usize)> =
+            std::collections::HashMap::new();
+        let node_of = &self.sets.node_of;
+        for u in 0..self.points.len() {
+            let a = node_of[u];
+            if a == u32::MAX {
+                continue;
+            }
+            let mut last = u32::MAX;
+            for (v, _) in self.graph.neighbours(u) {
+                let b = node_of[v];
+                if b == u32::MAX || b == a || b == last {
+                    continue;
+                }
+                last = b;
+                let e = sums
+                    .entry((a.min(b), a.max(b)))
+                    .or_insert((crate::Vector::zeros(), 0));
+                e.0 += self.points[u].coords;
+                e.1 += 1;
+            }
+        }
+        let mut out = Skeleton {
+            nodes: s.nodes.clone(),
+            edges: Vec::new(),
+            ids: s.ids.clone(),
+        };
+        for &[a, b] in &s.edges {
+            let key = (a.min(b) as u32, a.max(b) as u32);
+            match sums.get(&key) {
+                Some(&(sum, count)) if a < n && b < n && count > 0 => {
+                    let c = out.nodes.len();
+                    out.nodes.push(Point::from(sum / count as f64));
+                    out.ids.push(c as u64);
+                    out.edges.push([a, c]);
+                    out.edges.push([c, b]);
+                }
+                _ => out.edges.push([a, b]),
+            }
+        }
+        out
+    }
 }
 
 /// Step 4's graph: the contraction's branches and bridge points joined by
@@ -595,9 +716,24 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
 /// to the nearest input point, the radius of the part it sits in). The
 /// graph is resampled to even spacing before smoothing so that the zig-zag
 /// of links through bridge points is smoothed as much as a chain.
-fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton {
+fn finish(
+    raw: &Skeleton,
+    points: &[Point],
+    diag: f64,
+    p: &L1Params,
+    surface: Option<&Surface>,
+) -> Skeleton {
     let tree = PointTree::new(points);
     let mut s = raw.clone();
+    if let (Some(surface), true) = (surface, p.junction_merge > 0.0) {
+        s = junctions_deepened(&s, surface, p.band * diag);
+        let depth: Vec<f64> = s
+            .nodes
+            .iter()
+            .map(|x| tree.nearest(x).map_or(0.0, |(_, d)| d))
+            .collect();
+        s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
+    }
     for _ in 0..3 {
         let depth = |k: usize| tree.nearest(&s.nodes[k]).map_or(0.0, |(_, d)| d);
         let pruned = crate::graph::prune_spurs_beyond(&s, p.spur * diag, depth);
@@ -608,15 +744,125 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
     }
     let s = crate::graph::resample(&s, p.spacing * diag);
     let mut s = crate::graph::smooth(&s, 0.5, 10);
-    if p.structure == Structure::LevelSets && p.recentre > 0 {
-        let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+    if let Some(surface) = surface {
         for _ in 0..p.recentre {
-            s = recentred(&s, points, &tree, &g, diag);
+            s = recentred(&s, points, &tree, &surface.graph, diag);
             s = crate::graph::smooth(&s, 0.5, 2);
         }
     }
     s.ids = (0..s.len() as u64).collect();
     s
+}
+
+/// The way from `x` to the deepest point near it: steps away from the
+/// nearest surface points while that makes the distance to the surface
+/// grow, no farther from `x` than twice its starting depth plus `slack`.
+/// It ends in the centre of the thick part a junction sits in, where the
+/// parts meeting there have their common joint; on the way it follows the
+/// ridge of the distance (the medial axis). Starts with `x`.
+fn ascent(points: &[Point], tree: &PointTree, x: &Point, slack: f64) -> Vec<Point> {
+    let mut path = vec![*x];
+    let Some((_, d0)) = tree.nearest(x) else {
+        return path;
+    };
+    let limit = 2.0 * d0 + slack;
+    let (mut cur, mut d) = (*x, d0);
+    let mut step = 0.5 * d0;
+    for _ in 0..60 {
+        if step < 0.02 * d.max(1e-300) {
+            break;
+        }
+        let near = tree.nearest_n(&cur, 8);
+        let mean = near
+            .iter()
+            .fold(crate::Vector::zeros(), |a, &(j, _)| a + points[j].coords)
+            / near.len().max(1) as f64;
+        let Some(dir) = (cur.coords - mean).try_normalize(1e-12) else {
+            break;
+        };
+        let cand = cur + dir * step;
+        let dc = tree.nearest(&cand).map_or(0.0, |(_, r)| r);
+        if dc > d && (cand - x).norm() <= limit {
+            cur = cand;
+            d = dc;
+            path.push(cur);
+            step *= 1.2;
+        } else {
+            step *= 0.5;
+        }
+    }
+    path
+}
+
+/// Every junction of `s` moved along its [`ascent`] into the thick part it
+/// sits in (a fork of the level sets lies where the parts separate, at the
+/// surface, not where their axes meet). The branches that met there are
+/// attached to the deepest point of the way whose link to them stays
+/// inside the shape: straight to the new junction from inside a body (a
+/// leg up through the hip into the trunk), along the way where the straight
+/// link would leave it (an arm round the shoulder into the chest).
+fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
+    let (points, tree) = (surface.points, &surface.tree);
+    let deg = s.degrees();
+    let paths: Vec<Vec<Point>> = (0..s.len())
+        .into_par_iter()
+        .map(|k| {
+            if deg[k] >= 3 {
+                ascent(points, tree, &s.nodes[k], slack)
+            } else {
+                vec![s.nodes[k]]
+            }
+        })
+        .collect();
+    let mut out = s.clone();
+    let mut edges: std::collections::BTreeSet<[usize; 2]> =
+        s.edges.iter().map(|&[a, b]| [a.min(b), a.max(b)]).collect();
+    let mut next_id = s.ids.iter().copied().max().map_or(0, |m| m + 1);
+    for k in 0..s.len() {
+        let path = &paths[k];
+        if path.len() < 2 {
+            continue;
+        }
+        // Node k moves to the end of the way; the rest of the way becomes a
+        // chain of new nodes, deepest last.
+        let m = path.len() - 1;
+        out.nodes[k] = path[m];
+        let mut way = Vec::with_capacity(m + 1);
+        for p in &path[..m] {
+            way.push(out.nodes.len());
+            out.nodes.push(*p);
+            out.ids.push(next_id);
+            next_id += 1;
+        }
+        way.push(k);
+        let mut used = vec![false; way.len()];
+        used[m] = true;
+        // The current neighbours: an earlier junction may have taken over
+        // one of the links.
+        let nbrs: Vec<usize> = edges
+            .iter()
+            .filter_map(|&[a, b]| (a == k).then_some(b).or((b == k).then_some(a)))
+            .collect();
+        for n in nbrs {
+            edges.remove(&[k.min(n), k.max(n)]);
+            let at = (0..=m)
+                .rev()
+                .find(|&w| !surface.leaves(&out.nodes[way[w]], &out.nodes[n]))
+                .unwrap_or(0);
+            used[at] = true;
+            let w = way[at];
+            edges.insert([w.min(n), w.max(n)]);
+        }
+        let from = used.iter().position(|&u| u).unwrap_or(m);
+        for w in way[from..].windows(2) {
+            edges.insert([w[0].min(w[1]), w[0].max(w[1])]);
+        }
+    }
+    out.edges = edges.into_iter().collect();
+    // Way nodes never attached are left isolated: drop them.
+    let deg = out.degrees();
+    let keep: Vec<bool> = (0..out.len()).map(|i| i < s.len() || deg[i] > 0).collect();
+    crate::graph::keep_nodes(&out, &keep)
 }
 
 /// Every chain node (degree 2) of `s` moved to the centre of the surface's
