@@ -29,6 +29,33 @@ fn main() {
     skelstream::render::render(&pts, Some(&raw), std::path::Path::new(&out), 400).unwrap();
     let s = l1_medial_skeleton(&pts, &p, 1);
     println!("final {:?}", s.topology());
+    let diag = skelstream::frame::diagonal(&pts);
+    let tree = skelstream::neighbors::PointTree::new(&pts);
+    let deg = s.degrees();
+    for b in s.branches() {
+        let (a, z) = (b[0], b[b.len() - 1]);
+        if deg[a] != 1 && deg[z] != 1 {
+            continue;
+        }
+        let (tip, j) = if deg[a] == 1 { (a, z) } else { (z, a) };
+        let len: f64 = b
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        let others = (0..s.len())
+            .filter(|k| !b.contains(k))
+            .map(|k| (s.nodes[k] - s.nodes[tip]).norm())
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "  tip {:?}: length {:.3}, straight {:.3}, junction depth {:.3}, tip depth {:.3}, to others {:.3} (diag)",
+            s.nodes[tip].coords.as_slice(),
+            len / diag,
+            (s.nodes[tip] - s.nodes[j]).norm() / diag,
+            tree.nearest(&s.nodes[j]).unwrap().1 / diag,
+            tree.nearest(&s.nodes[tip]).unwrap().1 / diag,
+            others / diag
+        );
+    }
     skelstream::render::render(
         &pts,
         Some(&s),

@@ -324,6 +324,11 @@ pub struct LevelSets {
     pub level: Vec<i64>,
     /// Links between nodes, `[a, b]` with `a < b`, sorted.
     pub edges: Vec<[usize; 2]>,
+    /// Strength of every link: how many graph edges join the two pieces
+    /// (both ways), the length of their common boundary in points. A tube
+    /// ring meets the next ring all round; two parts that merely touch
+    /// meet at a few points.
+    pub contact: Vec<usize>,
 }
 
 impl LevelSets {
@@ -365,7 +370,7 @@ impl LevelSets {
             members.push(m);
             level.push(bin[s]);
         }
-        let mut edges: Vec<[usize; 2]> = Vec::new();
+        let mut links: Vec<[usize; 2]> = Vec::new();
         for u in 0..n {
             let a = node_of[u];
             if a == u32::MAX {
@@ -373,18 +378,28 @@ impl LevelSets {
             }
             for (v, _) in g.neighbours(u) {
                 let b = node_of[v];
-                if b != u32::MAX && a < b {
-                    edges.push([a as usize, b as usize]);
+                if b != u32::MAX && a != b {
+                    links.push([a.min(b) as usize, a.max(b) as usize]);
                 }
             }
         }
-        edges.sort_unstable();
-        edges.dedup();
+        links.sort_unstable();
+        let mut edges: Vec<[usize; 2]> = Vec::new();
+        let mut contact = Vec::new();
+        for l in links {
+            if edges.last() == Some(&l) {
+                *contact.last_mut().unwrap() += 1;
+            } else {
+                edges.push(l);
+                contact.push(1);
+            }
+        }
         LevelSets {
             node_of,
             members,
             level,
             edges,
+            contact,
         }
     }
 }

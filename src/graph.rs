@@ -19,6 +19,55 @@ pub fn prune_spurs_beyond(
     min_length: f64,
     allowance: impl Fn(usize) -> f64,
 ) -> Skeleton {
+    prune_spurs_where(s, |b, len| {
+        let junction = if s.degrees()[b[0]] >= 3 {
+            b[0]
+        } else {
+            b[b.len() - 1]
+        };
+        len < min_length + allowance(junction)
+    })
+}
+
+/// [`prune_spurs_beyond`] with `allowance(k)` the depth of node `k` (its
+/// distance to the surface), that also prunes
+/// - a spur whose tip is no farther than `min_length + depth(junction)`
+///   from its junction in a straight line: a branch that winds about inside
+///   a thick part without leaving it is a bump however long its path;
+/// - a spur shorter than twice that whose tip lies in the tube round
+///   another branch (within `depth(k) + min_length / 4` of one of its nodes
+///   `k`): a second, parallel line through a part that already has one.
+pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) -> Skeleton {
+    let deg = s.degrees();
+    let tree = crate::neighbors::PointTree::new(&s.nodes);
+    prune_spurs_where(s, |b, len| {
+        let (first, last) = (b[0], b[b.len() - 1]);
+        let (junction, tip) = if deg[first] >= 3 {
+            (first, last)
+        } else {
+            (last, first)
+        };
+        let reach = min_length + depth(junction);
+        if len < reach || (s.nodes[tip] - s.nodes[junction]).norm() < reach {
+            return true;
+        }
+        if len >= 2.0 * reach {
+            return false;
+        }
+        let mut inside = false;
+        let r = 0.25 * min_length;
+        tree.within(&s.nodes[tip], 2.0 * reach, |k, d2| {
+            if !inside && !b.contains(&k) && d2.sqrt() <= depth(k) + r {
+                inside = true;
+            }
+        });
+        inside
+    })
+}
+
+/// Removes the endpoint branches (endpoint to junction) for which
+/// `prune(branch, length)` holds, one round; see [`prune_spurs`].
+fn prune_spurs_where(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
     let deg = s.degrees();
     let mut drop_node = vec![false; s.len()];
     let mut drop_edge = std::collections::HashSet::new();
@@ -33,8 +82,7 @@ pub fn prune_spurs_beyond(
             .windows(2)
             .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
             .sum();
-        let junction = if deg[first] >= 3 { first } else { last };
-        if len >= min_length + allowance(junction) {
+        if !prune(&b, len) {
             continue;
         }
         for w in b.windows(2) {
@@ -157,22 +205,34 @@ pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
     out
 }
 
-/// The minimum spanning forest of `s` (edges by length, shortest first;
-/// ties by index) plus the loops worth keeping: an edge the forest left out
-/// is added back, shortest first, when the graph so far reaches its ends
-/// only the long way round — farther than `min_cycle` — and the cycle it
-/// closes (node indices in order) passes `keep(cycle)`.
-/// A handle's loop comes back; the little cycles of a noisy graph do not.
+/// The minimum spanning forest of `s` (edges by `cost(k)` of edge
+/// `s.edges[k]`, cheapest first; ties by length, then index) plus the loops
+/// worth keeping: an edge the forest left out is added back, cheapest
+/// first, when the graph so far reaches its ends only the long way round —
+/// farther than `min_cycle` — and the cycle it closes (node indices in
+/// order) passes `keep(cycle)`. A handle's loop comes back; the little
+/// cycles of a noisy graph do not, nor the loop two touching parts make.
 pub fn spanning_forest_with_loops(
     s: &Skeleton,
+    cost: &dyn Fn(usize) -> f64,
     min_cycle: f64,
     keep: &dyn Fn(&[usize]) -> bool,
 ) -> Skeleton {
     let n = s.len();
     let len = |&[a, b]: &[usize; 2]| (s.nodes[a] - s.nodes[b]).norm();
-    let mut order: Vec<[usize; 2]> = s.edges.iter().map(|&[a, b]| [a.min(b), a.max(b)]).collect();
-    order.sort_by(|x, y| len(x).total_cmp(&len(y)).then(x.cmp(y)));
-    order.dedup();
+    let mut order: Vec<(f64, [usize; 2])> = s
+        .edges
+        .iter()
+        .enumerate()
+        .map(|(k, &[a, b])| (cost(k), [a.min(b), a.max(b)]))
+        .collect();
+    order.sort_by(|x, y| {
+        x.0.total_cmp(&y.0)
+            .then(len(&x.1).total_cmp(&len(&y.1)))
+            .then(x.1.cmp(&y.1))
+    });
+    order.dedup_by(|x, y| x.1 == y.1);
+    let order: Vec<[usize; 2]> = order.into_iter().map(|(_, e)| e).collect();
     let mut uf = crate::skeleton::UnionFind::new(n);
     let mut edges = Vec::new();
     let mut left = Vec::new();

@@ -138,11 +138,11 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
     if p.structure == Structure::LevelSets {
         let surface = Surface::new(points, p);
         let raw = surface.level_set_graph(p);
-        return finish(&raw, points, diag, p, Some(&surface));
+        return finish_level_sets(&raw, &surface, p);
     }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
-    finish(&raw, points, diag, p, None)
+    finish(&raw, points, diag, p)
 }
 
 /// How [`l1_medial_skeleton`] finds the branches.
@@ -269,7 +269,11 @@ impl<'a> Surface<'a> {
             let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
             crate::bridge::surrounds_hole(&pts, &self.tree, eps, 0.3 * self.diag)
         };
-        let s = crate::graph::spanning_forest_with_loops(&raw, p.min_cycle * self.diag, &hole);
+        // Strong contacts first: where two parts merely touch, the cycle
+        // they make is cut at the touch.
+        let cost = |k: usize| -(self.sets.contact[k] as f64);
+        let s =
+            crate::graph::spanning_forest_with_loops(&raw, &cost, p.min_cycle * self.diag, &hole);
         let s = self.through_contacts(&s);
         crate::bridge::join_pieces(&s)
     }
@@ -710,30 +714,16 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
         .collect()
 }
 
-/// Step 4's clean-up: prune spurs, smooth, resample.
+/// Step 4's clean-up of the contraction's graph: prune spurs, resample,
+/// smooth.
 ///
 /// A spur must reach `p.spur` beyond the depth of its junction (its distance
 /// to the nearest input point, the radius of the part it sits in). The
 /// graph is resampled to even spacing before smoothing so that the zig-zag
 /// of links through bridge points is smoothed as much as a chain.
-fn finish(
-    raw: &Skeleton,
-    points: &[Point],
-    diag: f64,
-    p: &L1Params,
-    surface: Option<&Surface>,
-) -> Skeleton {
+fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton {
     let tree = PointTree::new(points);
     let mut s = raw.clone();
-    if let (Some(surface), true) = (surface, p.junction_merge > 0.0) {
-        s = junctions_deepened(&s, surface, p.band * diag);
-        let depth: Vec<f64> = s
-            .nodes
-            .iter()
-            .map(|x| tree.nearest(x).map_or(0.0, |(_, d)| d))
-            .collect();
-        s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
-    }
     for _ in 0..3 {
         let depth = |k: usize| tree.nearest(&s.nodes[k]).map_or(0.0, |(_, d)| d);
         let pruned = crate::graph::prune_spurs_beyond(&s, p.spur * diag, depth);
@@ -744,14 +734,86 @@ fn finish(
     }
     let s = crate::graph::resample(&s, p.spacing * diag);
     let mut s = crate::graph::smooth(&s, 0.5, 10);
-    if let Some(surface) = surface {
-        for _ in 0..p.recentre {
-            s = recentred(&s, points, &tree, &surface.graph, diag);
-            s = crate::graph::smooth(&s, 0.5, 2);
-        }
-    }
     s.ids = (0..s.len() as u64).collect();
     s
+}
+
+/// The clean-up of the level-set graph:
+/// 1. junctions moved into the thick parts they sit in and merged
+///    ([`junctions_deepened`], [`crate::graph::merge_junctions`]);
+/// 2. bumps and parallel spurs pruned ([`crate::graph::prune_bumps`]);
+/// 3. resampled to even spacing and smoothed;
+/// 4. chain nodes moved to the centres of the surface's cross-sections
+///    ([`recentred`]), `p.recentre` rounds with light smoothing;
+/// 5. pruned again on the final geometry, and every tip drawn back from
+///    the surface to the centre of its end cap ([`tips_trimmed`]).
+fn finish_level_sets(raw: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
+    let diag = surface.diag;
+    let mut s = raw.clone();
+    if p.junction_merge > 0.0 {
+        s = junctions_deepened(&s, surface, p.band * diag);
+        let depth: Vec<f64> = s.nodes.iter().map(|x| surface.depth(x)).collect();
+        s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
+    }
+    s = pruned(&s, surface, p);
+    s = crate::graph::resample(&s, p.spacing * diag);
+    s = crate::graph::smooth(&s, 0.5, 10);
+    for _ in 0..p.recentre {
+        s = recentred(&s, surface.points, &surface.tree, &surface.graph, diag);
+        s = crate::graph::smooth(&s, 0.5, 2);
+    }
+    s = pruned(&s, surface, p);
+    s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
+    s.ids = (0..s.len() as u64).collect();
+    s
+}
+
+/// [`crate::graph::prune_bumps`] until nothing more goes (at most three
+/// rounds).
+fn pruned(s: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
+    let mut s = s.clone();
+    for _ in 0..3 {
+        let depth = |k: usize| surface.depth(&s.nodes[k]);
+        let next = crate::graph::prune_bumps(&s, p.spur * surface.diag, depth);
+        if next.len() == s.len() {
+            break;
+        }
+        s = next;
+    }
+    s
+}
+
+/// Every tip drawn back along its branch to the centre of its end cap: a
+/// branch ends on the surface (its last level-set piece is the cap's
+/// apex), the part's axis ends a cap radius inside. Walking in from the
+/// tip, a node at path length `a` inside a round cap is `a` deep; the walk
+/// stops where the depth falls behind (`depth < 0.8 a`), or at `limit`.
+fn tips_trimmed(s: &Skeleton, surface: &Surface, limit: f64) -> Skeleton {
+    let deg = s.degrees();
+    let mut keep = vec![true; s.len()];
+    for b in s.branches() {
+        let (a, z) = (b[0], b[b.len() - 1]);
+        let chain: Vec<usize> = if deg[a] == 1 && deg[z] != 1 {
+            b.clone()
+        } else if deg[z] == 1 && deg[a] != 1 {
+            b.iter().rev().copied().collect()
+        } else {
+            continue;
+        };
+        let mut along = 0.0;
+        let mut cut = 0;
+        for k in 1..chain.len() - 1 {
+            along += (s.nodes[chain[k]] - s.nodes[chain[k - 1]]).norm();
+            if along > limit || surface.depth(&s.nodes[chain[k]]) < 0.8 * along {
+                break;
+            }
+            cut = k;
+        }
+        for &n in &chain[..cut] {
+            keep[n] = false;
+        }
+    }
+    crate::graph::keep_nodes(s, &keep)
 }
 
 /// The way from `x` to the deepest point near it: steps away from the
