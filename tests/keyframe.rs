@@ -1,0 +1,187 @@
+//! End-to-end tests of the key-frame skeleton (`l1_medial_skeleton` with the
+//! default parameters) on the synthetic shapes: quality against the rig,
+//! topology, the single-view scan variant, scale invariance and
+//! determinism across thread counts.
+//!
+//! The thresholds are the levels the method reaches on these frames with
+//! some margin (see each test), not the targets where those are not
+//! met: every assertion can fail.
+
+use skelstream::event::{Event, SkeletonEvent, Stage};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::neighbors::PointTree;
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::{Frame, Point, Skeleton};
+
+/// Poses tested per shape.
+const POSES: [usize; 2] = [13, 41];
+
+fn synth(shape: Shape, points: usize, scan: bool) -> Synth {
+    Synth::new(
+        shape,
+        &SynthOptions {
+            frames: 60,
+            points,
+            scan,
+            noise: if scan { 0.005 } else { 0.0 },
+            outliers: if scan { 0.01 } else { 0.0 },
+            ..Default::default()
+        },
+    )
+}
+
+/// Precision and recall (fractions of the diagonal / of the bone samples)
+/// of `s` against frame `t` of `synth`'s rig.
+fn score(synth: &Synth, t: usize, s: &Skeleton) -> (f64, f64) {
+    let gt = synth.ground_truth();
+    let mut one = gt.clone();
+    one.frames = vec![gt.frames[t].clone()];
+    one.active = gt
+        .active
+        .get(t)
+        .map(|a| vec![a.clone()])
+        .unwrap_or_default();
+    let ev = [Event::Skeleton(SkeletonEvent::new(
+        &Frame::new(0, "", vec![]),
+        Stage::Final,
+        true,
+        s,
+    ))];
+    let r = skelstream::eval::evaluate(&one, &ev, Stage::Final);
+    (r.precision, r.recall)
+}
+
+fn skeleton(points: &[Point]) -> Skeleton {
+    l1_medial_skeleton(points, &L1Params::default(), 1)
+}
+
+/// Clean frames, 20k points: per shape the precision and recall floor it
+/// reaches, one component, endpoints = rig leaves ± 1, loops = the rig's.
+fn check_clean(shape: Shape, max_precision: f64, min_recall: f64) {
+    let synth = synth(shape, 20_000, false);
+    for t in POSES {
+        let s = skeleton(&synth.frame_points(t));
+        let (precision, recall) = score(&synth, t, &s);
+        let topo = s.topology();
+        let leaves = synth.ground_truth().leaf_count(t);
+        let what = format!(
+            "{} t={t}: precision {:.2}% recall {:.1}% {topo:?} leaves {leaves}",
+            shape.name(),
+            precision * 100.0,
+            recall * 100.0
+        );
+        assert!(precision <= max_precision, "{what}");
+        assert!(recall >= min_recall, "{what}");
+        assert_eq!(topo.components, 1, "{what}");
+        assert!(topo.endpoints.abs_diff(leaves) <= 1, "{what}");
+        let loops = if shape == Shape::Handle { 1 } else { 0 };
+        assert_eq!(topo.loops, loops, "{what}");
+    }
+}
+
+#[test]
+fn walker_clean() {
+    check_clean(Shape::Walker, 0.01, 0.98);
+}
+
+#[test]
+fn quadruped_clean() {
+    check_clean(Shape::Quadruped, 0.01, 0.95);
+}
+
+#[test]
+fn octopus_clean() {
+    check_clean(Shape::Octopus, 0.01, 0.94);
+}
+
+#[test]
+fn grower_clean() {
+    check_clean(Shape::Grower, 0.01, 0.95);
+}
+
+#[test]
+fn handle_clean_keeps_its_loop() {
+    check_clean(Shape::Handle, 0.01, 0.93);
+}
+
+/// Single-view scan with 0.5% noise and 1% outliers: connected, recall
+/// floor per shape.
+fn check_scan(shape: Shape, min_recall: f64) {
+    let synth = synth(shape, 20_000, true);
+    for t in POSES {
+        let s = skeleton(&synth.frame_points(t));
+        let (precision, recall) = score(&synth, t, &s);
+        let topo = s.topology();
+        let what = format!(
+            "{} scan t={t}: precision {:.2}% recall {:.1}% {topo:?}",
+            shape.name(),
+            precision * 100.0,
+            recall * 100.0
+        );
+        assert!(recall >= min_recall, "{what}");
+        assert_eq!(topo.components, 1, "{what}");
+    }
+}
+
+#[test]
+fn scans_are_connected_and_recalled() {
+    check_scan(Shape::Walker, 0.55);
+    check_scan(Shape::Quadruped, 0.75);
+    check_scan(Shape::Octopus, 0.65);
+    check_scan(Shape::Grower, 0.8);
+    check_scan(Shape::Handle, 0.85);
+}
+
+/// Largest distance from a node of `a` to the nearest node of `b`.
+fn one_way(a: &Skeleton, b: &Skeleton) -> f64 {
+    let tree = PointTree::new(&b.sample(1e-3 * skelstream::frame::diagonal(&b.nodes)));
+    a.nodes
+        .iter()
+        .map(|p| tree.nearest(p).map_or(f64::INFINITY, |x| x.1))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn scaled_by_1000_gives_the_same_skeleton_scaled() {
+    for shape in [Shape::Walker, Shape::Octopus, Shape::Handle] {
+        let points = synth(shape, 10_000, false).frame_points(13);
+        let diag = skelstream::frame::diagonal(&points);
+        let big: Vec<Point> = points
+            .iter()
+            .map(|p| Point::from(p.coords * 1000.0))
+            .collect();
+        let s = skeleton(&points);
+        let mut b = skeleton(&big);
+        for n in &mut b.nodes {
+            *n = Point::from(n.coords / 1000.0);
+        }
+        assert_eq!(s.topology(), b.topology(), "{}", shape.name());
+        let d = one_way(&s, &b).max(one_way(&b, &s));
+        assert!(
+            d < 0.005 * diag,
+            "{}: {:.4} diag apart",
+            shape.name(),
+            d / diag
+        );
+    }
+}
+
+#[test]
+fn same_skeleton_with_one_or_two_threads() {
+    let run = |threads: usize, points: &[Point]| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| skeleton(points))
+    };
+    for shape in [Shape::Quadruped, Shape::Handle] {
+        let points = synth(shape, 20_000, false).frame_points(27);
+        let one = run(1, &points);
+        let two = run(2, &points);
+        assert_eq!(one, two, "{}", shape.name());
+        assert!(!one.is_empty());
+    }
+    let scan = synth(Shape::Walker, 20_000, true).frame_points(27);
+    assert_eq!(run(1, &scan), run(2, &scan));
+}
