@@ -414,6 +414,8 @@ pub struct Section {
     pub radius: f64,
     /// Points in the piece.
     pub count: usize,
+    /// Root mean square distance of the piece's points from the circle.
+    pub rms: f64,
 }
 
 /// The cross-section of the surface through `x` perpendicular to the unit
@@ -493,10 +495,21 @@ pub fn section(
     if !(r2 > 0.0) {
         return None;
     }
+    let radius = r2.sqrt();
+    let centre = x + e1 * cu + e2 * cv;
+    let sq: f64 = piece
+        .iter()
+        .map(|&j| {
+            let d = points[j] - centre;
+            let off = d - t * d.dot(t);
+            (off.norm() - radius).powi(2)
+        })
+        .sum();
     Some(Section {
-        centre: x + e1 * cu + e2 * cv,
-        radius: r2.sqrt(),
+        centre,
+        radius,
         count: piece.len(),
+        rms: (sq / piece.len() as f64).sqrt(),
     })
 }
 

@@ -29,8 +29,10 @@ pub fn prune_spurs_beyond(
     })
 }
 
-/// [`prune_spurs_beyond`] with `allowance(k)` the depth of node `k` (its
-/// distance to the surface), that also prunes
+/// One round of pruning like [`prune_spurs_beyond`], with `allowance(k)`
+/// the depth of node `k` (its distance to the surface) and at most the
+/// shortest spur of each junction (call it until nothing changes), that
+/// also prunes
 /// - a spur whose tip is no farther than `min_length + depth(junction)`
 ///   from its junction in a straight line: a branch that winds about inside
 ///   a thick part without leaving it is a bump however long its path;
@@ -40,7 +42,7 @@ pub fn prune_spurs_beyond(
 pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) -> Skeleton {
     let deg = s.degrees();
     let tree = crate::neighbors::PointTree::new(&s.nodes);
-    prune_spurs_where(s, |b, len| {
+    let prune = |b: &[usize], len: f64| {
         let (first, last) = (b[0], b[b.len() - 1]);
         let (junction, tip) = if deg[first] >= 3 {
             (first, last)
@@ -62,15 +64,32 @@ pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) 
             }
         });
         inside
-    })
+    };
+    prune_spurs_at_most(s, prune, true)
 }
 
 /// Removes the endpoint branches (endpoint to junction) for which
 /// `prune(branch, length)` holds, one round; see [`prune_spurs`].
 fn prune_spurs_where(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
+    prune_spurs_at_most(s, prune, false)
+}
+
+/// Removes endpoint branches for which `prune(branch, length)` holds, one
+/// round; with `one_per_junction` only the shortest such branch at each
+/// junction, so that two short branches meeting at a spurious fork (a
+/// limb's end with a bump beside it) do not both go: once the bump is
+/// gone, the limb's end is one longer branch again.
+fn prune_spurs_at_most(
+    s: &Skeleton,
+    prune: impl Fn(&[usize], f64) -> bool,
+    one_per_junction: bool,
+) -> Skeleton {
     let deg = s.degrees();
     let mut drop_node = vec![false; s.len()];
     let mut drop_edge = std::collections::HashSet::new();
+    let mut chosen: std::collections::BTreeMap<usize, (f64, Vec<usize>)> =
+        std::collections::BTreeMap::new();
+    let mut all = Vec::new();
     for b in s.branches() {
         let (first, last) = (b[0], *b.last().unwrap());
         let end_to_junction =
@@ -85,6 +104,18 @@ fn prune_spurs_where(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Ske
         if !prune(&b, len) {
             continue;
         }
+        if one_per_junction {
+            let junction = if deg[first] >= 3 { first } else { last };
+            let better = chosen.get(&junction).is_none_or(|(l, _)| len < *l);
+            if better {
+                chosen.insert(junction, (len, b));
+            }
+        } else {
+            all.push(b);
+        }
+    }
+    all.extend(chosen.into_values().map(|(_, b)| b));
+    for b in all {
         for w in b.windows(2) {
             drop_edge.insert((w[0].min(w[1]), w[0].max(w[1])));
         }

@@ -225,9 +225,11 @@ impl<'a> Surface<'a> {
         }
     }
 
-    /// Distance from `x` to the nearest input point.
+    /// How deep `x` is: its distance to the third nearest input point, not
+    /// the nearest, so that a stray outlier inside a part (a scan's) does
+    /// not make it shallow.
     fn depth(&self, x: &Point) -> f64 {
-        self.tree.nearest(x).map_or(0.0, |(_, d)| d)
+        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
     }
 
     /// Whether `x`, near the surface, lies on its outer side: beyond its
@@ -750,29 +752,47 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
 fn finish_level_sets(raw: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
     let diag = surface.diag;
     let mut s = raw.clone();
+    let dbg = |name: &str, s: &Skeleton| {
+        if std::env::var("SKDBG").is_ok() {
+            let top = s.nodes.iter().map(|p| p.z).fold(f64::MIN, f64::max);
+            eprintln!("{name}: {:?} top {top:.3}", s.topology());
+            crate::render::render(
+                surface.points,
+                Some(s),
+                std::path::Path::new(&format!("/tmp/stage_{name}.png")),
+                400,
+            )
+            .unwrap();
+        }
+    };
+    dbg("raw", &s);
     if p.junction_merge > 0.0 {
         s = junctions_deepened(&s, surface, p.band * diag);
         let depth: Vec<f64> = s.nodes.iter().map(|x| surface.depth(x)).collect();
+        dbg("deep", &s);
         s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
+        dbg("merged", &s);
     }
     s = pruned(&s, surface, p);
+    dbg("pruned", &s);
     s = crate::graph::resample(&s, p.spacing * diag);
     s = crate::graph::smooth(&s, 0.5, 10);
     for _ in 0..p.recentre {
-        s = recentred(&s, surface.points, &surface.tree, &surface.graph, diag);
+        s = recentred(&s, surface);
         s = crate::graph::smooth(&s, 0.5, 2);
     }
+    dbg("recentred", &s);
     s = pruned(&s, surface, p);
+    dbg("pruned2", &s);
     s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
     s.ids = (0..s.len() as u64).collect();
     s
 }
 
-/// [`crate::graph::prune_bumps`] until nothing more goes (at most three
-/// rounds).
+/// [`crate::graph::prune_bumps`] until nothing more goes.
 fn pruned(s: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
     let mut s = s.clone();
-    for _ in 0..3 {
+    for _ in 0..1000 {
         let depth = |k: usize| surface.depth(&s.nodes[k]);
         let next = crate::graph::prune_bumps(&s, p.spur * surface.diag, depth);
         if next.len() == s.len() {
@@ -822,11 +842,10 @@ fn tips_trimmed(s: &Skeleton, surface: &Surface, limit: f64) -> Skeleton {
 /// It ends in the centre of the thick part a junction sits in, where the
 /// parts meeting there have their common joint; on the way it follows the
 /// ridge of the distance (the medial axis). Starts with `x`.
-fn ascent(points: &[Point], tree: &PointTree, x: &Point, slack: f64) -> Vec<Point> {
+fn ascent(surface: &Surface, x: &Point, slack: f64) -> Vec<Point> {
+    let (points, tree) = (surface.points, &surface.tree);
     let mut path = vec![*x];
-    let Some((_, d0)) = tree.nearest(x) else {
-        return path;
-    };
+    let d0 = surface.depth(x);
     let limit = 2.0 * d0 + slack;
     let (mut cur, mut d) = (*x, d0);
     let mut step = 0.5 * d0;
@@ -843,7 +862,7 @@ fn ascent(points: &[Point], tree: &PointTree, x: &Point, slack: f64) -> Vec<Poin
             break;
         };
         let cand = cur + dir * step;
-        let dc = tree.nearest(&cand).map_or(0.0, |(_, r)| r);
+        let dc = surface.depth(&cand);
         if dc > d && (cand - x).norm() <= limit {
             cur = cand;
             d = dc;
@@ -864,13 +883,12 @@ fn ascent(points: &[Point], tree: &PointTree, x: &Point, slack: f64) -> Vec<Poin
 /// leg up through the hip into the trunk), along the way where the straight
 /// link would leave it (an arm round the shoulder into the chest).
 fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
-    let (points, tree) = (surface.points, &surface.tree);
     let deg = s.degrees();
     let paths: Vec<Vec<Point>> = (0..s.len())
         .into_par_iter()
         .map(|k| {
             if deg[k] >= 3 {
-                ascent(points, tree, &s.nodes[k], slack)
+                ascent(surface, &s.nodes[k], slack)
             } else {
                 vec![s.nodes[k]]
             }
@@ -931,13 +949,8 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
 /// cross-section through it, perpendicular to the chain
 /// ([`crate::geodesic::section`]), where that section is a closed piece
 /// round the node; other nodes stay.
-fn recentred(
-    s: &Skeleton,
-    points: &[Point],
-    tree: &PointTree,
-    g: &NeighbourGraph,
-    diag: f64,
-) -> Skeleton {
+fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
+    let (points, tree, g, diag) = (surface.points, &surface.tree, &surface.graph, surface.diag);
     let adj = s.adjacency();
     let half = (0.004 * diag).max(0.75 * g.spacing);
     let nodes: Vec<Point> = (0..s.len())
@@ -951,14 +964,21 @@ fn recentred(
             let Some(t) = t.try_normalize(1e-12) else {
                 return x;
             };
-            let Some((_, rho)) = tree.nearest(&x) else {
-                return x;
-            };
-            let reach = 3.0 * rho + 3.0 * g.spacing;
-            match crate::geodesic::section(points, tree, g, &x, &t, half, reach) {
-                Some(sec) if (sec.centre - x).norm() < reach && sec.radius < reach => sec.centre,
-                _ => x,
+            // A node off the axis of a half ring (a scan's) is near one
+            // side: if the section runs out of the first reach, a second,
+            // twice as far.
+            let first = 3.0 * surface.depth(&x) + 3.0 * g.spacing;
+            for reach in [first, 2.0 * first] {
+                let Some(sec) = crate::geodesic::section(points, tree, g, &x, &t, half, reach)
+                else {
+                    continue;
+                };
+                let round = sec.rms <= 0.2 * sec.radius + g.spacing;
+                if (sec.centre - x).norm() < reach && sec.radius < reach && round {
+                    return sec.centre;
+                }
             }
+            x
         })
         .collect();
     Skeleton {
