@@ -974,7 +974,10 @@ fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
                     continue;
                 };
                 let round = sec.rms <= 0.2 * sec.radius + g.spacing;
-                if (sec.centre - x).norm() < reach && sec.radius < reach && round {
+                // The centre of a true section is as deep as its radius.
+                let deep = (surface.depth(&sec.centre) - sec.radius).abs()
+                    <= 0.3 * sec.radius + 2.0 * g.spacing;
+                if (sec.centre - x).norm() < reach && sec.radius < reach && round && deep {
                     return sec.centre;
                 }
             }
