@@ -3,10 +3,14 @@
 //! against the rig (precision, recall, components, loops, endpoints vs. the
 //! rig's leaves) with its time.
 //!
-//! `cargo run --release --example keyframe_eval [points] [--scan]`
+//! `cargo run --release --example keyframe_eval [points] [SHAPE] [--scan]
+//! [--contraction] [--bones] [--bone=NAME]`: `--contraction` runs Huang et
+//! al.'s contraction pipeline instead of the default level sets,
+//! `--bones` prints the bones with missed samples (`name:hit/total`),
+//! `--bone=NAME` every sample of one bone with its distance.
 
 use skelstream::event::{Event, SkeletonEvent, Stage};
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params, Structure};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::Frame;
 use std::time::Instant;
@@ -15,6 +19,14 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let points: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20_000);
     let scan = args.iter().any(|a| a == "--scan");
+    let params = L1Params {
+        structure: if args.iter().any(|a| a == "--contraction") {
+            Structure::Contraction
+        } else {
+            Structure::LevelSets
+        },
+        ..L1Params::default()
+    };
     let only: Option<&String> = args
         .iter()
         .skip(1)
@@ -45,7 +57,7 @@ fn main() {
         for &t in &poses {
             let frame = Frame::new(t, "synth", synth.frame_points(t));
             let start = Instant::now();
-            let s = l1_medial_skeleton(&frame.points, &L1Params::default(), 1);
+            let s = l1_medial_skeleton(&frame.points, &params, 1);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let mut gt1 = gt.clone();
             gt1.frames = vec![gt.frames[t].clone()];

@@ -1,9 +1,13 @@
-//! Debug view of the key-frame skeleton of one synthetic frame: the raw
-//! graph (before clean-up) in `OUT`, the final skeleton in `OUT_final.png`.
+//! Debug view of the key-frame skeleton of one synthetic frame: a picture
+//! of the level-set graph after every stage (`OUT` with the stage's name
+//! added: `OUT_raw.png`, `OUT_deepened.png`, `OUT_merged.png`,
+//! `OUT_pruned.png`, `OUT_centred.png`, `OUT_final.png`), each stage's
+//! topology, and every endpoint branch of the result (length, straight
+//! distance, depths, distance to the rest of the skeleton).
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]`
 use clap::ValueEnum;
-use skelstream::l1_medial::{l1_medial_skeleton, level_set_graph, L1Params};
+use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 
 fn main() {
@@ -24,13 +28,14 @@ fn main() {
     );
     let pts = synth.frame_points(t);
     let p = L1Params::default();
-    let raw = level_set_graph(&pts, &p);
-    println!("raw {:?}", raw.topology());
-    skelstream::render::render(&pts, Some(&raw), std::path::Path::new(&out), 400).unwrap();
-    let s = l1_medial_skeleton(&pts, &p, 1);
-    println!("final {:?}", s.topology());
+    let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
+        println!("{stage:>9}: {:?}", g.topology());
+        let path = out.replace(".png", &format!("_{stage}.png"));
+        skelstream::render::render(&pts, Some(g), std::path::Path::new(&path), 400).unwrap();
+    });
     let diag = skelstream::frame::diagonal(&pts);
     let tree = skelstream::neighbors::PointTree::new(&pts);
+    let depth = |p: &skelstream::Point| tree.nearest_n(p, 3).last().map_or(0.0, |x| x.1);
     let deg = s.degrees();
     for b in s.branches() {
         let (a, z) = (b[0], b[b.len() - 1]);
@@ -47,20 +52,13 @@ fn main() {
             .map(|k| (s.nodes[k] - s.nodes[tip]).norm())
             .fold(f64::INFINITY, f64::min);
         println!(
-            "  tip {:?}: length {:.3}, straight {:.3}, junction depth {:.3}, tip depth {:.3}, to others {:.3} (diag)",
+            "  tip {:.3?}: length {:.3}, straight {:.3}, junction depth {:.3}, tip depth {:.3}, to others {:.3} (diag)",
             s.nodes[tip].coords.as_slice(),
             len / diag,
             (s.nodes[tip] - s.nodes[j]).norm() / diag,
-            tree.nearest(&s.nodes[j]).unwrap().1 / diag,
-            tree.nearest(&s.nodes[tip]).unwrap().1 / diag,
+            depth(&s.nodes[j]) / diag,
+            depth(&s.nodes[tip]) / diag,
             others / diag
         );
     }
-    skelstream::render::render(
-        &pts,
-        Some(&s),
-        std::path::Path::new(&out.replace(".png", "_final.png")),
-        400,
-    )
-    .unwrap();
 }

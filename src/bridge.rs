@@ -22,7 +22,7 @@ pub struct Pieces {
 ///    not in a chain) from the links shorter than `link_radius`, shortest
 ///    first, each link touching a chain end or a bridge point (never two
 ///    chain interiors);
-/// 3. loop closing (see [`close_loops`]): a chain end linked to a sample
+/// 3. loop closing (see `close_loops`): a chain end linked to a sample
 ///    the graph reaches only the long way round, when that cycle goes round
 ///    a hole — a handle's cycle;
 /// 4. bridge points left dangling are dropped, and what is still apart is

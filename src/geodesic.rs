@@ -492,7 +492,7 @@ pub fn section(
     let sol = m.cholesky()?.solve(&r);
     let (cu, cv) = (-0.5 * sol[0], -0.5 * sol[1]);
     let r2 = cu * cu + cv * cv - sol[2];
-    if !(r2 > 0.0) {
+    if r2.is_nan() || r2 <= 0.0 {
         return None;
     }
     let radius = r2.sqrt();

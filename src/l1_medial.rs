@@ -1,19 +1,66 @@
-//! The complete L1-medial skeleton of one raw point cloud (Huang et al.
-//! 2013, the paper's reference [3] and its eq. 1): key-frame skeletons.
+//! Key-frame skeletons: the complete curve skeleton of one raw point cloud.
 //!
-//! 1. A random sample `X` of the input `Q`; support radius
-//!    `h0 = 2·diag/∛|Q|`; density weights for uneven sampling.
-//! 2. Rounds of contraction ([`crate::l1_median::contract_step`]): the
-//!    localized L1 median plus repulsion (μ = 0.35), iterated until the
-//!    samples settle.
-//! 3. After each round, branches are traced through the highly directional
-//!    samples ([`crate::branch`]); their samples are fixed; free samples
-//!    sitting on a new branch are removed as redundant; `h` grows by
-//!    `Δh = h0/2` and the free samples contract again — until every sample
-//!    is in a branch or none can move.
-//! 4. The branches are joined through the remaining bridge points
-//!    ([`crate::bridge`]), then cleaned: short spurs pruned, Laplacian
-//!    smoothing, resampled to an even node spacing.
+//! The paper extracts its key-frame skeletons with Huang et al. 2013's
+//! L1-medial skeleton (its reference \[3\], eq. 1). That pipeline is here as
+//! [`Structure::Contraction`]; the default, [`Structure::LevelSets`],
+//! deviates from it where it failed on thick parts and junctions
+//! (measured with `examples/keyframe_eval` on the synthetic shapes, 20k
+//! points, 4 poses each):
+//!
+//! | | contraction | level sets |
+//! | --- | --- | --- |
+//! | precision (% diag) | 0.86–1.49 | 0.15–0.65 |
+//! | recall | 77–93% | 96–100% |
+//! | endpoints − rig leaves | 0..+5 | −1..0 |
+//! | handle loop kept | 3 of 4 | 4 of 4 |
+//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 74–100% |
+//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 75–140 |
+//!
+//! Contracted samples on a torso, hips or a mantle stalled on rings or
+//! scattered, and bridging through them zig-zagged; per-sample radii,
+//! geodesic support and parameter changes moved recall by a few points
+//! either way. The level-set pipeline instead takes the branches from the
+//! surface's own structure and the geometry from its cross-sections:
+//!
+//! 1. **Level sets** (`Surface`): a k-nearest-neighbour graph of the
+//!    points ([`NeighbourGraph`]: gaps wider than the sampling are not
+//!    linked, outliers stay alone, pieces smaller than `p.min_piece` are
+//!    dropped); on each piece the graph distance from a far point (end of
+//!    a double sweep); bands `p.band` wide; every connected piece of a band
+//!    a node at its centroid ([`LevelSets`]). On a tube these pieces are
+//!    rings and the nodes follow the axis; the graph is a discrete Reeb
+//!    graph, a tree unless the shape has a handle.
+//! 2. **Graph** (`Surface::level_set_graph`): the spanning forest that
+//!    keeps the strongest contacts between pieces (a touch between two
+//!    parts is where a false cycle is cut), plus the cycles that go round
+//!    a hole ([`crate::bridge::surrounds_hole`]); links through the contact
+//!    between two pieces; the surface's pieces (a scan's) joined by their
+//!    shortest links.
+//! 3. **Junctions** (`junctions_deepened`): a fork of the level sets lies
+//!    where parts separate, on the surface; it climbs the distance to the
+//!    surface into the middle of the thick part, the branches follow
+//!    (straight where that stays inside, along its way where not), and
+//!    forks a short branch joins are merged.
+//! 4. **Clean-up**: bumps and parallel spurs pruned
+//!    ([`crate::graph::prune_bumps`]), resampled, smoothed.
+//! 5. **Centring** (`recentred`): every chain node moves to the centre
+//!    of a circle fitted to the surface's planar cross-section through it
+//!    (a slab perpendicular to the chain, the connected piece round the
+//!    node), which also centres a scan's half rings; tips are drawn back
+//!    from the surface to the centre of their end caps.
+//!
+//! Everything is relative to the bounding-box diagonal and the sampling
+//! spacing, so a scaled cloud gives the scaled skeleton, and no step is
+//! random: the level-set skeleton does not depend on the seed, and is the
+//! same whatever the thread count.
+//!
+//! The contraction ([`contract`], [`link`]): a random sample `X` of `Q`,
+//! `h0 = 2·diag/∛|Q|`; rounds of the localized L1 median with repulsion
+//! along branches ([`crate::l1_median::contract_step`]); after each round
+//! branches traced through the directional samples ([`crate::branch`]) and
+//! fixed, the radius grown for the samples that stalled; the branches
+//! joined through the bridge points ([`crate::bridge`]); spurs pruned,
+//! resampled, smoothed.
 
 use crate::branch::{trace_branches, Directional, TraceParams};
 use crate::bridge::{connect, Pieces};
@@ -26,7 +73,10 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 
 /// Parameters of [`l1_medial_skeleton`]. Lengths are fractions of the
-/// bounding-box diagonal; the defaults serve every synthetic shape.
+/// bounding-box diagonal; the defaults serve every synthetic shape. The
+/// contraction's parameters (`samples` to `patch`, `trace`, `final_sigma`)
+/// matter only with [`Structure::Contraction`]; `band` to `junction_merge`
+/// only with [`Structure::LevelSets`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct L1Params {
     /// Samples contracted (default 1000; fewer if the frame has fewer
@@ -50,7 +100,8 @@ pub struct L1Params {
     /// Directionality threshold of the last tracing round, for what is
     /// still free after the others (default 0.75).
     pub final_sigma: f64,
-    /// Endpoint branches shorter than this are pruned (default 0.04).
+    /// Endpoint branches shorter than this beyond the depth of their
+    /// junction are pruned (default 0.04).
     pub spur: f64,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
@@ -67,11 +118,14 @@ pub struct L1Params {
     pub patch: f64,
     /// How the branches are found (default [`Structure::LevelSets`]).
     pub structure: Structure,
-    /// Width of the level-set bands (default 0.03).
+    /// Width of the level-set bands (default 0.03). Narrower bands break
+    /// into more pieces (2%: more spurs and cycles to clean, recall ±3
+    /// points); wider ones blur forks.
     pub band: f64,
     /// Neighbours of a point in the surface graph (default 10).
     pub neighbours: usize,
-    /// Longest surface-graph link, in sampling spacings (default 1.5).
+    /// Longest surface-graph link, in sampling spacings (the median
+    /// distance to the `neighbours`-th neighbour; default 1.5).
     pub link: f64,
     /// Smallest piece of surface skeletonized, as a fraction of the points
     /// (default 0.005): smaller pieces are outliers.
@@ -128,17 +182,16 @@ pub struct Contracted {
     pub surface: Option<SurfaceGraph>,
 }
 
-/// The L1-medial skeleton of `points`. Deterministic for a given `seed`
-/// whatever the thread count. Node ids are `0..n`.
+/// The key-frame skeleton of `points` (see the module documentation).
+/// Deterministic for a given `seed` whatever the thread count (only the
+/// contraction uses the seed). Node ids are `0..n`.
 pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton {
     let diag = crate::frame::diagonal(points);
     if points.len() < 4 || diag <= 0.0 {
         return Skeleton::default();
     }
     if p.structure == Structure::LevelSets {
-        let surface = Surface::new(points, p);
-        let raw = surface.level_set_graph(p);
-        return finish_level_sets(&raw, &surface, p);
+        return level_set_skeleton(points, p, &mut |_, _| {});
     }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
@@ -148,16 +201,28 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
 /// How [`l1_medial_skeleton`] finds the branches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Structure {
-    /// Level sets of the distance along the surface (see
-    /// [`level_set_graph`]).
+    /// Level sets of the distance along the surface, centred on
+    /// cross-sections (see [`level_set_skeleton`] and the module
+    /// documentation).
     LevelSets,
     /// Huang et al.'s contraction rounds, branch tracing and bridging.
     Contraction,
 }
 
-/// The level-set graph of the surface ([`Surface::level_set_graph`]).
-pub fn level_set_graph(points: &[Point], p: &L1Params) -> Skeleton {
-    Surface::new(points, p).level_set_graph(p)
+/// The level-set skeleton of `points`; `observe(stage, graph)` sees the
+/// graph after every stage (`raw`, `deepened`, `merged`, `pruned`,
+/// `centred`, `final`), for pictures and debugging.
+pub fn level_set_skeleton(
+    points: &[Point],
+    p: &L1Params,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
+    if points.len() < 4 || crate::frame::diagonal(points) <= 0.0 {
+        return Skeleton::default();
+    }
+    let surface = Surface::new(points, p);
+    let raw = surface.level_set_graph(p);
+    finish_level_sets(&raw, &surface, p, observe)
 }
 
 /// The input as the level-set skeleton sees it: its points, their k-d
@@ -749,43 +814,35 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
 ///    ([`recentred`]), `p.recentre` rounds with light smoothing;
 /// 5. pruned again on the final geometry, and every tip drawn back from
 ///    the surface to the centre of its end cap ([`tips_trimmed`]).
-fn finish_level_sets(raw: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
+fn finish_level_sets(
+    raw: &Skeleton,
+    surface: &Surface,
+    p: &L1Params,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
     let diag = surface.diag;
     let mut s = raw.clone();
-    let dbg = |name: &str, s: &Skeleton| {
-        if std::env::var("SKDBG").is_ok() {
-            let top = s.nodes.iter().map(|p| p.z).fold(f64::MIN, f64::max);
-            eprintln!("{name}: {:?} top {top:.3}", s.topology());
-            crate::render::render(
-                surface.points,
-                Some(s),
-                std::path::Path::new(&format!("/tmp/stage_{name}.png")),
-                400,
-            )
-            .unwrap();
-        }
-    };
-    dbg("raw", &s);
+    observe("raw", &s);
     if p.junction_merge > 0.0 {
         s = junctions_deepened(&s, surface, p.band * diag);
+        observe("deepened", &s);
         let depth: Vec<f64> = s.nodes.iter().map(|x| surface.depth(x)).collect();
-        dbg("deep", &s);
         s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
-        dbg("merged", &s);
+        observe("merged", &s);
     }
     s = pruned(&s, surface, p);
-    dbg("pruned", &s);
+    observe("pruned", &s);
     s = crate::graph::resample(&s, p.spacing * diag);
     s = crate::graph::smooth(&s, 0.5, 10);
     for _ in 0..p.recentre {
         s = recentred(&s, surface);
         s = crate::graph::smooth(&s, 0.5, 2);
     }
-    dbg("recentred", &s);
+    observe("centred", &s);
     s = pruned(&s, surface, p);
-    dbg("pruned2", &s);
     s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
     s.ids = (0..s.len() as u64).collect();
+    observe("final", &s);
     s
 }
 
@@ -898,8 +955,7 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
     let mut edges: std::collections::BTreeSet<[usize; 2]> =
         s.edges.iter().map(|&[a, b]| [a.min(b), a.max(b)]).collect();
     let mut next_id = s.ids.iter().copied().max().map_or(0, |m| m + 1);
-    for k in 0..s.len() {
-        let path = &paths[k];
+    for (k, path) in paths.iter().enumerate() {
         if path.len() < 2 {
             continue;
         }
