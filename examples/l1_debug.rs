@@ -5,7 +5,8 @@
 //! topology, and every endpoint branch of the result (length, straight
 //! distance, depths, distance to the rest of the skeleton).
 //!
-//! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]`
+//! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
+//! [--points=N]`
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
@@ -16,10 +17,16 @@ fn main() {
     let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let out = a.get(3).map_or("/tmp/dbg.png", |s| s).to_string();
     let scan = a.iter().any(|x| x == "--scan");
+    let points: usize = a
+        .iter()
+        .find_map(|x| x.strip_prefix("--points="))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20_000);
     let synth = Synth::new(
         shape,
         &SynthOptions {
             frames: 60,
+            points,
             scan,
             noise: if scan { 0.005 } else { 0.0 },
             outliers: if scan { 0.01 } else { 0.0 },

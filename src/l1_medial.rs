@@ -331,7 +331,7 @@ impl<'a> Surface<'a> {
     /// of the surface joined by their shortest links.
     fn level_set_graph(&self, p: &L1Params) -> Skeleton {
         let raw = Skeleton::new(self.centroids.clone(), self.sets.edges.clone());
-        let eps = (1.5 * self.graph.spacing).max(1e-9 * self.diag);
+        let eps = self.graph.spacing.max(1e-9 * self.diag);
         let hole = |cycle: &[usize]| {
             let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
             crate::bridge::surrounds_hole(&pts, &self.tree, eps, 0.3 * self.diag)
@@ -1033,7 +1033,9 @@ fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
                 // The centre of a true section is as deep as its radius.
                 let deep = (surface.depth(&sec.centre) - sec.radius).abs()
                     <= 0.3 * sec.radius + 2.0 * g.spacing;
-                if (sec.centre - x).norm() < reach && sec.radius < reach && round && deep {
+                // The node must be inside the circle it is centred on.
+                let within = (sec.centre - x).norm() <= sec.radius;
+                if within && sec.radius < reach && round && deep {
                     return sec.centre;
                 }
             }
