@@ -79,29 +79,44 @@ fn check_clean(shape: Shape, max_precision: f64, min_recall: f64) {
     }
 }
 
+// Reached (poses 13, 41): precision 0.15-0.49%, recall 96.1-100%.
+
 #[test]
 fn walker_clean() {
-    check_clean(Shape::Walker, 0.01, 0.98);
+    check_clean(Shape::Walker, 0.006, 0.99);
 }
 
 #[test]
 fn quadruped_clean() {
-    check_clean(Shape::Quadruped, 0.01, 0.95);
+    check_clean(Shape::Quadruped, 0.006, 0.95);
 }
 
 #[test]
 fn octopus_clean() {
-    check_clean(Shape::Octopus, 0.01, 0.94);
+    check_clean(Shape::Octopus, 0.008, 0.95);
 }
 
 #[test]
 fn grower_clean() {
-    check_clean(Shape::Grower, 0.01, 0.95);
+    check_clean(Shape::Grower, 0.006, 0.96);
 }
 
 #[test]
 fn handle_clean_keeps_its_loop() {
-    check_clean(Shape::Handle, 0.01, 0.93);
+    check_clean(Shape::Handle, 0.006, 0.96);
+}
+
+/// At 5k points (sparser sampling, wider spacing) the loop count is still
+/// the rig's: the handle keeps its hole, no tree gets one.
+#[test]
+fn loops_at_5k_points() {
+    for shape in Shape::ALL {
+        let points = synth(shape, 5_000, false).frame_points(27);
+        let topo = skeleton(&points).topology();
+        let loops = if shape == Shape::Handle { 1 } else { 0 };
+        assert_eq!(topo.loops, loops, "{} {topo:?}", shape.name());
+        assert_eq!(topo.components, 1, "{} {topo:?}", shape.name());
+    }
 }
 
 /// Single-view scan with 0.5% noise and 1% outliers: connected, recall
@@ -123,13 +138,17 @@ fn check_scan(shape: Shape, min_recall: f64) {
     }
 }
 
+/// Reached (poses 13, 41): walker 80-87%, quadruped 91-93%, octopus
+/// 79-82%, grower 91-93%, handle 96-100%. Below the 85% for the
+/// walker (an arm behind the body is not seen) and the octopus (arms seen
+/// in pieces).
 #[test]
 fn scans_are_connected_and_recalled() {
-    check_scan(Shape::Walker, 0.55);
-    check_scan(Shape::Quadruped, 0.75);
-    check_scan(Shape::Octopus, 0.65);
-    check_scan(Shape::Grower, 0.8);
-    check_scan(Shape::Handle, 0.85);
+    check_scan(Shape::Walker, 0.75);
+    check_scan(Shape::Quadruped, 0.88);
+    check_scan(Shape::Octopus, 0.75);
+    check_scan(Shape::Grower, 0.88);
+    check_scan(Shape::Handle, 0.92);
 }
 
 /// Largest distance from a node of `a` to the nearest node of `b`.
@@ -143,7 +162,7 @@ fn one_way(a: &Skeleton, b: &Skeleton) -> f64 {
 
 #[test]
 fn scaled_by_1000_gives_the_same_skeleton_scaled() {
-    for shape in [Shape::Walker, Shape::Octopus, Shape::Handle] {
+    for shape in Shape::ALL {
         let points = synth(shape, 10_000, false).frame_points(13);
         let diag = skelstream::frame::diagonal(&points);
         let big: Vec<Point> = points
@@ -157,9 +176,10 @@ fn scaled_by_1000_gives_the_same_skeleton_scaled() {
         }
         assert_eq!(s.topology(), b.topology(), "{}", shape.name());
         let d = one_way(&s, &b).max(one_way(&b, &s));
+        // Measured: 1e-15 of the diagonal, rounding.
         assert!(
-            d < 0.005 * diag,
-            "{}: {:.4} diag apart",
+            d < 1e-6 * diag,
+            "{}: {:.2e} diag apart",
             shape.name(),
             d / diag
         );
