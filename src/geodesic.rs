@@ -423,9 +423,13 @@ pub struct Section {
 /// `x`, the connected piece (along `g`'s links inside the slab) of the one
 /// nearest to `x`, and the circle fitted to it (algebraic least squares in
 /// the plane, so a half ring seen from one side gives the same centre as
-/// the whole). `None` when the piece runs out to `reach` (not a closed
+/// the whole). With `trim_rounds`, the fit is repeated that many times on
+/// the points within 2.5 × the median distance from the last circle (the
+/// section of the part the node is in, without a neighbouring part the
+/// slab also cuts). `None` when the piece runs out to `reach` (not a closed
 /// section round `x`: a junction, or the plane cuts along a part), has
-/// fewer than 8 points, or the fit is degenerate.
+/// fewer than 8 points, the trimming keeps less than half of them, or the
+/// fit is degenerate.
 pub fn section(
     points: &[Point],
     tree: &PointTree,
@@ -434,6 +438,7 @@ pub fn section(
     t: &crate::Vector,
     half_width: f64,
     reach: f64,
+    trim_rounds: usize,
 ) -> Option<Section> {
     let mut slab: Vec<usize> = Vec::new();
     tree.within(x, reach, |j, _| {
@@ -480,36 +485,59 @@ pub fn section(
     };
     let e1 = t.cross(&a).normalize();
     let e2 = t.cross(&e1);
-    let mut m = nalgebra::Matrix3::<f64>::zeros();
-    let mut r = nalgebra::Vector3::<f64>::zeros();
-    for &j in &piece {
-        let d = points[j] - x;
-        let (u, v) = (d.dot(&e1), d.dot(&e2));
-        let row = nalgebra::Vector3::new(u, v, 1.0);
-        m += row * row.transpose();
-        r -= row * (u * u + v * v);
-    }
-    let sol = m.cholesky()?.solve(&r);
-    let (cu, cv) = (-0.5 * sol[0], -0.5 * sol[1]);
-    let r2 = cu * cu + cv * cv - sol[2];
-    if r2.is_nan() || r2 <= 0.0 {
-        return None;
-    }
-    let radius = r2.sqrt();
-    let centre = x + e1 * cu + e2 * cv;
-    let sq: f64 = piece
+    let uv: Vec<(f64, f64)> = piece
         .iter()
         .map(|&j| {
-            let d = points[j] - centre;
-            let off = d - t * d.dot(t);
-            (off.norm() - radius).powi(2)
+            let d = points[j] - x;
+            (d.dot(&e1), d.dot(&e2))
         })
-        .sum();
+        .collect();
+    let fit = |keep: &[bool]| -> Option<(f64, f64, f64)> {
+        let mut m = nalgebra::Matrix3::<f64>::zeros();
+        let mut r = nalgebra::Vector3::<f64>::zeros();
+        for (&(u, v), _) in uv.iter().zip(keep).filter(|(_, &k)| k) {
+            let row = nalgebra::Vector3::new(u, v, 1.0);
+            m += row * row.transpose();
+            r -= row * (u * u + v * v);
+        }
+        let sol = m.cholesky()?.solve(&r);
+        let (cu, cv) = (-0.5 * sol[0], -0.5 * sol[1]);
+        let r2 = cu * cu + cv * cv - sol[2];
+        (r2.is_finite() && r2 > 0.0).then(|| (cu, cv, r2.sqrt()))
+    };
+    let residual = |&(u, v): &(f64, f64), (cu, cv, radius): (f64, f64, f64)| {
+        ((u - cu).hypot(v - cv) - radius).abs()
+    };
+    // Trimmed fit: the circle of the part the node is in, not pulled by a
+    // neighbouring part the slab also cuts (an arm beside a scan's torso).
+    let mut keep = vec![true; uv.len()];
+    let mut circle = fit(&keep)?;
+    for _ in 0..trim_rounds {
+        let mut res: Vec<f64> = uv.iter().map(|p| residual(p, circle)).collect();
+        let mut sorted = res.clone();
+        sorted.sort_by(f64::total_cmp);
+        let cut = (2.5 * sorted[sorted.len() / 2]).max(0.5 * g.spacing);
+        for (k, r) in keep.iter_mut().zip(res.iter_mut()) {
+            *k = *r <= cut;
+        }
+        if keep.iter().filter(|&&k| k).count() < (uv.len() / 2).max(8) {
+            return None;
+        }
+        circle = fit(&keep)?;
+    }
+    let (cu, cv, radius) = circle;
+    let kept: Vec<f64> = uv
+        .iter()
+        .zip(&keep)
+        .filter(|(_, &k)| k)
+        .map(|(p, _)| residual(p, circle))
+        .collect();
+    let sq: f64 = kept.iter().map(|r| r * r).sum();
     Some(Section {
-        centre,
+        centre: x + e1 * cu + e2 * cv,
         radius,
-        count: piece.len(),
-        rms: (sq / piece.len() as f64).sqrt(),
+        count: kept.len(),
+        rms: (sq / kept.len() as f64).sqrt(),
     })
 }
 

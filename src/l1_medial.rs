@@ -1001,6 +1001,9 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
     crate::graph::keep_nodes(&out, &keep)
 }
 
+/// Rounds of trimming in a cross-section's circle fit.
+const TRIM: usize = 2;
+
 /// Every chain node (degree 2) of `s` moved to the centre of the surface's
 /// cross-section through it, perpendicular to the chain
 /// ([`crate::geodesic::section`]), where that section is a closed piece
@@ -1025,7 +1028,8 @@ fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
             // twice as far.
             let first = 3.0 * surface.depth(&x) + 3.0 * g.spacing;
             for reach in [first, 2.0 * first] {
-                let Some(sec) = crate::geodesic::section(points, tree, g, &x, &t, half, reach)
+                let Some(sec) =
+                    crate::geodesic::section(points, tree, g, &x, &t, half, reach, TRIM)
                 else {
                     continue;
                 };
