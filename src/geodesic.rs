@@ -418,9 +418,26 @@ pub struct Section {
     pub rms: f64,
 }
 
-/// The cross-section of the surface through `x` perpendicular to the unit
-/// vector `t`: the points within `half_width` of that plane and `reach` of
-/// `x`, the connected piece (along `g`'s links inside the slab) of the one
+/// Where [`section`] cuts: the plane through `through` perpendicular to the
+/// unit vector `normal`, thickened to `half_width` either side, out to
+/// `reach` from `through`, with `trim_rounds` rounds of trimming.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Slab {
+    /// A point of the plane (the skeleton node).
+    pub through: Point,
+    /// Unit normal of the plane (the skeleton's direction there).
+    pub normal: crate::Vector,
+    /// Half the slab's thickness.
+    pub half_width: f64,
+    /// How far from `through` the section may reach.
+    pub reach: f64,
+    /// Rounds of refitting on the points near the last circle.
+    pub trim_rounds: usize,
+}
+
+/// The cross-section of the surface in `slab` (through `x`, perpendicular
+/// to the unit vector `t`): the points within `half_width` of that plane
+/// and `reach` of `x`, the connected piece (along `g`'s links inside the slab) of the one
 /// nearest to `x`, and the circle fitted to it (algebraic least squares in
 /// the plane, so a half ring seen from one side gives the same centre as
 /// the whole). With `trim_rounds`, the fit is repeated that many times on
@@ -434,12 +451,16 @@ pub fn section(
     points: &[Point],
     tree: &PointTree,
     g: &NeighbourGraph,
-    x: &Point,
-    t: &crate::Vector,
-    half_width: f64,
-    reach: f64,
-    trim_rounds: usize,
+    slab: &Slab,
 ) -> Option<Section> {
+    let Slab {
+        through: x,
+        normal: t,
+        half_width,
+        reach,
+        trim_rounds,
+    } = *slab;
+    let (x, t) = (&x, &t);
     let mut slab: Vec<usize> = Vec::new();
     tree.within(x, reach, |j, _| {
         if (points[j] - x).dot(t).abs() <= half_width {

@@ -1028,9 +1028,14 @@ fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
             // twice as far.
             let first = 3.0 * surface.depth(&x) + 3.0 * g.spacing;
             for reach in [first, 2.0 * first] {
-                let Some(sec) =
-                    crate::geodesic::section(points, tree, g, &x, &t, half, reach, TRIM)
-                else {
+                let slab = crate::geodesic::Slab {
+                    through: x,
+                    normal: t,
+                    half_width: half,
+                    reach,
+                    trim_rounds: TRIM,
+                };
+                let Some(sec) = crate::geodesic::section(points, tree, g, &slab) else {
                     continue;
                 };
                 let round = sec.rms <= 0.2 * sec.radius + g.spacing;
