@@ -4,7 +4,8 @@
 //! rig's leaves) with its time.
 //!
 //! `cargo run --release --example keyframe_eval [points] [SHAPE] [--scan]
-//! [--contraction] [--bones] [--bone=NAME]`: `--contraction` runs Huang et
+//! [--contraction] [--bones] [--bone=NAME] [--poses=0,13,27,41]`:
+//! `--contraction` runs Huang et
 //! al.'s contraction pipeline instead of the default level sets,
 //! `--bones` prints the bones with missed samples (`name:hit/total`),
 //! `--bone=NAME` every sample of one bone with its distance.
@@ -31,7 +32,11 @@ fn main() {
         .iter()
         .skip(1)
         .find(|a| !a.starts_with("--") && a.parse::<usize>().is_err());
-    let poses = [0usize, 13, 27, 41];
+    let poses: Vec<usize> = args
+        .iter()
+        .find_map(|a| a.strip_prefix("--poses="))
+        .map(|s| s.split(',').filter_map(|t| t.parse().ok()).collect())
+        .unwrap_or_else(|| vec![0, 13, 27, 41]);
     println!(
         "{points} points, poses {poses:?}{}",
         if scan {
