@@ -9,11 +9,11 @@
 //!
 //! | | contraction | level sets |
 //! | --- | --- | --- |
-//! | precision (% diag) | 0.86–1.49 | 0.15–0.65 |
-//! | recall | 77–93% | 96–100% |
+//! | precision (% diag) | 0.86–1.49 | 0.13–0.44 |
+//! | recall | 77–93% | 98.5–100% |
 //! | endpoints − rig leaves | 0..+5 | −1..0 |
 //! | handle loop kept | 3 of 4 | 4 of 4 |
-//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 74–100% |
+//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 73–100% |
 //! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 75–140 |
 //!
 //! Contracted samples on a torso, hips or a mantle stalled on rings or
@@ -46,8 +46,10 @@
 //! 5. **Centring** (`recentred`): every chain node moves to the centre
 //!    of a circle fitted to the surface's planar cross-section through it
 //!    (a slab perpendicular to the chain, the connected piece round the
-//!    node), which also centres a scan's half rings; tips are drawn back
-//!    from the surface to the centre of their end caps.
+//!    node), which also centres a scan's half rings; a limb's axis is
+//!    carried on into the junction it meets (`limbs_extended`: through
+//!    the hip joint up to the pelvis's height, then in); tips are drawn
+//!    back from the surface to the centre of their end caps.
 //!
 //! Everything is relative to the bounding-box diagonal and the sampling
 //! spacing, so a scaled cloud gives the scaled skeleton, and no step is
@@ -811,7 +813,8 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
 /// 2. bumps and parallel spurs pruned ([`crate::graph::prune_bumps`]);
 /// 3. resampled to even spacing and smoothed;
 /// 4. chain nodes moved to the centres of the surface's cross-sections
-///    ([`recentred`]), `p.recentre` rounds with light smoothing;
+///    ([`recentred`]), `p.recentre` rounds with light smoothing, and the
+///    limbs' axes carried on into their junctions ([`limbs_extended`]);
 /// 5. pruned again on the final geometry, and every tip drawn back from
 ///    the surface to the centre of its end cap ([`tips_trimmed`]).
 fn finish_level_sets(
@@ -834,10 +837,12 @@ fn finish_level_sets(
     observe("pruned", &s);
     s = crate::graph::resample(&s, p.spacing * diag);
     s = crate::graph::smooth(&s, 0.5, 10);
+    let mut centred = vec![false; s.len()];
     for _ in 0..p.recentre {
-        s = recentred(&s, surface);
+        (s, centred) = recentred(&s, surface);
         s = crate::graph::smooth(&s, 0.5, 2);
     }
+    s = limbs_extended(&s, &centred, surface);
     observe("centred", &s);
     s = pruned(&s, surface, p);
     s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
@@ -1008,20 +1013,20 @@ const TRIM: usize = 2;
 /// cross-section through it, perpendicular to the chain
 /// ([`crate::geodesic::section`]), where that section is a closed piece
 /// round the node; other nodes stay.
-fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
+fn recentred(s: &Skeleton, surface: &Surface) -> (Skeleton, Vec<bool>) {
     let (points, tree, g, diag) = (surface.points, &surface.tree, &surface.graph, surface.diag);
     let adj = s.adjacency();
     let half = (0.004 * diag).max(0.75 * g.spacing);
-    let nodes: Vec<Point> = (0..s.len())
+    let moved: Vec<(Point, bool)> = (0..s.len())
         .into_par_iter()
         .map(|i| {
             let x = s.nodes[i];
             if adj[i].len() != 2 {
-                return x;
+                return (x, false);
             }
             let t = s.nodes[adj[i][1]] - s.nodes[adj[i][0]];
             let Some(t) = t.try_normalize(1e-12) else {
-                return x;
+                return (x, false);
             };
             // A node off the axis of a half ring (a scan's) is near one
             // side: if the section runs out of the first reach, a second,
@@ -1045,17 +1050,77 @@ fn recentred(s: &Skeleton, surface: &Surface) -> Skeleton {
                 // The node must be inside the circle it is centred on.
                 let within = (sec.centre - x).norm() <= sec.radius;
                 if within && sec.radius < reach && round && deep {
-                    return sec.centre;
+                    return (sec.centre, true);
                 }
             }
-            x
+            (x, false)
         })
         .collect();
-    Skeleton {
-        nodes,
+    let skeleton = Skeleton {
+        nodes: moved.iter().map(|m| m.0).collect(),
         edges: s.edges.clone(),
         ids: s.ids.clone(),
+    };
+    (skeleton, moved.iter().map(|m| m.1).collect())
+}
+
+/// Every limb's axis carried on into the junction it meets: the stretch of
+/// a branch between its junction `J` and its first four centred nodes (a
+/// clean section each, `centred`) was a straight link; it now runs on
+/// along the line of those nodes to the point `F` of that line nearest to
+/// `J`, then to `J`. A thigh's axis so goes up through the hip joint to
+/// the height of the pelvis, an arm's up to the shoulder, before turning
+/// in; where `F` is behind the limb, farther than the junction, or a link
+/// would leave the shape, the straight link stays.
+fn limbs_extended(s: &Skeleton, centred: &[bool], surface: &Surface) -> Skeleton {
+    let deg = s.degrees();
+    let mut out = s.clone();
+    for b in s.branches() {
+        let closed = b[0] == b[b.len() - 1];
+        for chain in [b.clone(), b.iter().rev().copied().collect::<Vec<_>>()] {
+            let j = chain[0];
+            if deg[j] < 3 || closed {
+                continue;
+            }
+            let Some(k0) =
+                (1..chain.len().saturating_sub(4)).find(|&k| (k..k + 4).all(|i| centred[chain[i]]))
+            else {
+                continue;
+            };
+            if k0 < 2 {
+                continue;
+            }
+            let p0 = s.nodes[chain[k0]];
+            let Some(u) = (p0 - s.nodes[chain[k0 + 3]]).try_normalize(1e-12) else {
+                continue;
+            };
+            let jp = s.nodes[j];
+            let reach = (jp - p0).norm();
+            let along = (jp - p0).dot(&u);
+            if along <= 0.0 || along > reach {
+                continue;
+            }
+            let f = p0 + u * along;
+            if (f - jp).norm() < 0.25 * surface.depth(&jp)
+                || surface.leaves(&p0, &f)
+                || surface.leaves(&f, &jp)
+            {
+                continue;
+            }
+            // Lay chain[1..k0] along J → F → p0 by arc length.
+            let (l1, l2) = ((f - jp).norm(), (p0 - f).norm());
+            let total = l1 + l2;
+            for (i, &n) in chain.iter().enumerate().take(k0).skip(1) {
+                let w = total * i as f64 / k0 as f64;
+                out.nodes[n] = if w <= l1 {
+                    jp + (f - jp) * (w / l1.max(1e-300))
+                } else {
+                    f + (p0 - f) * ((w - l1) / l2.max(1e-300))
+                };
+            }
+        }
     }
+    out
 }
 
 #[cfg(test)]
