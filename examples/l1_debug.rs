@@ -1,7 +1,14 @@
-//! Debug view of the L1-medial graph stages of one synthetic frame.
-//! `cargo run --release --example l1_debug SHAPE T OUT.png`
+//! Debug view of the key-frame skeleton of one synthetic frame: a picture
+//! of the level-set graph after every stage (`OUT` with the stage's name
+//! added: `OUT_raw.png`, `OUT_deepened.png`, `OUT_merged.png`,
+//! `OUT_pruned.png`, `OUT_centred.png`, `OUT_final.png`), each stage's
+//! topology, and every endpoint branch of the result (length, straight
+//! distance, depths, distance to the rest of the skeleton).
+//!
+//! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
+//! [--points=N]`
 use clap::ValueEnum;
-use skelstream::l1_medial::{contract, L1Params};
+use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 
 fn main() {
@@ -9,36 +16,56 @@ fn main() {
     let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
     let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(0);
     let out = a.get(3).map_or("/tmp/dbg.png", |s| s).to_string();
+    let scan = a.iter().any(|x| x == "--scan");
+    let points: usize = a
+        .iter()
+        .find_map(|x| x.strip_prefix("--points="))
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20_000);
     let synth = Synth::new(
         shape,
         &SynthOptions {
             frames: 60,
+            points,
+            scan,
+            noise: if scan { 0.005 } else { 0.0 },
+            outliers: if scan { 0.01 } else { 0.0 },
             ..Default::default()
         },
     );
     let pts = synth.frame_points(t);
     let p = L1Params::default();
-    let c = contract(&pts, &p, 1, &mut |_, _| {});
-    println!(
-        "h {:.3} rounds {} samples {} chains {:?}",
-        c.h / skelstream::frame::diagonal(&pts),
-        c.rounds,
-        c.pieces.points.len(),
-        c.pieces.chains.iter().map(|c| c.len()).collect::<Vec<_>>()
-    );
-    let raw = skelstream::l1_medial::link(&c, &pts, &p);
-    println!("raw {:?}", raw.topology());
-    skelstream::render::render(&pts, Some(&raw), std::path::Path::new(&out), 400).unwrap();
-    let mut edges = Vec::new();
-    for ch in &c.pieces.chains {
-        edges.extend(ch.windows(2).map(|w| [w[0], w[1]]));
+    let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
+        println!("{stage:>9}: {:?}", g.topology());
+        let path = out.replace(".png", &format!("_{stage}.png"));
+        skelstream::render::render(&pts, Some(g), std::path::Path::new(&path), 400).unwrap();
+    });
+    let diag = skelstream::frame::diagonal(&pts);
+    let tree = skelstream::neighbors::PointTree::new(&pts);
+    let depth = |p: &skelstream::Point| tree.nearest_n(p, 3).last().map_or(0.0, |x| x.1);
+    let deg = s.degrees();
+    for b in s.branches() {
+        let (a, z) = (b[0], b[b.len() - 1]);
+        if deg[a] != 1 && deg[z] != 1 {
+            continue;
+        }
+        let (tip, j) = if deg[a] == 1 { (a, z) } else { (z, a) };
+        let len: f64 = b
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        let others = (0..s.len())
+            .filter(|k| !b.contains(k))
+            .map(|k| (s.nodes[k] - s.nodes[tip]).norm())
+            .fold(f64::INFINITY, f64::min);
+        println!(
+            "  tip {:.3?}: length {:.3}, straight {:.3}, junction depth {:.3}, tip depth {:.3}, to others {:.3} (diag)",
+            s.nodes[tip].coords.as_slice(),
+            len / diag,
+            (s.nodes[tip] - s.nodes[j]).norm() / diag,
+            depth(&s.nodes[j]) / diag,
+            depth(&s.nodes[tip]) / diag,
+            others / diag
+        );
     }
-    let chains = skelstream::Skeleton::new(c.pieces.points.clone(), edges);
-    skelstream::render::render(
-        &pts,
-        Some(&chains),
-        std::path::Path::new(&out.replace(".png", "_chains.png")),
-        400,
-    )
-    .unwrap();
 }

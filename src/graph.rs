@@ -19,9 +19,77 @@ pub fn prune_spurs_beyond(
     min_length: f64,
     allowance: impl Fn(usize) -> f64,
 ) -> Skeleton {
+    prune_spurs_where(s, |b, len| {
+        let junction = if s.degrees()[b[0]] >= 3 {
+            b[0]
+        } else {
+            b[b.len() - 1]
+        };
+        len < min_length + allowance(junction)
+    })
+}
+
+/// One round of pruning like [`prune_spurs_beyond`], with `allowance(k)`
+/// the depth of node `k` (its distance to the surface) and at most the
+/// shortest spur of each junction (call it until nothing changes), that
+/// also prunes
+/// - a spur whose tip is no farther than `min_length + depth(junction)`
+///   from its junction in a straight line: a branch that winds about inside
+///   a thick part without leaving it is a bump however long its path;
+/// - a spur shorter than twice that whose tip lies in the tube round
+///   another branch (within `depth(k) + min_length / 4` of one of its nodes
+///   `k`): a second, parallel line through a part that already has one.
+pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) -> Skeleton {
+    let deg = s.degrees();
+    let tree = crate::neighbors::PointTree::new(&s.nodes);
+    let prune = |b: &[usize], len: f64| {
+        let (first, last) = (b[0], b[b.len() - 1]);
+        let (junction, tip) = if deg[first] >= 3 {
+            (first, last)
+        } else {
+            (last, first)
+        };
+        let reach = min_length + depth(junction);
+        if len < reach || (s.nodes[tip] - s.nodes[junction]).norm() < reach {
+            return true;
+        }
+        if len >= 2.0 * reach {
+            return false;
+        }
+        let mut inside = false;
+        let r = 0.25 * min_length;
+        tree.within(&s.nodes[tip], 2.0 * reach, |k, d2| {
+            if !inside && !b.contains(&k) && d2.sqrt() <= depth(k) + r {
+                inside = true;
+            }
+        });
+        inside
+    };
+    prune_spurs_at_most(s, prune, true)
+}
+
+/// Removes the endpoint branches (endpoint to junction) for which
+/// `prune(branch, length)` holds, one round; see [`prune_spurs`].
+fn prune_spurs_where(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
+    prune_spurs_at_most(s, prune, false)
+}
+
+/// Removes endpoint branches for which `prune(branch, length)` holds, one
+/// round; with `one_per_junction` only the shortest such branch at each
+/// junction, so that two short branches meeting at a spurious fork (a
+/// limb's end with a bump beside it) do not both go: once the bump is
+/// gone, the limb's end is one longer branch again.
+fn prune_spurs_at_most(
+    s: &Skeleton,
+    prune: impl Fn(&[usize], f64) -> bool,
+    one_per_junction: bool,
+) -> Skeleton {
     let deg = s.degrees();
     let mut drop_node = vec![false; s.len()];
     let mut drop_edge = std::collections::HashSet::new();
+    let mut chosen: std::collections::BTreeMap<usize, (f64, Vec<usize>)> =
+        std::collections::BTreeMap::new();
+    let mut all = Vec::new();
     for b in s.branches() {
         let (first, last) = (b[0], *b.last().unwrap());
         let end_to_junction =
@@ -33,10 +101,21 @@ pub fn prune_spurs_beyond(
             .windows(2)
             .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
             .sum();
-        let junction = if deg[first] >= 3 { first } else { last };
-        if len >= min_length + allowance(junction) {
+        if !prune(&b, len) {
             continue;
         }
+        if one_per_junction {
+            let junction = if deg[first] >= 3 { first } else { last };
+            let better = chosen.get(&junction).is_none_or(|(l, _)| len < *l);
+            if better {
+                chosen.insert(junction, (len, b));
+            }
+        } else {
+            all.push(b);
+        }
+    }
+    all.extend(chosen.into_values().map(|(_, b)| b));
+    for b in all {
         for w in b.windows(2) {
             drop_edge.insert((w[0].min(w[1]), w[0].max(w[1])));
         }
@@ -155,6 +234,175 @@ pub fn resample(s: &Skeleton, spacing: f64) -> Skeleton {
     }
     out.ids = (0..out.nodes.len() as u64).collect();
     out
+}
+
+/// The minimum spanning forest of `s` (edges by `cost(k)` of edge
+/// `s.edges[k]`, cheapest first; ties by length, then index) plus the loops
+/// worth keeping: an edge the forest left out is added back, cheapest
+/// first, when the graph so far reaches its ends only the long way round —
+/// farther than `min_cycle` — and the cycle it closes (node indices in
+/// order) passes `keep(cycle)`. A handle's loop comes back; the little
+/// cycles of a noisy graph do not, nor the loop two touching parts make.
+pub fn spanning_forest_with_loops(
+    s: &Skeleton,
+    cost: &dyn Fn(usize) -> f64,
+    min_cycle: f64,
+    keep: &dyn Fn(&[usize]) -> bool,
+) -> Skeleton {
+    let n = s.len();
+    let len = |&[a, b]: &[usize; 2]| (s.nodes[a] - s.nodes[b]).norm();
+    let mut order: Vec<(f64, [usize; 2])> = s
+        .edges
+        .iter()
+        .enumerate()
+        .map(|(k, &[a, b])| (cost(k), [a.min(b), a.max(b)]))
+        .collect();
+    order.sort_by(|x, y| {
+        x.0.total_cmp(&y.0)
+            .then(len(&x.1).total_cmp(&len(&y.1)))
+            .then(x.1.cmp(&y.1))
+    });
+    order.dedup_by(|x, y| x.1 == y.1);
+    let order: Vec<[usize; 2]> = order.into_iter().map(|(_, e)| e).collect();
+    let mut uf = crate::skeleton::UnionFind::new(n);
+    let mut edges = Vec::new();
+    let mut left = Vec::new();
+    for e in order {
+        if uf.union(e[0], e[1]) {
+            edges.push(e);
+        } else {
+            left.push(e);
+        }
+    }
+    let mut adj = vec![Vec::new(); n];
+    for &[a, b] in &edges {
+        adj[a].push(b);
+        adj[b].push(a);
+    }
+    for [a, b] in left {
+        let limit = min_cycle;
+        let Some(path) = shortest_path(&s.nodes, &adj, a, b, f64::INFINITY) else {
+            continue;
+        };
+        let path_len: f64 = path
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        if path_len <= limit || !keep(&path) {
+            continue;
+        }
+        adj[a].push(b);
+        adj[b].push(a);
+        edges.push([a, b]);
+    }
+    Skeleton {
+        nodes: s.nodes.clone(),
+        edges,
+        ids: s.ids.clone(),
+    }
+}
+
+/// Merges the junctions (degree ≥ 3) that a branch shorter than
+/// `factor × max(depth)` of its two ends joins — two forks of one thick
+/// part: the branch goes, and the group of junctions becomes one node at
+/// its deepest member. `depth[k]` is node `k`'s distance to the surface.
+pub fn merge_junctions(s: &Skeleton, depth: &[f64], factor: f64) -> Skeleton {
+    let deg = s.degrees();
+    let n = s.len();
+    let mut uf = crate::skeleton::UnionFind::new(n);
+    let mut gone = vec![false; n];
+    let mut merged = false;
+    for b in s.branches() {
+        let (a, z) = (b[0], *b.last().unwrap());
+        if a == z || deg[a] < 3 || deg[z] < 3 {
+            continue;
+        }
+        let len: f64 = b
+            .windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum();
+        if len < factor * depth[a].max(depth[z]) && uf.find(a) != uf.find(z) {
+            uf.union(a, z);
+            merged = true;
+            for &k in &b[1..b.len() - 1] {
+                gone[k] = true;
+            }
+        }
+    }
+    if !merged {
+        return s.clone();
+    }
+    // Deepest member of every group.
+    let mut rep: Vec<usize> = (0..n).collect();
+    let mut best = vec![usize::MAX; n];
+    for k in 0..n {
+        let r = uf.find(k);
+        if best[r] == usize::MAX || depth[k] > depth[best[r]] {
+            best[r] = k;
+        }
+    }
+    for (k, rk) in rep.iter_mut().enumerate() {
+        *rk = best[uf.find(k)];
+    }
+    let mut out = Skeleton::default();
+    let mut index = vec![usize::MAX; n];
+    for k in 0..n {
+        if !gone[k] && rep[k] == k {
+            index[k] = out.nodes.len();
+            out.nodes.push(s.nodes[k]);
+            out.ids.push(s.ids[k]);
+        }
+    }
+    let mut seen = std::collections::HashSet::new();
+    for &[a, b] in &s.edges {
+        if gone[a] || gone[b] {
+            continue;
+        }
+        let (x, y) = (index[rep[a]], index[rep[b]]);
+        if x != y && seen.insert((x.min(y), x.max(y))) {
+            out.edges.push([x, y]);
+        }
+    }
+    out
+}
+
+/// The nodes of a shortest path from `a` to `b` (both included) no longer
+/// than `limit`, by Dijkstra over `adj` with Euclidean edge lengths.
+pub fn shortest_path(
+    nodes: &[Point],
+    adj: &[Vec<usize>],
+    a: usize,
+    b: usize,
+    limit: f64,
+) -> Option<Vec<usize>> {
+    use std::cmp::Reverse;
+    let mut dist = std::collections::HashMap::new();
+    let mut prev = std::collections::HashMap::new();
+    let mut heap = std::collections::BinaryHeap::new();
+    dist.insert(a, 0.0f64);
+    heap.push((Reverse(crate::geodesic::Ordered(0.0)), a));
+    while let Some((Reverse(crate::geodesic::Ordered(d)), u)) = heap.pop() {
+        if u == b {
+            let mut path = vec![b];
+            while *path.last().unwrap() != a {
+                path.push(prev[path.last().unwrap()]);
+            }
+            path.reverse();
+            return Some(path);
+        }
+        if d > dist[&u] {
+            continue;
+        }
+        for &v in &adj[u] {
+            let nd = d + (nodes[u] - nodes[v]).norm();
+            if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
+                dist.insert(v, nd);
+                prev.insert(v, u);
+                heap.push((Reverse(crate::geodesic::Ordered(nd)), v));
+            }
+        }
+    }
+    None
 }
 
 #[cfg(test)]

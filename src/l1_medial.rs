@@ -1,23 +1,72 @@
-//! The complete L1-medial skeleton of one raw point cloud (Huang et al.
-//! 2013, the paper's reference [3] and its eq. 1): key-frame skeletons.
+//! Key-frame skeletons: the complete curve skeleton of one raw point cloud.
 //!
-//! 1. A random sample `X` of the input `Q`; support radius
-//!    `h0 = 2·diag/∛|Q|`; density weights for uneven sampling.
-//! 2. Rounds of contraction ([`crate::l1_median::contract_step`]): the
-//!    localized L1 median plus repulsion (μ = 0.35), iterated until the
-//!    samples settle.
-//! 3. After each round, branches are traced through the highly directional
-//!    samples ([`crate::branch`]); their samples are fixed; free samples
-//!    sitting on a new branch are removed as redundant; `h` grows by
-//!    `Δh = h0/2` and the free samples contract again — until every sample
-//!    is in a branch or none can move.
-//! 4. The branches are joined through the remaining bridge points
-//!    ([`crate::bridge`]), then cleaned: short spurs pruned, Laplacian
-//!    smoothing, resampled to an even node spacing.
+//! The paper extracts its key-frame skeletons with Huang et al. 2013's
+//! L1-medial skeleton (its reference \[3\], eq. 1). That pipeline is here as
+//! [`Structure::Contraction`]; the default, [`Structure::LevelSets`],
+//! deviates from it where it failed on thick parts and junctions
+//! (measured with `examples/keyframe_eval` on the synthetic shapes, 20k
+//! points, 4 poses each):
+//!
+//! | | contraction | level sets |
+//! | --- | --- | --- |
+//! | precision (% diag) | 0.86–1.49 | 0.13–0.44 |
+//! | recall | 77–93% | 98.5–100% |
+//! | endpoints − rig leaves | 0..+5 | −1..0 |
+//! | handle loop kept | 3 of 4 | 4 of 4 |
+//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 73–100% |
+//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 75–140 |
+//!
+//! Contracted samples on a torso, hips or a mantle stalled on rings or
+//! scattered, and bridging through them zig-zagged; per-sample radii,
+//! geodesic support and parameter changes moved recall by a few points
+//! either way. The level-set pipeline instead takes the branches from the
+//! surface's own structure and the geometry from its cross-sections:
+//!
+//! 1. **Level sets** (`Surface`): a k-nearest-neighbour graph of the
+//!    points ([`NeighbourGraph`]: gaps wider than the sampling are not
+//!    linked, outliers stay alone, pieces smaller than `p.min_piece` are
+//!    dropped); on each piece the graph distance from a far point (end of
+//!    a double sweep); bands `p.band` wide; every connected piece of a band
+//!    a node at its centroid ([`LevelSets`]). On a tube these pieces are
+//!    rings and the nodes follow the axis; the graph is a discrete Reeb
+//!    graph, a tree unless the shape has a handle.
+//! 2. **Graph** (`Surface::level_set_graph`): the spanning forest that
+//!    keeps the strongest contacts between pieces (a touch between two
+//!    parts is where a false cycle is cut), plus the cycles that go round
+//!    a hole ([`crate::bridge::surrounds_hole`]); links through the contact
+//!    between two pieces; the surface's pieces (a scan's) joined by their
+//!    shortest links.
+//! 3. **Junctions** (`junctions_deepened`): a fork of the level sets lies
+//!    where parts separate, on the surface; it climbs the distance to the
+//!    surface into the middle of the thick part, the branches follow
+//!    (straight where that stays inside, along its way where not), and
+//!    forks a short branch joins are merged.
+//! 4. **Clean-up**: bumps and parallel spurs pruned
+//!    ([`crate::graph::prune_bumps`]), resampled, smoothed.
+//! 5. **Centring** (`recentred`): every chain node moves to the centre
+//!    of a circle fitted to the surface's planar cross-section through it
+//!    (a slab perpendicular to the chain, the connected piece round the
+//!    node), which also centres a scan's half rings; a limb's axis is
+//!    carried on into the junction it meets (`limbs_extended`: through
+//!    the hip joint up to the pelvis's height, then in); tips are drawn
+//!    back from the surface to the centre of their end caps.
+//!
+//! Everything is relative to the bounding-box diagonal and the sampling
+//! spacing, so a scaled cloud gives the scaled skeleton, and no step is
+//! random: the level-set skeleton does not depend on the seed, and is the
+//! same whatever the thread count.
+//!
+//! The contraction ([`contract`], [`link`]): a random sample `X` of `Q`,
+//! `h0 = 2·diag/∛|Q|`; rounds of the localized L1 median with repulsion
+//! along branches ([`crate::l1_median::contract_step`]); after each round
+//! branches traced through the directional samples ([`crate::branch`]) and
+//! fixed, the radius grown for the samples that stalled; the branches
+//! joined through the bridge points ([`crate::bridge`]); spurs pruned,
+//! resampled, smoothed.
 
 use crate::branch::{trace_branches, Directional, TraceParams};
 use crate::bridge::{connect, Pieces};
-use crate::geodesic::{PatchSet, SurfaceGraph};
+use crate::geodesic::{LevelSets, NeighbourGraph, PatchSet, SurfaceGraph};
 use crate::l1_median::{contract_step, directionality, inverse_density, Samples, Support};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
@@ -26,7 +75,10 @@ use rand::SeedableRng;
 use rayon::prelude::*;
 
 /// Parameters of [`l1_medial_skeleton`]. Lengths are fractions of the
-/// bounding-box diagonal; the defaults serve every synthetic shape.
+/// bounding-box diagonal; the defaults serve every synthetic shape. The
+/// contraction's parameters (`samples` to `patch`, `trace`, `final_sigma`)
+/// matter only with [`Structure::Contraction`]; `band` to `junction_merge`
+/// only with [`Structure::LevelSets`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct L1Params {
     /// Samples contracted (default 1000; fewer if the frame has fewer
@@ -50,7 +102,8 @@ pub struct L1Params {
     /// Directionality threshold of the last tracing round, for what is
     /// still free after the others (default 0.75).
     pub final_sigma: f64,
-    /// Endpoint branches shorter than this are pruned (default 0.04).
+    /// Endpoint branches shorter than this beyond the depth of their
+    /// junction are pruned (default 0.04).
     pub spur: f64,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
@@ -65,6 +118,26 @@ pub struct L1Params {
     /// Patch radius of the surface graph behind the geodesic support
     /// (default 0.015).
     pub patch: f64,
+    /// How the branches are found (default [`Structure::LevelSets`]).
+    pub structure: Structure,
+    /// Width of the level-set bands (default 0.03). Narrower bands break
+    /// into more pieces (2%: more spurs and cycles to clean, recall ±3
+    /// points); wider ones blur forks.
+    pub band: f64,
+    /// Neighbours of a point in the surface graph (default 10).
+    pub neighbours: usize,
+    /// Longest surface-graph link, in sampling spacings (the median
+    /// distance to the `neighbours`-th neighbour; default 1.5).
+    pub link: f64,
+    /// Smallest piece of surface skeletonized, as a fraction of the points
+    /// (default 0.005): smaller pieces are outliers.
+    pub min_piece: f64,
+    /// Rounds of moving the chain nodes to the centres of the surface's
+    /// cross-sections (default 3).
+    pub recentre: usize,
+    /// Junctions joined by a branch shorter than this many times their
+    /// depth are merged (default 1.5; 0 turns junction placement off).
+    pub junction_merge: f64,
 }
 
 impl Default for L1Params {
@@ -84,6 +157,13 @@ impl Default for L1Params {
             min_cycle: 0.15,
             geodesic: 1.3,
             patch: 0.015,
+            structure: Structure::LevelSets,
+            band: 0.03,
+            neighbours: 10,
+            link: 1.5,
+            min_piece: 0.005,
+            recentre: 3,
+            junction_merge: 1.5,
         }
     }
 }
@@ -104,16 +184,219 @@ pub struct Contracted {
     pub surface: Option<SurfaceGraph>,
 }
 
-/// The L1-medial skeleton of `points`. Deterministic for a given `seed`
-/// whatever the thread count. Node ids are `0..n`.
+/// The key-frame skeleton of `points` (see the module documentation).
+/// Deterministic for a given `seed` whatever the thread count (only the
+/// contraction uses the seed). Node ids are `0..n`.
 pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton {
     let diag = crate::frame::diagonal(points);
     if points.len() < 4 || diag <= 0.0 {
         return Skeleton::default();
     }
+    if p.structure == Structure::LevelSets {
+        return level_set_skeleton(points, p, &mut |_, _| {});
+    }
     let c = contract(points, p, seed, &mut |_, _| {});
     let raw = link(&c, points, p);
     finish(&raw, points, diag, p)
+}
+
+/// How [`l1_medial_skeleton`] finds the branches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Structure {
+    /// Level sets of the distance along the surface, centred on
+    /// cross-sections (see [`level_set_skeleton`] and the module
+    /// documentation).
+    LevelSets,
+    /// Huang et al.'s contraction rounds, branch tracing and bridging.
+    Contraction,
+}
+
+/// The level-set skeleton of `points`; `observe(stage, graph)` sees the
+/// graph after every stage (`raw`, `deepened`, `merged`, `pruned`,
+/// `centred`, `final`), for pictures and debugging.
+pub fn level_set_skeleton(
+    points: &[Point],
+    p: &L1Params,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
+    if points.len() < 4 || crate::frame::diagonal(points) <= 0.0 {
+        return Skeleton::default();
+    }
+    let surface = Surface::new(points, p);
+    let raw = surface.level_set_graph(p);
+    finish_level_sets(&raw, &surface, p, observe)
+}
+
+/// The input as the level-set skeleton sees it: its points, their k-d
+/// tree and [`NeighbourGraph`], and the level sets of the distance along
+/// the surface with the centroid of every piece.
+struct Surface<'a> {
+    points: &'a [Point],
+    diag: f64,
+    tree: PointTree,
+    graph: NeighbourGraph,
+    sets: LevelSets,
+    centroids: Vec<Point>,
+}
+
+impl<'a> Surface<'a> {
+    /// On each connected piece of the [`NeighbourGraph`] with at least
+    /// `p.min_piece` of the points, the distance along the surface from a
+    /// far point (the far end of a double sweep), binned into bands
+    /// `p.band` wide ([`LevelSets`]).
+    fn new(points: &'a [Point], p: &L1Params) -> Self {
+        let diag = crate::frame::diagonal(points);
+        let tree = PointTree::new(points);
+        let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+        let (label, count) = g.components();
+        let mut size = vec![0usize; count];
+        for &l in &label {
+            size[l] += 1;
+        }
+        let min_size = ((p.min_piece * points.len() as f64).ceil() as usize).max(p.neighbours + 1);
+        let kept: Vec<bool> = size.iter().map(|&s| s >= min_size).collect();
+        // Double sweep per piece: from its first point to the farthest
+        // point, then from that point.
+        let mut first = vec![usize::MAX; count];
+        for (i, &l) in label.iter().enumerate() {
+            if kept[l] && first[l] == usize::MAX {
+                first[l] = i;
+            }
+        }
+        let starts: Vec<usize> = first.iter().copied().filter(|&i| i != usize::MAX).collect();
+        let d0 = g.distances(&starts);
+        let mut far = vec![usize::MAX; count];
+        for (i, &l) in label.iter().enumerate() {
+            if kept[l] && (far[l] == usize::MAX || d0[i] > d0[far[l]]) {
+                far[l] = i;
+            }
+        }
+        let sources: Vec<usize> = far.iter().copied().filter(|&i| i != usize::MAX).collect();
+        let f = g.distances(&sources);
+        let sets = LevelSets::new(&g, &f, p.band * diag);
+        let centroids: Vec<Point> = sets
+            .members
+            .iter()
+            .map(|m| {
+                let s: crate::Vector = m.iter().map(|&i| points[i].coords).sum();
+                Point::from(s / m.len() as f64)
+            })
+            .collect();
+        Surface {
+            points,
+            diag,
+            tree,
+            graph: g,
+            sets,
+            centroids,
+        }
+    }
+
+    /// How deep `x` is: its distance to the third nearest input point, not
+    /// the nearest, so that a stray outlier inside a part (a scan's) does
+    /// not make it shallow.
+    fn depth(&self, x: &Point) -> f64 {
+        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
+    }
+
+    /// Whether `x`, near the surface, lies on its outer side: beyond its
+    /// nearest input point `q` as seen from the centroid of `q`'s level-set
+    /// piece (the middle of the ring round the part `q` is on).
+    fn beyond(&self, x: &Point) -> bool {
+        let Some((q, _)) = self.tree.nearest(x) else {
+            return false;
+        };
+        let node = self.sets.node_of[q];
+        if node == u32::MAX {
+            return false;
+        }
+        let at = self.points[q];
+        (x - at).dot(&(at - self.centroids[node as usize])) > 0.0
+    }
+
+    /// Whether the segment `a`–`b` leaves the shape: a point along it near
+    /// the surface (closer than half the smaller depth of the ends) lies on
+    /// the surface's outer side ([`Self::beyond`]).
+    fn leaves(&self, a: &Point, b: &Point) -> bool {
+        let floor = 0.5 * self.depth(a).min(self.depth(b));
+        let step = (0.5 * self.graph.spacing).max(1e-12);
+        let steps = (((b - a).norm() / step).ceil() as usize).clamp(1, 256);
+        (1..steps).any(|k| {
+            let x = a + (b - a) * (k as f64 / steps as f64);
+            self.depth(&x) < floor && self.beyond(&x)
+        })
+    }
+
+    /// The level-set graph: every connected piece of a band is a node at
+    /// its centroid, linked to the pieces it touches; then the minimum
+    /// spanning forest with the loops that go round holes, and the pieces
+    /// of the surface joined by their shortest links.
+    fn level_set_graph(&self, p: &L1Params) -> Skeleton {
+        let raw = Skeleton::new(self.centroids.clone(), self.sets.edges.clone());
+        let eps = self.graph.spacing.max(1e-9 * self.diag);
+        let hole = |cycle: &[usize]| {
+            let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
+            crate::bridge::surrounds_hole(&pts, &self.tree, eps, 0.3 * self.diag)
+        };
+        // Strong contacts first: where two parts merely touch, the cycle
+        // they make is cut at the touch.
+        let cost = |k: usize| -(self.sets.contact[k] as f64);
+        let s =
+            crate::graph::spanning_forest_with_loops(&raw, &cost, p.min_cycle * self.diag, &hole);
+        let s = self.through_contacts(&s);
+        crate::bridge::join_pieces(&s)
+    }
+
+    /// Every link of `s` between two touching level-set pieces broken at
+    /// their contact: the centroid of the points on either side of the
+    /// boundary between them. Between two rings of a tube that is on the
+    /// axis anyway; between a limb's first ring and the large piece where
+    /// it forks from a body it is the limb's root, so the link follows the
+    /// limb into the body instead of cutting across from the body's middle.
+    fn through_contacts(&self, s: &Skeleton) -> Skeleton {
+        let n = self.centroids.len();
+        let mut sums: std::collections::HashMap<(u32, u32), (crate::Vector, usize)> =
+            std::collections::HashMap::new();
+        let node_of = &self.sets.node_of;
+        for u in 0..self.points.len() {
+            let a = node_of[u];
+            if a == u32::MAX {
+                continue;
+            }
+            let mut last = u32::MAX;
+            for (v, _) in self.graph.neighbours(u) {
+                let b = node_of[v];
+                if b == u32::MAX || b == a || b == last {
+                    continue;
+                }
+                last = b;
+                let e = sums
+                    .entry((a.min(b), a.max(b)))
+                    .or_insert((crate::Vector::zeros(), 0));
+                e.0 += self.points[u].coords;
+                e.1 += 1;
+            }
+        }
+        let mut out = Skeleton {
+            nodes: s.nodes.clone(),
+            edges: Vec::new(),
+            ids: s.ids.clone(),
+        };
+        for &[a, b] in &s.edges {
+            let key = (a.min(b) as u32, a.max(b) as u32);
+            match sums.get(&key) {
+                Some(&(sum, count)) if a < n && b < n && count > 0 => {
+                    let c = out.nodes.len();
+                    out.nodes.push(Point::from(sum / count as f64));
+                    out.ids.push(c as u64);
+                    out.edges.push([a, c]);
+                    out.edges.push([c, b]);
+                }
+                _ => out.edges.push([a, b]),
+            }
+        }
+        out
+    }
 }
 
 /// Step 4's graph: the contraction's branches and bridge points joined by
@@ -500,7 +783,8 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
         .collect()
 }
 
-/// Step 4's clean-up: prune spurs, smooth, resample.
+/// Step 4's clean-up of the contraction's graph: prune spurs, resample,
+/// smooth.
 ///
 /// A spur must reach `p.spur` beyond the depth of its junction (its distance
 /// to the nearest input point, the radius of the part it sits in). The
@@ -521,6 +805,322 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
     let mut s = crate::graph::smooth(&s, 0.5, 10);
     s.ids = (0..s.len() as u64).collect();
     s
+}
+
+/// The clean-up of the level-set graph:
+/// 1. junctions moved into the thick parts they sit in and merged
+///    ([`junctions_deepened`], [`crate::graph::merge_junctions`]);
+/// 2. bumps and parallel spurs pruned ([`crate::graph::prune_bumps`]);
+/// 3. resampled to even spacing and smoothed;
+/// 4. chain nodes moved to the centres of the surface's cross-sections
+///    ([`recentred`]), `p.recentre` rounds with light smoothing, and the
+///    limbs' axes carried on into their junctions ([`limbs_extended`]);
+/// 5. pruned again on the final geometry, and every tip drawn back from
+///    the surface to the centre of its end cap ([`tips_trimmed`]).
+fn finish_level_sets(
+    raw: &Skeleton,
+    surface: &Surface,
+    p: &L1Params,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
+    let diag = surface.diag;
+    let mut s = raw.clone();
+    observe("raw", &s);
+    if p.junction_merge > 0.0 {
+        s = junctions_deepened(&s, surface, p.band * diag);
+        observe("deepened", &s);
+        let depth: Vec<f64> = s.nodes.iter().map(|x| surface.depth(x)).collect();
+        s = crate::graph::merge_junctions(&s, &depth, p.junction_merge);
+        observe("merged", &s);
+    }
+    s = pruned(&s, surface, p);
+    observe("pruned", &s);
+    s = crate::graph::resample(&s, p.spacing * diag);
+    s = crate::graph::smooth(&s, 0.5, 10);
+    let mut centred = vec![false; s.len()];
+    for _ in 0..p.recentre {
+        (s, centred) = recentred(&s, surface);
+        s = crate::graph::smooth(&s, 0.5, 2);
+    }
+    s = limbs_extended(&s, &centred, surface);
+    observe("centred", &s);
+    s = pruned(&s, surface, p);
+    s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
+    s.ids = (0..s.len() as u64).collect();
+    observe("final", &s);
+    s
+}
+
+/// [`crate::graph::prune_bumps`] until nothing more goes.
+fn pruned(s: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
+    let mut s = s.clone();
+    for _ in 0..1000 {
+        let depth = |k: usize| surface.depth(&s.nodes[k]);
+        let next = crate::graph::prune_bumps(&s, p.spur * surface.diag, depth);
+        if next.len() == s.len() {
+            break;
+        }
+        s = next;
+    }
+    s
+}
+
+/// Every tip drawn back along its branch to the centre of its end cap: a
+/// branch ends on the surface (its last level-set piece is the cap's
+/// apex), the part's axis ends a cap radius inside. Walking in from the
+/// tip, a node at path length `a` inside a round cap is `a` deep; the walk
+/// stops where the depth falls behind (`depth < 0.8 a`), or at `limit`.
+fn tips_trimmed(s: &Skeleton, surface: &Surface, limit: f64) -> Skeleton {
+    let deg = s.degrees();
+    let mut keep = vec![true; s.len()];
+    for b in s.branches() {
+        let (a, z) = (b[0], b[b.len() - 1]);
+        let chain: Vec<usize> = if deg[a] == 1 && deg[z] != 1 {
+            b.clone()
+        } else if deg[z] == 1 && deg[a] != 1 {
+            b.iter().rev().copied().collect()
+        } else {
+            continue;
+        };
+        let mut along = 0.0;
+        let mut cut = 0;
+        for k in 1..chain.len() - 1 {
+            along += (s.nodes[chain[k]] - s.nodes[chain[k - 1]]).norm();
+            if along > limit || surface.depth(&s.nodes[chain[k]]) < 0.8 * along {
+                break;
+            }
+            cut = k;
+        }
+        for &n in &chain[..cut] {
+            keep[n] = false;
+        }
+    }
+    crate::graph::keep_nodes(s, &keep)
+}
+
+/// The way from `x` to the deepest point near it: steps away from the
+/// nearest surface points while that makes the distance to the surface
+/// grow, no farther from `x` than twice its starting depth plus `slack`.
+/// It ends in the centre of the thick part a junction sits in, where the
+/// parts meeting there have their common joint; on the way it follows the
+/// ridge of the distance (the medial axis). Starts with `x`.
+fn ascent(surface: &Surface, x: &Point, slack: f64) -> Vec<Point> {
+    let (points, tree) = (surface.points, &surface.tree);
+    let mut path = vec![*x];
+    let d0 = surface.depth(x);
+    let limit = 2.0 * d0 + slack;
+    let (mut cur, mut d) = (*x, d0);
+    let mut step = 0.5 * d0;
+    for _ in 0..60 {
+        if step < 0.02 * d.max(1e-300) {
+            break;
+        }
+        let near = tree.nearest_n(&cur, 8);
+        let mean = near
+            .iter()
+            .fold(crate::Vector::zeros(), |a, &(j, _)| a + points[j].coords)
+            / near.len().max(1) as f64;
+        let Some(dir) = (cur.coords - mean).try_normalize(1e-12) else {
+            break;
+        };
+        let cand = cur + dir * step;
+        let dc = surface.depth(&cand);
+        if dc > d && (cand - x).norm() <= limit {
+            cur = cand;
+            d = dc;
+            path.push(cur);
+            step *= 1.2;
+        } else {
+            step *= 0.5;
+        }
+    }
+    path
+}
+
+/// Every junction of `s` moved along its [`ascent`] into the thick part it
+/// sits in (a fork of the level sets lies where the parts separate, at the
+/// surface, not where their axes meet). The branches that met there are
+/// attached to the deepest point of the way whose link to them stays
+/// inside the shape: straight to the new junction from inside a body (a
+/// leg up through the hip into the trunk), along the way where the straight
+/// link would leave it (an arm round the shoulder into the chest).
+fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
+    let deg = s.degrees();
+    let paths: Vec<Vec<Point>> = (0..s.len())
+        .into_par_iter()
+        .map(|k| {
+            if deg[k] >= 3 {
+                ascent(surface, &s.nodes[k], slack)
+            } else {
+                vec![s.nodes[k]]
+            }
+        })
+        .collect();
+    let mut out = s.clone();
+    let mut edges: std::collections::BTreeSet<[usize; 2]> =
+        s.edges.iter().map(|&[a, b]| [a.min(b), a.max(b)]).collect();
+    let mut next_id = s.ids.iter().copied().max().map_or(0, |m| m + 1);
+    for (k, path) in paths.iter().enumerate() {
+        if path.len() < 2 {
+            continue;
+        }
+        // Node k moves to the end of the way; the rest of the way becomes a
+        // chain of new nodes, deepest last.
+        let m = path.len() - 1;
+        out.nodes[k] = path[m];
+        let mut way = Vec::with_capacity(m + 1);
+        for p in &path[..m] {
+            way.push(out.nodes.len());
+            out.nodes.push(*p);
+            out.ids.push(next_id);
+            next_id += 1;
+        }
+        way.push(k);
+        let mut used = vec![false; way.len()];
+        used[m] = true;
+        // The current neighbours: an earlier junction may have taken over
+        // one of the links.
+        let nbrs: Vec<usize> = edges
+            .iter()
+            .filter_map(|&[a, b]| (a == k).then_some(b).or((b == k).then_some(a)))
+            .collect();
+        for n in nbrs {
+            edges.remove(&[k.min(n), k.max(n)]);
+            let at = (0..=m)
+                .rev()
+                .find(|&w| !surface.leaves(&out.nodes[way[w]], &out.nodes[n]))
+                .unwrap_or(0);
+            used[at] = true;
+            let w = way[at];
+            edges.insert([w.min(n), w.max(n)]);
+        }
+        let from = used.iter().position(|&u| u).unwrap_or(m);
+        for w in way[from..].windows(2) {
+            edges.insert([w[0].min(w[1]), w[0].max(w[1])]);
+        }
+    }
+    out.edges = edges.into_iter().collect();
+    // Way nodes never attached are left isolated: drop them.
+    let deg = out.degrees();
+    let keep: Vec<bool> = (0..out.len()).map(|i| i < s.len() || deg[i] > 0).collect();
+    crate::graph::keep_nodes(&out, &keep)
+}
+
+/// Rounds of trimming in a cross-section's circle fit.
+const TRIM: usize = 2;
+
+/// Every chain node (degree 2) of `s` moved to the centre of the surface's
+/// cross-section through it, perpendicular to the chain
+/// ([`crate::geodesic::section`]), where that section is a closed piece
+/// round the node; other nodes stay.
+fn recentred(s: &Skeleton, surface: &Surface) -> (Skeleton, Vec<bool>) {
+    let (points, tree, g, diag) = (surface.points, &surface.tree, &surface.graph, surface.diag);
+    let adj = s.adjacency();
+    let half = (0.004 * diag).max(0.75 * g.spacing);
+    let moved: Vec<(Point, bool)> = (0..s.len())
+        .into_par_iter()
+        .map(|i| {
+            let x = s.nodes[i];
+            if adj[i].len() != 2 {
+                return (x, false);
+            }
+            let t = s.nodes[adj[i][1]] - s.nodes[adj[i][0]];
+            let Some(t) = t.try_normalize(1e-12) else {
+                return (x, false);
+            };
+            // A node off the axis of a half ring (a scan's) is near one
+            // side: if the section runs out of the first reach, a second,
+            // twice as far.
+            let first = 3.0 * surface.depth(&x) + 3.0 * g.spacing;
+            for reach in [first, 2.0 * first] {
+                let slab = crate::geodesic::Slab {
+                    through: x,
+                    normal: t,
+                    half_width: half,
+                    reach,
+                    trim_rounds: TRIM,
+                };
+                let Some(sec) = crate::geodesic::section(points, tree, g, &slab) else {
+                    continue;
+                };
+                let round = sec.rms <= 0.2 * sec.radius + g.spacing;
+                // The centre of a true section is as deep as its radius.
+                let deep = (surface.depth(&sec.centre) - sec.radius).abs()
+                    <= 0.3 * sec.radius + 2.0 * g.spacing;
+                // The node must be inside the circle it is centred on.
+                let within = (sec.centre - x).norm() <= sec.radius;
+                if within && sec.radius < reach && round && deep {
+                    return (sec.centre, true);
+                }
+            }
+            (x, false)
+        })
+        .collect();
+    let skeleton = Skeleton {
+        nodes: moved.iter().map(|m| m.0).collect(),
+        edges: s.edges.clone(),
+        ids: s.ids.clone(),
+    };
+    (skeleton, moved.iter().map(|m| m.1).collect())
+}
+
+/// Every limb's axis carried on into the junction it meets: the stretch of
+/// a branch between its junction `J` and its first four centred nodes (a
+/// clean section each, `centred`) was a straight link; it now runs on
+/// along the line of those nodes to the point `F` of that line nearest to
+/// `J`, then to `J`. A thigh's axis so goes up through the hip joint to
+/// the height of the pelvis, an arm's up to the shoulder, before turning
+/// in; where `F` is behind the limb, farther than the junction, or a link
+/// would leave the shape, the straight link stays.
+fn limbs_extended(s: &Skeleton, centred: &[bool], surface: &Surface) -> Skeleton {
+    let deg = s.degrees();
+    let mut out = s.clone();
+    for b in s.branches() {
+        let closed = b[0] == b[b.len() - 1];
+        for chain in [b.clone(), b.iter().rev().copied().collect::<Vec<_>>()] {
+            let j = chain[0];
+            if deg[j] < 3 || closed {
+                continue;
+            }
+            let Some(k0) =
+                (1..chain.len().saturating_sub(4)).find(|&k| (k..k + 4).all(|i| centred[chain[i]]))
+            else {
+                continue;
+            };
+            if k0 < 2 {
+                continue;
+            }
+            let p0 = s.nodes[chain[k0]];
+            let Some(u) = (p0 - s.nodes[chain[k0 + 3]]).try_normalize(1e-12) else {
+                continue;
+            };
+            let jp = s.nodes[j];
+            let reach = (jp - p0).norm();
+            let along = (jp - p0).dot(&u);
+            if along <= 0.0 || along > reach {
+                continue;
+            }
+            let f = p0 + u * along;
+            if (f - jp).norm() < 0.25 * surface.depth(&jp)
+                || surface.leaves(&p0, &f)
+                || surface.leaves(&f, &jp)
+            {
+                continue;
+            }
+            // Lay chain[1..k0] along J → F → p0 by arc length.
+            let (l1, l2) = ((f - jp).norm(), (p0 - f).norm());
+            let total = l1 + l2;
+            for (i, &n) in chain.iter().enumerate().take(k0).skip(1) {
+                let w = total * i as f64 / k0 as f64;
+                out.nodes[n] = if w <= l1 {
+                    jp + (f - jp) * (w / l1.max(1e-300))
+                } else {
+                    f + (p0 - f) * ((w - l1) / l2.max(1e-300))
+                };
+            }
+        }
+    }
+    out
 }
 
 #[cfg(test)]
