@@ -85,7 +85,7 @@ fn live_events_come_within_the_window_at_30_frames_per_second() {
     let (n, r) = (45, 2);
     let data = frames(n, 20_000);
     let mut child = Command::new(bin())
-        .args(["run", "-", "--quiet"])
+        .args(["run", "-", "--mode", "initial", "--quiet"])
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::null())
