@@ -46,13 +46,28 @@ pub fn merge(
     pairs: &[(usize, usize)],
     p: &MergeParams,
 ) -> Skeleton {
+    merge_weighted(key, target, pairs, 0.5, p)
+}
+
+/// [`merge`] with the starting positions weighted: `m_i = (1 − w) k_i + w
+/// t_i` with `w = target_weight` (0.5 is the paper's plain average). The
+/// bidirectional merge weighs the backward skeleton by how close the frame
+/// is to the key frame it came from.
+pub fn merge_weighted(
+    key: &Skeleton,
+    target: &Skeleton,
+    pairs: &[(usize, usize)],
+    target_weight: f64,
+    p: &MergeParams,
+) -> Skeleton {
     let n = key.len();
+    let w = target_weight.clamp(0.0, 1.0);
     let mut other: Vec<Option<Point>> = vec![None; n];
     for &(i, j) in pairs {
         other[i] = Some(target.nodes[j]);
     }
     let mut m: Vec<Point> = (0..n)
-        .map(|i| other[i].map_or(key.nodes[i], |t| nalgebra::center(&key.nodes[i], &t)))
+        .map(|i| other[i].map_or(key.nodes[i], |t| key.nodes[i] + (t - key.nodes[i]) * w))
         .collect();
     let adj = key.adjacency();
     let mean_edge = if key.edges.is_empty() {

@@ -274,14 +274,20 @@ impl Merger {
                     .map_or_else(|| back.clone(), |t| moved(&back, &t));
                 back = self.step(&onto, &e.live);
                 let support = self.p.support * e.live.diag;
+                // How far along the segment the frame is: 0 at its opening
+                // key frame, 1 at the closing one.
+                let along = match self.start.as_ref().map(|(k1, _)| *k1) {
+                    Some(k1) if k > k1 => (e.live.index - k1) as f64 / (k - k1) as f64,
+                    _ => 1.0,
+                };
                 finals.push(combine(
                     &e.forward,
                     &back,
+                    along,
                     &e.live.cloud.points,
                     e.live.diag,
                     support,
                     &self.p.register,
-                    self.p.seed,
                 ));
                 later = e.live.clone();
             }

@@ -7,7 +7,7 @@
 
 use crate::correspond::{controls, correspond, Branched};
 use crate::deform::{deform, DeformParams, Fit};
-use crate::merge::{merge, MergeParams};
+use crate::merge::{merge, merge_weighted, MergeParams};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
 use crate::tps::Tps;
@@ -245,20 +245,27 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 }
 
 /// The final skeleton of a frame from its forward and backward
-/// propagations (§5.5), by the merge operator: `backward` is warped onto
-/// `forward` and the two are merged on `forward`'s graph and ids. Branches
-/// of `backward` with no counterpart in `forward` (a part the forward pass
-/// could not know, such as a branch that grows in later) are added, as far
-/// as the frame's points support them: their nodes up to the first one
-/// farther than `support` (input units) from every point in `surface`.
+/// propagations (§5.5), by the merge operator (eq. 9) on `forward`'s graph
+/// and ids. The two skeletons share most ids (the closing key skeleton
+/// inherits them from the forward pass), and nodes with the same id
+/// correspond; their merged position starts at the blend weighted
+/// `backward_weight` towards the backward one — the nearer the frame is to
+/// the closing key frame, the more the backward pass knows. (When fewer
+/// than half the nodes share an id, the correspondence of §5.1 is used.)
+///
+/// Branches of `backward` with ids `forward` does not have (a part the
+/// forward pass could not know, such as a branch that grows in later) are
+/// added, attached where they join, as far as the frame's points support
+/// them: through nodes within `support` (input units) of some point of
+/// `surface`.
 pub fn combine(
     forward: &Skeleton,
     backward: &Skeleton,
+    backward_weight: f64,
     surface: &[Point],
     diag: f64,
     support: f64,
     p: &RegisterParams,
-    seed: u64,
 ) -> Skeleton {
     if forward.is_empty() {
         return backward.clone();
@@ -266,60 +273,59 @@ pub fn combine(
     if backward.is_empty() {
         return forward.clone();
     }
-    let warped = propagate(backward, forward, diag, p, seed);
-    let fb = Branched::new(forward);
-    let wb = Branched::new(&warped);
-    let c = correspond(&fb, &wb, p.radius * diag, p.min_pairs);
-    let mut out = merge(forward, &warped, &c.pairs, &p.merge);
-    // Branches of the backward skeleton that nothing in forward matches.
-    let matched: std::collections::HashSet<usize> = c.branches.iter().map(|&(_, b)| b).collect();
-    let reverse = correspond(&wb, &fb, p.radius * diag, p.min_pairs);
-    let matched_rev: std::collections::HashSet<usize> =
-        reverse.branches.iter().map(|&(b, _)| b).collect();
+    let index_of: std::collections::HashMap<u64, usize> = backward
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(j, &id)| (id, j))
+        .collect();
+    let mut pairs: Vec<(usize, usize)> = forward
+        .ids
+        .iter()
+        .enumerate()
+        .filter_map(|(i, id)| index_of.get(id).map(|&j| (i, j)))
+        .collect();
+    if pairs.len() * 2 < forward.len() {
+        let (fb, bb) = (Branched::new(forward), Branched::new(backward));
+        pairs = correspond(&fb, &bb, p.radius * diag, p.min_pairs).pairs;
+    }
+    let mut out = merge_weighted(forward, backward, &pairs, backward_weight, &p.merge);
+    // Backward-only parts: nodes whose ids forward does not have.
+    let known: std::collections::HashSet<u64> = forward.ids.iter().copied().collect();
+    let forward_of: std::collections::HashMap<u64, usize> = forward
+        .ids
+        .iter()
+        .enumerate()
+        .map(|(i, &id)| (id, i))
+        .collect();
     let surface_tree = PointTree::new(surface);
-    let out_tree = PointTree::new(&out.nodes);
-    for (b, chain) in wb.branches.iter().enumerate() {
-        if matched.contains(&b) || matched_rev.contains(&b) || chain.len() < 3 {
+    let supported = |q: &Point| surface_tree.nearest(q).is_some_and(|(_, d)| d <= support);
+    let adj = backward.adjacency();
+    let mut placed: std::collections::HashMap<usize, usize> = Default::default();
+    let mut queue: std::collections::VecDeque<(usize, usize)> = Default::default();
+    for (j, &id) in backward.ids.iter().enumerate() {
+        if known.contains(&id) {
             continue;
         }
-        // Orient the chain from its end nearest to the merged skeleton.
-        let d0 = out_tree
-            .nearest(&warped.nodes[chain[0]])
-            .map_or(f64::INFINITY, |x| x.1);
-        let d1 = out_tree
-            .nearest(&warped.nodes[*chain.last().unwrap()])
-            .map_or(f64::INFINITY, |x| x.1);
-        let chain: Vec<usize> = if d0 <= d1 {
-            chain.clone()
-        } else {
-            chain.iter().rev().copied().collect()
-        };
-        let Some((attach, gap)) = out_tree.nearest(&warped.nodes[chain[0]]) else {
-            continue;
-        };
-        if gap > p.radius * diag {
+        for &k in &adj[j] {
+            if let Some(&i) = forward_of.get(&backward.ids[k]) {
+                queue.push_back((j, i));
+            }
+        }
+    }
+    while let Some((j, parent)) = queue.pop_front() {
+        if placed.contains_key(&j) || !supported(&backward.nodes[j]) {
             continue;
         }
-        let supported: Vec<usize> = chain
-            .iter()
-            .copied()
-            .skip(1)
-            .take_while(|&i| {
-                surface_tree
-                    .nearest(&warped.nodes[i])
-                    .is_some_and(|(_, d)| d <= support)
-            })
-            .collect();
-        if supported.len() < 2 {
-            continue;
-        }
-        let mut prev = attach;
-        for i in supported {
-            let k = out.nodes.len();
-            out.nodes.push(warped.nodes[i]);
-            out.ids.push(warped.ids[i]);
-            out.edges.push([prev, k]);
-            prev = k;
+        let k = out.nodes.len();
+        out.nodes.push(backward.nodes[j]);
+        out.ids.push(backward.ids[j]);
+        out.edges.push([parent, k]);
+        placed.insert(j, k);
+        for &n in &adj[j] {
+            if !known.contains(&backward.ids[n]) && !placed.contains_key(&n) {
+                queue.push_back((n, k));
+            }
         }
     }
     out
