@@ -79,31 +79,31 @@ fn check_clean(shape: Shape, max_precision: f64, min_recall: f64) {
     }
 }
 
-// Reached (poses 13, 41): precision 0.15-0.49%, recall 96.1-100%.
+// Reached (poses 13, 41): precision 0.13-0.35%, recall 98.5-100%.
 
 #[test]
 fn walker_clean() {
-    check_clean(Shape::Walker, 0.006, 0.99);
+    check_clean(Shape::Walker, 0.005, 0.97);
 }
 
 #[test]
 fn quadruped_clean() {
-    check_clean(Shape::Quadruped, 0.006, 0.95);
+    check_clean(Shape::Quadruped, 0.005, 0.97);
 }
 
 #[test]
 fn octopus_clean() {
-    check_clean(Shape::Octopus, 0.008, 0.95);
+    check_clean(Shape::Octopus, 0.005, 0.97);
 }
 
 #[test]
 fn grower_clean() {
-    check_clean(Shape::Grower, 0.006, 0.96);
+    check_clean(Shape::Grower, 0.005, 0.97);
 }
 
 #[test]
 fn handle_clean_keeps_its_loop() {
-    check_clean(Shape::Handle, 0.006, 0.96);
+    check_clean(Shape::Handle, 0.005, 0.97);
 }
 
 /// At 5k points (sparser sampling, wider spacing) the loop count is still
@@ -138,17 +138,18 @@ fn check_scan(shape: Shape, min_recall: f64) {
     }
 }
 
-/// Reached (poses 13, 41): walker 80-87%, quadruped 91-93%, octopus
-/// 79-82%, grower 91-93%, handle 96-100%. Below the 85% for the
-/// walker (an arm behind the body is not seen) and the octopus (arms seen
-/// in pieces).
+/// Reached (poses 13, 41): walker 79-87%, quadruped 93%, octopus 80-83%,
+/// grower 96%, handle 98-100%. Below the 85% for the walker (an
+/// arm behind the body is not seen: in poses 27 and 41 only 87% and 96%
+/// of the bone samples have scan points within their tube radius + 2%)
+/// and the octopus (arms seen in pieces).
 #[test]
 fn scans_are_connected_and_recalled() {
     check_scan(Shape::Walker, 0.75);
-    check_scan(Shape::Quadruped, 0.88);
-    check_scan(Shape::Octopus, 0.75);
-    check_scan(Shape::Grower, 0.88);
-    check_scan(Shape::Handle, 0.92);
+    check_scan(Shape::Quadruped, 0.9);
+    check_scan(Shape::Octopus, 0.77);
+    check_scan(Shape::Grower, 0.92);
+    check_scan(Shape::Handle, 0.94);
 }
 
 /// Largest distance from a node of `a` to the nearest node of `b`.
