@@ -1152,4 +1152,38 @@ mod tests {
         }
         assert!(s.length() > 1.6, "{}", s.length());
     }
+
+    /// Degenerate clouds give a valid skeleton (maybe empty), no panic.
+    #[test]
+    fn degenerate_clouds_do_not_break_it() {
+        let p = L1Params::default();
+        let line: Vec<Point> = (0..300).map(|i| Point::new(i as f64, 0.0, 0.0)).collect();
+        let plane: Vec<Point> = (0..2000)
+            .map(|i| Point::new((i % 50) as f64, (i / 50) as f64, 0.0))
+            .collect();
+        let same = vec![Point::new(1.0, 2.0, 3.0); 500];
+        let few = vec![
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(1.0, 0.0, 0.0),
+            Point::new(0.0, 1.0, 0.0),
+            Point::new(0.0, 0.0, 1.0),
+            Point::new(1.0, 1.0, 1.0),
+        ];
+        let sphere: Vec<Point> = (0..4000)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / 4000.0;
+                let a = i as f64 * 2.399_963_229_728_653;
+                let r = (1.0 - z * z).sqrt();
+                Point::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect();
+        for cloud in [&line, &plane, &same, &few, &sphere, &Vec::new()] {
+            let s = l1_medial_skeleton(cloud, &p, 1);
+            assert!(s.validate().is_ok(), "{:?}", s.validate());
+            assert!(s
+                .nodes
+                .iter()
+                .all(|n| n.coords.iter().all(|c| c.is_finite())));
+        }
+    }
 }
