@@ -348,8 +348,8 @@ impl<'a> Surface<'a> {
     }
 
     /// Every link of `s` between two touching level-set pieces broken at
-    /// their contact: the centroid of the points on either side of the
-    /// boundary between them. Between two rings of a tube that is on the
+    /// their contact: the mean of the ends of the graph links that cross
+    /// the boundary between them. Between two rings of a tube that is on the
     /// axis anyway; between a limb's first ring and the large piece where
     /// it forks from a body it is the limb's root, so the link follows the
     /// limb into the body instead of cutting across from the body's middle.
@@ -363,13 +363,11 @@ impl<'a> Surface<'a> {
             if a == u32::MAX {
                 continue;
             }
-            let mut last = u32::MAX;
             for (v, _) in self.graph.neighbours(u) {
                 let b = node_of[v];
-                if b == u32::MAX || b == a || b == last {
+                if b == u32::MAX || b == a {
                     continue;
                 }
-                last = b;
                 let e = sums
                     .entry((a.min(b), a.max(b)))
                     .or_insert((crate::Vector::zeros(), 0));
