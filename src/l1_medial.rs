@@ -10,11 +10,11 @@
 //! | | contraction | level sets |
 //! | --- | --- | --- |
 //! | precision (% diag) | 0.86–1.49 | 0.13–0.44 |
-//! | recall | 77–93% | 98.5–100% |
+//! | recall | 77–93% | 98.3–100% |
 //! | endpoints − rig leaves | 0..+5 | −1..0 |
 //! | handle loop kept | 3 of 4 | 4 of 4 |
-//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 73–100% |
-//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 75–140 |
+//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 74–100% |
+//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 65–130 |
 //!
 //! Contracted samples on a torso, hips or a mantle stalled on rings or
 //! scattered, and bridging through them zig-zagged; per-sample radii,
