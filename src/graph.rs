@@ -19,12 +19,9 @@ pub fn prune_spurs_beyond(
     min_length: f64,
     allowance: impl Fn(usize) -> f64,
 ) -> Skeleton {
+    let deg = s.degrees();
     prune_spurs_where(s, |b, len| {
-        let junction = if s.degrees()[b[0]] >= 3 {
-            b[0]
-        } else {
-            b[b.len() - 1]
-        };
+        let junction = if deg[b[0]] >= 3 { b[0] } else { b[b.len() - 1] };
         len < min_length + allowance(junction)
     })
 }
