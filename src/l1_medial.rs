@@ -10,11 +10,11 @@
 //! | | contraction | level sets |
 //! | --- | --- | --- |
 //! | precision (% diag) | 0.86–1.49 | 0.13–0.44 |
-//! | recall | 77–93% | 98.5–100% |
+//! | recall | 77–93% | 98.3–100% |
 //! | endpoints − rig leaves | 0..+5 | −1..0 |
 //! | handle loop kept | 3 of 4 | 4 of 4 |
-//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 73–100% |
-//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 75–140 |
+//! | scan recall (0.5% noise, 1% outliers) | 52–67% | 74–100% |
+//! | ms per 20k-point frame (2 cores, shared) | 1400–3200 | 65–130 |
 //!
 //! Contracted samples on a torso, hips or a mantle stalled on rings or
 //! scattered, and bridging through them zig-zagged; per-sample radii,
@@ -348,8 +348,8 @@ impl<'a> Surface<'a> {
     }
 
     /// Every link of `s` between two touching level-set pieces broken at
-    /// their contact: the centroid of the points on either side of the
-    /// boundary between them. Between two rings of a tube that is on the
+    /// their contact: the mean of the ends of the graph links that cross
+    /// the boundary between them. Between two rings of a tube that is on the
     /// axis anyway; between a limb's first ring and the large piece where
     /// it forks from a body it is the limb's root, so the link follows the
     /// limb into the body instead of cutting across from the body's middle.
@@ -363,13 +363,11 @@ impl<'a> Surface<'a> {
             if a == u32::MAX {
                 continue;
             }
-            let mut last = u32::MAX;
             for (v, _) in self.graph.neighbours(u) {
                 let b = node_of[v];
-                if b == u32::MAX || b == a || b == last {
+                if b == u32::MAX || b == a {
                     continue;
                 }
-                last = b;
                 let e = sums
                     .entry((a.min(b), a.max(b)))
                     .or_insert((crate::Vector::zeros(), 0));
@@ -1151,5 +1149,39 @@ mod tests {
             assert!(n.y.hypot(n.z) < 0.02, "off axis: {n}");
         }
         assert!(s.length() > 1.6, "{}", s.length());
+    }
+
+    /// Degenerate clouds give a valid skeleton (maybe empty), no panic.
+    #[test]
+    fn degenerate_clouds_do_not_break_it() {
+        let p = L1Params::default();
+        let line: Vec<Point> = (0..300).map(|i| Point::new(i as f64, 0.0, 0.0)).collect();
+        let plane: Vec<Point> = (0..2000)
+            .map(|i| Point::new((i % 50) as f64, (i / 50) as f64, 0.0))
+            .collect();
+        let same = vec![Point::new(1.0, 2.0, 3.0); 500];
+        let few = vec![
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(1.0, 0.0, 0.0),
+            Point::new(0.0, 1.0, 0.0),
+            Point::new(0.0, 0.0, 1.0),
+            Point::new(1.0, 1.0, 1.0),
+        ];
+        let sphere: Vec<Point> = (0..4000)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / 4000.0;
+                let a = i as f64 * 2.399_963_229_728_653;
+                let r = (1.0 - z * z).sqrt();
+                Point::new(r * a.cos(), r * a.sin(), z)
+            })
+            .collect();
+        for cloud in [&line, &plane, &same, &few, &sphere, &Vec::new()] {
+            let s = l1_medial_skeleton(cloud, &p, 1);
+            assert!(s.validate().is_ok(), "{:?}", s.validate());
+            assert!(s
+                .nodes
+                .iter()
+                .all(|n| n.coords.iter().all(|c| c.is_finite())));
+        }
     }
 }
