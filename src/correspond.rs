@@ -122,11 +122,10 @@ fn plane_matches_with(
     let kn = &key.skeleton.nodes;
     let tn = &target.skeleton.nodes;
     let mut best_for_target: std::collections::BTreeMap<usize, (f64, usize)> = Default::default();
-    for i in 0..kn.len() {
+    for (i, &x) in kn.iter().enumerate() {
         if key.branch_of[i] == usize::MAX {
             continue;
         }
-        let x = kn[i];
         let n = key.normal[i];
         let mut best: Option<(f64, usize)> = None;
         tree.within(&x, radius, |j, _| {

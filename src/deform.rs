@@ -155,11 +155,9 @@ pub fn deform(skeleton: &Skeleton, fits: &[Fit], diag: f64, p: &DeformParams) ->
                     xk.a.column(2).into(),
                 ];
                 for (u, v) in [(0, 1), (0, 2), (1, 2)] {
-                    let mut grad = Vec::with_capacity(6);
-                    for d in 0..3 {
-                        grad.push((ai(k, d, u), c[v][d]));
-                        grad.push((ai(k, d, v), c[u][d]));
-                    }
+                    let grad: Vec<(usize, f64)> = (0..3)
+                        .flat_map(|d| [(ai(k, d, u), c[v][d]), (ai(k, d, v), c[u][d])])
+                        .collect();
                     add(&grad, c[u].dot(&c[v]), a_r, &mut jtr);
                 }
                 for (u, cu) in c.iter().enumerate() {
