@@ -56,9 +56,9 @@ impl Rigid {
 /// Parameters of [`align`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct IcpParams {
-    /// Source points used (evenly strided), default 600.
+    /// Source points used (evenly strided), default 500.
     pub samples: usize,
-    /// Most iterations, default 12.
+    /// Most iterations, default 10.
     pub iterations: usize,
     /// Fraction of correspondences kept, the closest ones (default 0.8):
     /// the trim that makes ICP robust to parts that moved.
@@ -71,8 +71,8 @@ pub struct IcpParams {
 impl Default for IcpParams {
     fn default() -> Self {
         IcpParams {
-            samples: 600,
-            iterations: 12,
+            samples: 500,
+            iterations: 10,
             keep: 0.8,
             tolerance: 1e-5,
         }

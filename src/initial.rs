@@ -27,9 +27,9 @@ pub struct InitialParams {
     pub samples: usize,
     /// Support radius `h` (default 0.08).
     pub h: f64,
-    /// Contraction steps from a cold start (default 10).
+    /// Contraction steps from a cold start (default 7).
     pub iterations: usize,
-    /// Contraction steps from a warm start (default 5).
+    /// Contraction steps from a warm start (default 4).
     pub warm_iterations: usize,
     /// Start from the previous frame's contracted samples, moved by the
     /// rigid motion between the frames (default true).
@@ -56,8 +56,8 @@ impl Default for InitialParams {
         InitialParams {
             samples: 300,
             h: 0.08,
-            iterations: 10,
-            warm_iterations: 5,
+            iterations: 7,
+            warm_iterations: 4,
             warm_start: true,
             mu: 0.35,
             omega: [0.5, 0.5],

@@ -256,11 +256,15 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
             return time;
         }
     }
-    // Its own single worker: in the shared pool a key frame's long
-    // extraction would queue ahead of the live path's work.
+    // Its own single worker, at a lower scheduling priority: in the shared
+    // pool a key frame's long extraction would queue ahead of the live
+    // path's work, and at the same priority it would take half of a
+    // two-core machine from it.
+    lower_priority();
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|_| "key-worker".into())
+        .start_handler(|_| lower_priority())
         .build()
         .ok();
     for job in rx {
@@ -289,6 +293,20 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
         }
     }
     time
+}
+
+/// Lowers the calling thread's scheduling priority (nice +10) where the
+/// system allows it; elsewhere does nothing.
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: `gettid` has no preconditions; `setpriority` on the calling
+    // thread's id only changes that thread's nice value (raising it needs
+    // no privilege) and reports failure through its return value, which
+    // is ignored: a failure leaves the priority as it was.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+    }
 }
 
 /// The live path: one skeleton per frame, as soon as the window releases it.

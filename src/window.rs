@@ -49,7 +49,7 @@ impl std::fmt::Debug for WindowFrame {
 pub struct WindowParams {
     /// Window radius `r` (default 2).
     pub radius: usize,
-    /// Points in each frame's coarse subsample (default 3000).
+    /// Points in each frame's coarse subsample (default 2000).
     pub coarse_points: usize,
     /// Radius of the coarse density weights, fraction of the diagonal
     /// (default 0.08).
@@ -62,7 +62,7 @@ impl Default for WindowParams {
     fn default() -> Self {
         WindowParams {
             radius: 2,
-            coarse_points: 3000,
+            coarse_points: 2000,
             density_radius: 0.08,
             icp: IcpParams::default(),
         }

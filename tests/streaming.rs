@@ -91,6 +91,8 @@ fn live_events_come_within_the_window_at_30_frames_per_second() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
+    // The scanner starts once the program is up: give it time to start.
+    std::thread::sleep(Duration::from_millis(300));
     let start = Instant::now();
     let written = Arc::new(Mutex::new(vec![Duration::ZERO; n]));
     let w2 = written.clone();
