@@ -53,6 +53,7 @@ fn main() {
         inherit: 0.05,
         support: 0.04,
         seed: 1,
+        rebase_lag: 8,
     });
     let mut events: Vec<Event> = Vec::new();
     let mut warm: Option<Vec<skelstream::Point>> = None;

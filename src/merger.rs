@@ -11,9 +11,9 @@
 //!   segment closes: the key skeleton inherits the ids of the forward
 //!   skeleton it replaces, is propagated backward through the segment, and
 //!   each frame's `final` skeleton is the combination of its forward and
-//!   backward skeletons ([`crate::register::combine`]). The forward chain
-//!   is then rebuilt from the new key skeleton, so drift does not carry
-//!   over from segment to segment.
+//!   backward skeletons ([`crate::register::combine`]). A fixed number of
+//!   frames after each key frame the forward chain is rebuilt from its key
+//!   skeleton, so drift does not carry over from segment to segment.
 //!
 //! The store holds skeleton-sized data only: per frame of the open segment
 //! its initial and forward skeletons and a subsample of its points.
@@ -86,6 +86,10 @@ pub struct MergerParams {
     pub support: f64,
     /// Seed of the random choices.
     pub seed: u64,
+    /// The forward chain switches to a new key skeleton this many frames
+    /// after its key frame (default 8): late enough that key extraction
+    /// has usually finished, so the live path does not wait.
+    pub rebase_lag: usize,
 }
 
 /// A frame of the open segment.
@@ -107,6 +111,8 @@ pub struct Merger {
     keys: HashMap<usize, Skeleton>,
     /// The latest forward skeleton and its frame: the live chain.
     chain: Option<(usize, Skeleton)>,
+    /// The key frame the chain descends from.
+    chain_from: Option<usize>,
     next_id: u64,
 }
 
@@ -119,6 +125,7 @@ impl Merger {
             segment: Vec::new(),
             keys: HashMap::new(),
             chain: None,
+            chain_from: None,
             next_id: 0,
         }
     }
@@ -182,24 +189,21 @@ impl Merger {
     /// it; its key skeleton if that is known already; its initial skeleton
     /// with fresh ids at the very start.
     fn forward_step(&mut self, f: &LiveFrame) -> Skeleton {
-        let propagated = self.chain.as_ref().map(|(k, s)| {
-            let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-            self.step(&onto, f)
-        });
-        let forward = match (
-            f.key.then(|| self.keys.get(&f.index).cloned()).flatten(),
-            propagated,
-        ) {
-            (Some(mut key), Some(prop)) => {
-                inherit_ids(&mut key, &prop, self.p.inherit * f.diag, &mut self.next_id);
-                key
-            }
-            (Some(mut key), None) => {
+        self.rebase(f.index);
+        if self.chain.is_none() {
+            if let Some(mut key) = self.keys.get(&f.index).cloned().filter(|_| f.key) {
                 self.fresh_ids(&mut key);
-                key
+                self.chain_from = Some(f.index);
+                self.chain = Some((f.index, key.clone()));
+                return key;
             }
-            (None, Some(prop)) => prop,
-            (None, None) => {
+        }
+        let forward = match &self.chain {
+            Some((k, s)) => {
+                let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
+                self.step(&onto, f)
+            }
+            None => {
                 let mut s = f.skeleton.clone();
                 self.fresh_ids(&mut s);
                 s
@@ -207,6 +211,64 @@ impl Merger {
         };
         self.chain = Some((f.index, forward.clone()));
         forward
+    }
+
+    /// The key frame live frame `s` must wait for, if any: a key frame `k`
+    /// already seen live with `k + rebase_lag <= s` whose key skeleton has
+    /// not arrived. The forward chain of frame `s` descends from that key
+    /// skeleton, whatever the thread timing, so the stage feeding the store
+    /// waits for it (only when key extraction takes longer than
+    /// `rebase_lag` frames).
+    /// The very first key frame (`key` says whether `s` is one) is waited
+    /// for too, when nothing has been propagated yet: the chain starts from
+    /// a complete skeleton rather than from an incomplete initial one.
+    pub fn waiting_for(&self, s: usize, key: bool) -> Option<usize> {
+        if self.p.mode != Mode::Propagate {
+            return None;
+        }
+        if key && self.chain.is_none() && !self.keys.contains_key(&s) {
+            return Some(s);
+        }
+        self.segment
+            .iter()
+            .find(|e| {
+                e.live.key
+                    && e.live.index + self.p.rebase_lag <= s
+                    && !self.keys.contains_key(&e.live.index)
+            })
+            .map(|e| e.live.index)
+    }
+
+    /// From live frame `s` on, the forward chain descends from the latest
+    /// key skeleton `k` with `k + rebase_lag <= s`: when that is newer than
+    /// the chain's, the chain is rebuilt from it through the frames since.
+    /// (Which frame switches is fixed by the lag, not by when the key
+    /// skeleton arrived: the output does not depend on thread timing.)
+    fn rebase(&mut self, s: usize) {
+        let Some((k, key)) = &self.start else { return };
+        if *k + self.p.rebase_lag > s || self.chain_from.is_some_and(|c| c >= *k) {
+            return;
+        }
+        let mut chain = (*k, key.clone());
+        let mut rebuilt = Vec::new();
+        for e in self
+            .segment
+            .iter()
+            .filter(|e| e.live.index > *k && e.live.index < s)
+        {
+            let onto = motion_from(chain.0, &e.live)
+                .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
+            let f = self.step(&onto, &e.live);
+            rebuilt.push((e.live.index, f.clone()));
+            chain = (e.live.index, f);
+        }
+        for e in self.segment.iter_mut() {
+            if let Some((_, f)) = rebuilt.iter().find(|(i, _)| *i == e.live.index) {
+                e.forward = f.clone();
+            }
+        }
+        self.chain_from = Some(*k);
+        self.chain = Some(chain);
     }
 
     /// One propagation step onto frame `f`: registration onto its initial
@@ -306,24 +368,7 @@ impl Merger {
         }
         self.segment.remove(0);
         out.push(Self::event(&kf, Stage::Final, &key));
-        self.start = Some((k, key.clone()));
-        if propagating {
-            // Rebuild the forward chain from the new key skeleton through
-            // the frames that arrived meanwhile.
-            let mut chain = (k, key);
-            let mut rebuilt = Vec::with_capacity(self.segment.len());
-            for e in &self.segment {
-                let onto = motion_from(chain.0, &e.live)
-                    .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-                let f = self.step(&onto, &e.live);
-                rebuilt.push(f.clone());
-                chain = (e.live.index, f);
-            }
-            for (e, f) in self.segment.iter_mut().zip(rebuilt) {
-                e.forward = f;
-            }
-            self.chain = Some(chain);
-        }
+        self.start = Some((k, key));
         out
     }
 
@@ -377,6 +422,7 @@ mod tests {
             inherit: 0.05,
             support: 0.04,
             seed: 1,
+            rebase_lag: 2,
         }
     }
 

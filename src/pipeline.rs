@@ -383,6 +383,7 @@ fn merge_stage(
         inherit: 0.05,
         support: 0.04,
         seed: config.seed,
+        rebase_lag: 8,
     });
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
@@ -401,8 +402,23 @@ fn merge_stage(
         let events = select! {
             recv(live) -> m => match m {
                 Ok((item, at)) => {
+                    let (index, is_key) = match &item { Live::Frame(f) => (f.index, f.key), Live::Error(e) => (e.frame, false) };
+                    // Output must not depend on thread timing: wait for a
+                    // key skeleton the store needs before this frame.
+                    let mut early = Vec::new();
+                    while let Some(k) = merger.waiting_for(index, is_key) {
+                        match keys.recv() {
+                            Ok((kk, s)) => early.extend(merger.key(kk, s)),
+                            Err(_) => {
+                                tracing::warn!(frame = k, "key skeleton never came");
+                                break;
+                            }
+                        }
+                    }
+                    if !send(early, &mut arrived) {
+                        return time;
+                    }
                     let t = Instant::now();
-                    let index = match &item { Live::Frame(f) => f.index, Live::Error(e) => e.frame };
                     arrived.insert(index, at);
                     let ev = merger.live(item);
                     time.add(t);
