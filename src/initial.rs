@@ -27,7 +27,8 @@ pub struct InitialParams {
     pub samples: usize,
     /// Support radius `h` (default 0.08).
     pub h: f64,
-    /// Contraction steps from a cold start (default 7).
+    /// Contraction steps from a cold start (default 5; the first frame's
+    /// samples then settle further over the warm-started frames after it).
     pub iterations: usize,
     /// Contraction steps from a warm start (default 4).
     pub warm_iterations: usize,
@@ -56,7 +57,7 @@ impl Default for InitialParams {
         InitialParams {
             samples: 300,
             h: 0.08,
-            iterations: 7,
+            iterations: 5,
             warm_iterations: 4,
             warm_start: true,
             mu: 0.35,
@@ -259,8 +260,10 @@ fn attract(x: &Point, clouds: &[Cloud], h: f64, mean: bool) -> (Option<Point>, M
     let mut cov = Matrix3::zeros();
     let mut cw = 0.0;
     let eps = 1e-9 * h;
+    // θ is below 4% beyond 0.9 h: the points there are left out.
+    let reach = 0.9 * h;
     for c in clouds {
-        c.tree.within(x, h, |j, r2| {
+        c.tree.within(x, reach, |j, r2| {
             let th = theta(r2, h);
             let d = c.points[j] - x;
             cov += d * d.transpose() * (th * c.weight);

@@ -105,6 +105,18 @@ struct KeyJob {
     frame: Arc<WindowFrame>,
 }
 
+/// Runs a stage with its parallel loops on `workers` threads of its own.
+/// The stages of the live path run side by side (pipelined); sharing one
+/// pool, their fine-grained parallel loops would queue behind each other
+/// and every frame would wait on the others' work. The initial extractor,
+/// the heaviest, gets two.
+fn on_own_workers<T: Send>(workers: usize, stage: impl FnOnce() -> T + Send) -> T {
+    match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
+        Ok(pool) => pool.install(stage),
+        Err(_) => stage(),
+    }
+}
+
 /// Starts a named stage thread in `scope`.
 fn spawn<'scope, T: Send + 'scope>(
     scope: &'scope std::thread::Scope<'scope, '_>,
@@ -134,14 +146,14 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
         let stages = [
             spawn(scope, "reader", move || read_stage(reader, frame_tx))?,
             spawn(scope, "window", move || {
-                window_stage(config, frame_rx, win_tx, key_tx)
+                on_own_workers(1, || window_stage(config, frame_rx, win_tx, key_tx))
             })?,
             spawn(scope, "key", move || key_stage(config, key_rx, keyed_tx))?,
             spawn(scope, "initial", move || {
-                live_stage(config, win_rx, live_tx)
+                on_own_workers(2, || live_stage(config, win_rx, live_tx))
             })?,
             spawn(scope, "merger", move || {
-                merge_stage(config, live_rx, keyed_rx, ev_tx)
+                on_own_workers(1, || merge_stage(config, live_rx, keyed_rx, ev_tx))
             })?,
         ];
         let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
