@@ -407,6 +407,12 @@ fn merge_stage(
                 Event::Summary(_) => None,
             };
             let at = frame.and_then(|f| arrived.get(&f).copied());
+            // A frame's last event is its final one (or its error): forget it.
+            let last = matches!(&event, Event::Error(_))
+                || matches!(&event, Event::Skeleton(s) if s.stage == Stage::Final);
+            if let (true, Some(f)) = (last, frame) {
+                arrived.remove(&f);
+            }
             tx.send(Outgoing { event, arrived: at }).is_ok()
         })
     };
@@ -473,7 +479,11 @@ fn write_stage(
     let mut time = StageTime::new("writer");
     let mut progress = Progress::new(None, sink.progress);
     let (mut frames, mut errors) = (0usize, 0usize);
-    let mut first_event = std::collections::HashSet::new();
+    // Frames' first events come in frame order (forward ones, or finals
+    // where there are none): a frame's first event is one for a frame
+    // after all seen so far.
+    let mut newest: Option<usize> = None;
+    let mut answered = 0usize;
     let mut latency = Duration::ZERO;
     let out_err = |e: std::io::Error| format!("cannot write the event stream: {e}");
     if let Some((dir, _)) = &sink.files {
@@ -490,7 +500,9 @@ fn write_stage(
         };
         let lat = msg.arrived.map(|a| a.elapsed());
         if let (Some(f), Some(l)) = (frame, lat) {
-            if first_event.insert(f) {
+            if newest.is_none_or(|n| f > n) {
+                newest = Some(f);
+                answered += 1;
                 latency += l;
             }
         }
@@ -531,7 +543,7 @@ fn write_stage(
         errors,
         seconds,
         stages: Vec::new(),
-        latency_ms: latency.as_secs_f64() * 1e3 / first_event.len().max(1) as f64,
+        latency_ms: latency.as_secs_f64() * 1e3 / answered.max(1) as f64,
     };
     Ok((report, time))
 }
