@@ -49,7 +49,7 @@ fn main() {
         emit_initial: false,
         forward_only: a.iter().any(|x| x == "--forward-only"),
         register: RegisterParams::default(),
-        track: skelstream::track::TrackParams::default(),
+        track: track_params(),
         inherit: 0.05,
         support: 0.04,
         seed: 1,
@@ -86,10 +86,10 @@ fn main() {
             skeleton: init.skeleton,
             to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
             diag: c.diag,
-            cloud: Arc::new(skelstream::track::Cloud {
-                points: c.coarse.clone(),
-                inv_density: c.coarse_inv_density.clone(),
-            }),
+            cloud: Arc::new(skelstream::track::Cloud::new(
+                &c.frame.points,
+                &track_params(),
+            )),
         };
         let t = Instant::now();
         events.extend(merger.live(Live::Frame(live)));
@@ -100,7 +100,7 @@ fn main() {
         std::fs::create_dir_all(dir).unwrap();
         for e in &events {
             if let Event::Skeleton(s) = e {
-                if s.stage == Stage::Forward && [1, 2, 5, 10].contains(&s.frame) {
+                if s.stage == Stage::Forward && [1, 5, 10, 20, 28].contains(&s.frame) {
                     let path =
                         std::path::Path::new(dir).join(format!("forward_{:02}.png", s.frame));
                     skelstream::render::render(
@@ -116,7 +116,11 @@ fn main() {
     }
     let gt = synth.ground_truth();
     let fwd = skelstream::eval::evaluate(gt, &events, Stage::Forward);
-    for f in fwd.per_frame.iter().step_by(5) {
+    for f in fwd
+        .per_frame
+        .iter()
+        .step_by(if frames > 40 { 5 } else { 1 })
+    {
         println!(
             "frame {:3}: forward precision {:.2}% recall {:.1}% nodes {} components {}",
             f.frame,
@@ -136,4 +140,37 @@ fn main() {
         "{}",
         skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
     );
+}
+
+/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`,
+/// `TRACK_STRIDE` and `TRACK_ED_SPACING` if set.
+fn track_params() -> skelstream::track::TrackParams {
+    let d = skelstream::track::TrackParams::default();
+    let get = |k: &str, v: usize| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(v)
+    };
+    let getf = |k: &str, v: f64| {
+        std::env::var(k)
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(v)
+    };
+    skelstream::track::TrackParams {
+        points: get("TRACK_POINTS", d.points),
+        rounds: get("TRACK_ROUNDS", d.rounds),
+        neighbours: get("TRACK_K", d.neighbours),
+        sections: skelstream::recentre::RecentreParams {
+            reach: getf("TRACK_REACH", d.sections.reach),
+            stride: get("TRACK_STRIDE", d.sections.stride),
+            retry: get("TRACK_RETRY", d.sections.retry as usize) == 1,
+        },
+        fill: skelstream::deform::DeformParams {
+            node_spacing: getf("TRACK_ED_SPACING", d.fill.node_spacing),
+            ..d.fill
+        },
+        ..d
+    }
 }

@@ -89,7 +89,8 @@ pub struct Alignment {
     pub residual: f64,
 }
 
-/// Evenly strided subsample of at most `n` points.
+/// Evenly strided subsample of about `n` points (at least `n`, fewer than
+/// `2n`; all of them when there are fewer).
 pub fn strided(points: &[Point], n: usize) -> Vec<Point> {
     let step = (points.len() / n.max(1)).max(1);
     points.iter().step_by(step).copied().collect()

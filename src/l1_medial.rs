@@ -295,6 +295,16 @@ impl<'a> Surface<'a> {
     /// How deep `x` is: its distance to the third nearest input point, not
     /// the nearest, so that a stray outlier inside a part (a scan's) does
     /// not make it shallow.
+    /// The surface as [`crate::recentre::recentre`] cuts it.
+    fn cross_sections(&self) -> crate::recentre::CrossSections<'_> {
+        crate::recentre::CrossSections {
+            points: self.points,
+            tree: &self.tree,
+            graph: &self.graph,
+            diag: self.diag,
+        }
+    }
+
     fn depth(&self, x: &Point) -> f64 {
         self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
     }
@@ -837,7 +847,8 @@ fn finish_level_sets(
     s = crate::graph::smooth(&s, 0.5, 10);
     let mut centred = vec![false; s.len()];
     for _ in 0..p.recentre {
-        (s, centred) = recentred(&s, surface);
+        (s, centred) =
+            crate::recentre::recentre(&s, &surface.cross_sections(), &Default::default());
         s = crate::graph::smooth(&s, 0.5, 2);
     }
     s = limbs_extended(&s, &centred, surface);
@@ -1002,64 +1013,6 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
     let deg = out.degrees();
     let keep: Vec<bool> = (0..out.len()).map(|i| i < s.len() || deg[i] > 0).collect();
     crate::graph::keep_nodes(&out, &keep)
-}
-
-/// Rounds of trimming in a cross-section's circle fit.
-const TRIM: usize = 2;
-
-/// Every chain node (degree 2) of `s` moved to the centre of the surface's
-/// cross-section through it, perpendicular to the chain
-/// ([`crate::geodesic::section`]), where that section is a closed piece
-/// round the node; other nodes stay.
-fn recentred(s: &Skeleton, surface: &Surface) -> (Skeleton, Vec<bool>) {
-    let (points, tree, g, diag) = (surface.points, &surface.tree, &surface.graph, surface.diag);
-    let adj = s.adjacency();
-    let half = (0.004 * diag).max(0.75 * g.spacing);
-    let moved: Vec<(Point, bool)> = (0..s.len())
-        .into_par_iter()
-        .map(|i| {
-            let x = s.nodes[i];
-            if adj[i].len() != 2 {
-                return (x, false);
-            }
-            let t = s.nodes[adj[i][1]] - s.nodes[adj[i][0]];
-            let Some(t) = t.try_normalize(1e-12) else {
-                return (x, false);
-            };
-            // A node off the axis of a half ring (a scan's) is near one
-            // side: if the section runs out of the first reach, a second,
-            // twice as far.
-            let first = 3.0 * surface.depth(&x) + 3.0 * g.spacing;
-            for reach in [first, 2.0 * first] {
-                let slab = crate::geodesic::Slab {
-                    through: x,
-                    normal: t,
-                    half_width: half,
-                    reach,
-                    trim_rounds: TRIM,
-                };
-                let Some(sec) = crate::geodesic::section(points, tree, g, &slab) else {
-                    continue;
-                };
-                let round = sec.rms <= 0.2 * sec.radius + g.spacing;
-                // The centre of a true section is as deep as its radius.
-                let deep = (surface.depth(&sec.centre) - sec.radius).abs()
-                    <= 0.3 * sec.radius + 2.0 * g.spacing;
-                // The node must be inside the circle it is centred on.
-                let within = (sec.centre - x).norm() <= sec.radius;
-                if within && sec.radius < reach && round && deep {
-                    return (sec.centre, true);
-                }
-            }
-            (x, false)
-        })
-        .collect();
-    let skeleton = Skeleton {
-        nodes: moved.iter().map(|m| m.0).collect(),
-        edges: s.edges.clone(),
-        ids: s.ids.clone(),
-    };
-    (skeleton, moved.iter().map(|m| m.1).collect())
 }
 
 /// Every limb's axis carried on into the junction it meets: the stretch of

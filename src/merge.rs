@@ -11,6 +11,15 @@
 //! both ends have a point. `m_i` starts at the average of its corresponding
 //! points and moves by gradient descent, one point at a time; Laplacian
 //! smoothing follows.
+//!
+//! Two choices the paper leaves open. Lengths are measured in mean edge
+//! lengths: in input units the direction term, which grows as the inverse
+//! fourth power of the edge length, outweighs the length term by orders of
+//! magnitude at the usual node spacing and the descent bends the skeleton
+//! off the axis (0.98% of the diagonal from the bones after a walker's
+//! segment instead of 0.30%). And a term `μ Σ‖m_i − m⁰_i‖²` holds each
+//! point near its start: eq. 9 compares only edges, so without it nothing
+//! stops the merged skeleton from drifting as a whole.
 
 use crate::skeleton::Skeleton;
 use crate::{Point, Vector};
@@ -25,6 +34,9 @@ pub struct MergeParams {
     pub step: f64,
     /// Laplacian smoothing iterations afterwards (default 2, λ = 0.5).
     pub smoothing: usize,
+    /// Weight `μ` of the term `μ Σ_i ‖m_i − m⁰_i‖²` holding every point
+    /// near its starting average (default 1; 0 is eq. 9 alone).
+    pub hold: f64,
 }
 
 impl Default for MergeParams {
@@ -33,6 +45,7 @@ impl Default for MergeParams {
             sweeps: 10,
             step: 0.2,
             smoothing: 2,
+            hold: 1.0,
         }
     }
 }
@@ -76,12 +89,19 @@ pub fn merge_weighted(
         key.length() / key.edges.len() as f64
     };
     let step = p.step * mean_edge;
+    // Lengths in eq. 9 are measured in mean edge lengths, so that its two
+    // terms weigh the same at every scale.
+    let unit = mean_edge.max(1e-12);
+    let start = m.clone();
+    let hold = p.hold;
     for _ in 0..p.sweeps {
         for i in 0..n {
-            let (g, terms) = gradient(i, &m, &adj, key, &other);
-            // Newton step for the length terms (each has curvature 2 along
-            // its edge), capped at `step`: a plain fixed step diverges.
-            let d = g / (2.0 * terms.max(1) as f64);
+            let (mut g, terms) = gradient(i, &m, &adj, key, &other, unit);
+            g += (m[i] - start[i]) * (2.0 * hold / (unit * unit));
+            // Newton step for the length and hold terms (each has
+            // curvature 2 / unit² along its direction), capped at `step`:
+            // a plain fixed step diverges.
+            let d = g * (unit * unit) / (2.0 * (terms as f64 + hold).max(1.0));
             let len = d.norm();
             if len > 0.0 {
                 m[i] -= d * (step / len).min(1.0);
@@ -104,6 +124,7 @@ fn gradient(
     adj: &[Vec<usize>],
     key: &Skeleton,
     other: &[Option<Point>],
+    unit: f64,
 ) -> (Vector, usize) {
     let mut g = Vector::zeros();
     let mut terms = 0;
@@ -126,7 +147,7 @@ fn gradient(
             let fu = f / fl;
             terms += 1;
             // d/dm_i of (|e| − |f|)² = 2 (|e| − |f|) u
-            g += u * (2.0 * (len - fl));
+            g += u * (2.0 * (len - fl) / (unit * unit));
             // d/dm_i of (1 − u·fu)² = −2 (1 − u·fu) (fu − (u·fu) u) / |e|
             let c = u.dot(&fu);
             g -= (fu - u * c) * (2.0 * (1.0 - c) / len);

@@ -444,10 +444,13 @@ mod tests {
             skeleton: line(12, 0.0),
             to_prev: index.checked_sub(1).map(|p| (p, Rigid::identity())),
             diag: 1.0,
-            cloud: Arc::new(Cloud {
-                points: line(40, 0.0).nodes,
-                inv_density: vec![1.0; 40],
-            }),
+            cloud: Arc::new(Cloud::new(
+                &line(40, 0.0).nodes,
+                &TrackParams {
+                    points: 40,
+                    ..Default::default()
+                },
+            )),
         })
     }
 

@@ -361,9 +361,11 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                     skeleton,
                     to_prev: f.to_prev.map(|(k, a)| (k, a.transform)),
                     diag: f.diag,
-                    cloud: Arc::new(crate::track::Cloud {
-                        points: f.coarse.clone(),
-                        inv_density: f.coarse_inv_density.clone(),
+                    // Only propagation tracks skeletons onto the points.
+                    cloud: Arc::new(if config.mode == Mode::Propagate {
+                        crate::track::Cloud::new(&f.frame.points, &config.track)
+                    } else {
+                        crate::track::Cloud::new(&[], &config.track)
                     }),
                 })
             }

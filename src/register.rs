@@ -257,7 +257,11 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// forward pass could not know, such as a branch that grows in later) are
 /// added, attached where they join, as far as the frame's points support
 /// them: through nodes within `support` (input units) of some point of
-/// `surface`.
+/// `surface`. A piece is kept only where some node of it is farther from
+/// forward's nodes than twice its distance to the surface plus 1% of the
+/// diagonal (in a part of the body of its own), and only as many pieces,
+/// the farthest reaching first, as `backward` has endpoints more than
+/// `forward`: a new branch is a new endpoint.
 pub fn combine(
     forward: &Skeleton,
     backward: &Skeleton,
@@ -328,7 +332,50 @@ pub fn combine(
             }
         }
     }
-    out
+    // An added piece is a part of its own (a branch that grew in) only if
+    // some node of it is farther from forward's nodes than twice its
+    // distance to the surface; otherwise it lies in a part that forward
+    // has already, sampled differently (a spur inside a torso), and is
+    // dropped: it would be a topology flip.
+    let nf = forward.len();
+    if out.len() == nf {
+        return out;
+    }
+    let forward_tree = PointTree::new(&forward.nodes);
+    let mut root: Vec<usize> = (0..out.len()).collect();
+    for &[a, b] in &out.edges[forward.edges.len()..] {
+        // Added edges run parent → child, parents first.
+        root[b] = if a < nf { b } else { root[a] };
+    }
+    // How far each piece reaches into a part of its own (0: not at all).
+    let mut own: std::collections::BTreeMap<usize, f64> = Default::default();
+    for (x, &r) in out.nodes.iter().zip(&root).skip(nf) {
+        let apart = forward_tree.nearest(x).map_or(f64::INFINITY, |(_, d)| d);
+        let depth = surface_tree.nearest(x).map_or(0.0, |(_, d)| d);
+        let reach = own.entry(r).or_insert(0.0);
+        if apart > 2.0 * depth + 0.01 * diag {
+            *reach = reach.max(apart);
+        }
+    }
+    // A new branch is a new endpoint: keep no more pieces than backward
+    // has endpoints beyond forward's (elsewhere forward and backward
+    // place a part differently, and a piece would only duplicate it).
+    let extra = backward
+        .topology()
+        .endpoints
+        .saturating_sub(forward.topology().endpoints);
+    let mut ranked: Vec<(usize, f64)> = own.into_iter().filter(|&(_, r)| r > 0.0).collect();
+    ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let kept: std::collections::HashSet<usize> =
+        ranked.into_iter().take(extra).map(|(r, _)| r).collect();
+    let keep: Vec<bool> = (0..out.len())
+        .map(|i| i < nf || kept.contains(&root[i]))
+        .collect();
+    if keep.iter().all(|&k| k) {
+        out
+    } else {
+        crate::graph::keep_nodes(&out, &keep)
+    }
 }
 
 #[cfg(test)]

@@ -1,103 +1,283 @@
-//! Tracking a propagated skeleton onto the current frame's points: every
-//! node takes a few θ-weighted mean-shift steps (the attraction term of
-//! eq. 1 without its 1/r factor: from off the axis, the localized L1
-//! median leans towards the near wall, the mean goes to the middle of the
-//! cross-section) with a radius of a few times its depth, moving across
-//! its branch only (not along it, so branches neither shrink nor slide and
-//! ids stay on their body point). What the registration of §5 cannot do
-//! for a part the initial skeleton missed, this does from the points.
+//! Tracking a propagated skeleton onto the current frame's points: the
+//! skeleton, moved rigidly and registered onto the frame's initial
+//! skeleton (§5), is followed onto the frame's surface by its
+//! cross-sections ([`follow`]): chain nodes go to the centres of the
+//! sections cut through them, the rest move with their centred neighbours.
+//! What the registration of §5 cannot do for a part the initial skeleton
+//! missed (an initial skeleton often holds two or three limbs), this does
+//! from the points. Topology and ids are kept: nodes move across their
+//! chains, so ids stay on their body point.
 
-use crate::l1_median::{attraction, Support};
+use crate::deform::{deform, DeformParams, Fit};
+use crate::geodesic::NeighbourGraph;
 use crate::neighbors::PointTree;
+use crate::recentre::CrossSections;
 use crate::skeleton::Skeleton;
 use crate::{Point, Vector};
-use rayon::prelude::*;
 
 /// Parameters of [`track`]; lengths are fractions of the diagonal.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TrackParams {
-    /// Mean-shift steps (default 4; 0 turns tracking off).
-    pub steps: usize,
-    /// A node's support radius is this many times its distance to the
-    /// nearest point (default 3.5: a tube's axis needs about 3 radii).
-    pub depth_factor: f64,
-    /// Smallest support radius (default 0.03).
-    pub min_radius: f64,
-    /// Largest support radius (default 0.15).
-    pub max_radius: f64,
-    /// Largest total move of a node (default 0.03).
+    /// Points of the frame's subsample that the skeleton is followed onto
+    /// (default 6000: sections of 20k points are as good for about 30%
+    /// more time; of 2000, twice as far off the axis).
+    pub points: usize,
+    /// Neighbours of a point in the cloud's graph (default 6: as good as
+    /// 10 for sections, in two thirds of the time).
+    pub neighbours: usize,
+    /// Rounds of [`follow`] a propagation step (default 1: a second one
+    /// takes the skeleton from 0.45% to 0.36% of the diagonal off the
+    /// bones, for 50% more time).
+    pub rounds: usize,
+    /// Largest total move of a node (default 0.05).
     pub max_move: f64,
+    /// The deformation that moves the nodes without a section of their own
+    /// (default: [`DeformParams`] with graph nodes 0.02 apart and a single
+    /// Gauss–Newton iteration without relaxation; more gives the same
+    /// skeletons for three times the time).
+    pub fill: DeformParams,
+    /// The cross-sections (default: reach 3 depths, every chain node, no
+    /// second try: a propagated node is near its axis, and the retries
+    /// cost a third of the time for nothing).
+    pub sections: crate::recentre::RecentreParams,
 }
 
 impl Default for TrackParams {
     fn default() -> Self {
         TrackParams {
-            steps: 4,
-            depth_factor: 3.5,
-            min_radius: 0.03,
-            max_radius: 0.15,
-            max_move: 0.03,
+            points: 6000,
+            neighbours: 6,
+            rounds: 1,
+            max_move: 0.05,
+            fill: DeformParams {
+                node_spacing: 0.02,
+                iterations: 1,
+                relaxations: 1,
+                ..DeformParams::default()
+            },
+            sections: crate::recentre::RecentreParams {
+                retry: false,
+                ..Default::default()
+            },
         }
     }
 }
 
-/// The frame points a skeleton is tracked onto: a subsample with its
-/// inverse densities.
-#[derive(Debug, Clone)]
+/// The frame's surface as a skeleton is tracked onto it: an evenly strided
+/// subsample of the frame's points with its k-d tree and neighbour graph.
+/// Built once per frame (about 1 MB for 6000 points) and kept while the
+/// frame's segment is open, for the forward and the backward pass.
 pub struct Cloud {
     /// Points (input units).
     pub points: Vec<Point>,
-    /// Inverse density of each point.
-    pub inv_density: Vec<f64>,
+    /// Their k-d tree.
+    pub tree: PointTree,
+    /// Their neighbour graph.
+    pub graph: NeighbourGraph,
+}
+
+impl Cloud {
+    /// About `p.points` of `points`, evenly strided, with their tree and
+    /// graph (`p.neighbours` neighbours a point, links up to 1.5 spacings).
+    pub fn new(points: &[Point], p: &TrackParams) -> Self {
+        let points = crate::icp::strided(points, p.points);
+        let tree = PointTree::new(&points);
+        let graph = NeighbourGraph::new(&points, &tree, p.neighbours, 1.5);
+        Cloud {
+            points,
+            tree,
+            graph,
+        }
+    }
+}
+
+impl std::fmt::Debug for Cloud {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Cloud({} points)", self.points.len())
+    }
 }
 
 /// Moves the nodes of `s` onto the medial axis of `cloud` (topology and ids
-/// kept); `diag` scales the parameters.
+/// kept): [`follow`] on the cloud's cross-sections; `diag` scales the
+/// parameters.
 pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleton {
-    if p.steps == 0 || s.is_empty() || cloud.points.is_empty() {
+    if p.rounds == 0 || s.is_empty() || cloud.points.len() < 16 {
         return s.clone();
     }
-    let tree = PointTree::new(&cloud.points);
-    let support = [Support {
+    let surface = CrossSections {
         points: &cloud.points,
-        tree: &tree,
-        inv_density: &cloud.inv_density,
-        weight: 1.0,
-    }];
-    let adj = s.adjacency();
-    let nodes: Vec<Point> = (0..s.len())
-        .into_par_iter()
-        .map(|i| {
-            let start = s.nodes[i];
-            // Along-branch direction, to be left alone.
-            let tangent = match adj[i].as_slice() {
-                [a] => (start - s.nodes[*a]).try_normalize(1e-15),
-                [a, b] => (s.nodes[*b] - s.nodes[*a]).try_normalize(1e-15),
-                _ => None,
-            };
-            let mut x = start;
-            for _ in 0..p.steps {
-                let depth = tree.nearest(&x).map_or(0.0, |(_, d)| d);
-                let h = (p.depth_factor * depth).clamp(p.min_radius * diag, p.max_radius * diag);
-                let Some(m) = attraction(&x, &support, h, true, |_, _| true) else {
-                    break;
-                };
-                let mut step: Vector = m - x;
-                if let Some(t) = tangent {
-                    step -= t * step.dot(&t);
-                }
-                x += step;
+        tree: &cloud.tree,
+        graph: &cloud.graph,
+        diag,
+    };
+    follow(s, &surface, p)
+}
+
+/// Follows a skeleton onto a surface by its cross-sections: `p.rounds`
+/// times, every chain node that has a clean section moves to its centre
+/// ([`crate::recentre::recentre`]), the uncentred tip of every limb is
+/// laid again along the limb ([`tails`]), every other node (junctions,
+/// and chains where sections fail) moves with the embedded deformation
+/// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, and
+/// chains are smoothed (two Laplacian steps, λ = 0.5). A limb that has
+/// swung beyond its old place so crawls after the part of it that still
+/// has sections, and a junction turns with the parts around it. No node
+/// ends farther than `p.max_move` (fraction of the diagonal) from where it
+/// began.
+pub fn follow(s: &Skeleton, surface: &CrossSections, p: &TrackParams) -> Skeleton {
+    let max_move = p.max_move * surface.diag;
+    let mut x = s.clone();
+    for _ in 0..p.rounds {
+        let (y, centred) = crate::recentre::recentre(&x, surface, &p.sections);
+        let mut d: Vec<Option<Vector>> = (0..x.len())
+            .map(|i| centred[i].then(|| y.nodes[i] - x.nodes[i]))
+            .collect();
+        if !centred.iter().any(|&c| c) {
+            break;
+        }
+        for (tail, moved) in tails(&x, &y, &centred, surface) {
+            for (j, p) in tail.into_iter().zip(moved) {
+                d[j] = Some(p - x.nodes[j]);
             }
-            let moved = x - start;
-            let cap = p.max_move * diag;
-            if moved.norm() > cap {
-                start + moved * (cap / moved.norm())
-            } else {
-                x
+        }
+        let fits: Vec<Fit> = (0..x.len())
+            .filter_map(|i| {
+                d[i].map(|di| Fit {
+                    node: i,
+                    target: x.nodes[i] + di,
+                    weight: 1.0,
+                })
+            })
+            .collect();
+        let z = deform(&x, &fits, surface.diag, &p.fill);
+        for (i, di) in d.iter_mut().enumerate() {
+            di.get_or_insert(z.nodes[i] - x.nodes[i]);
+        }
+        for (p, di) in x.nodes.iter_mut().zip(&d) {
+            *p += di.unwrap_or_else(Vector::zeros);
+        }
+        x = crate::graph::smooth(&x, 0.5, 2);
+    }
+    for (p, q) in x.nodes.iter_mut().zip(&s.nodes) {
+        let m = *p - q;
+        if m.norm() > max_move {
+            *p = q + m * (max_move / m.norm());
+        }
+    }
+    x
+}
+
+/// The uncentred end of every limb, laid again from the centred part
+/// before it. For a chain from an endpoint, its first centred node `k`
+/// (walking inwards) and the centred node up to five further in give the
+/// limb's direction `u` after re-centring (`y`). A limb's rounded tip has
+/// no closed cross-section, so the nodes from the endpoint to `k` are
+/// placed on the ray from `k` along `u`, spread as they were, out to one
+/// radius short of where the surface points around the ray end (the tip
+/// of a tube of that radius round a bone ending there). Where no tip is
+/// found within twice the old tail's length, the tail turns rigidly with
+/// the limb instead (at most 30° a round). Moved with its nearest centred
+/// node alone, a tail would bend away from a limb that swung, or poke out
+/// of it. Returns each tail's nodes and their new positions.
+fn tails(
+    x: &Skeleton,
+    y: &Skeleton,
+    centred: &[bool],
+    surface: &CrossSections,
+) -> Vec<(Vec<usize>, Vec<Point>)> {
+    let deg = x.degrees();
+    let mut out = Vec::new();
+    for b in x.branches() {
+        let chain: Vec<usize> = if deg[b[0]] == 1 {
+            b
+        } else if deg[b[b.len() - 1]] == 1 {
+            b.into_iter().rev().collect()
+        } else {
+            continue;
+        };
+        let Some(k) = chain.iter().position(|&i| centred[i]) else {
+            continue;
+        };
+        if k == 0 {
+            continue;
+        }
+        let Some(m) = (k + 1..chain.len().min(k + 6))
+            .rev()
+            .find(|&m| centred[chain[m]])
+        else {
+            continue;
+        };
+        let (a, c) = (chain[k], chain[m]);
+        let (Some(before), Some(u)) = (
+            (x.nodes[a] - x.nodes[c]).try_normalize(1e-12),
+            (y.nodes[a] - y.nodes[c]).try_normalize(1e-12),
+        ) else {
+            continue;
+        };
+        let tail: Vec<usize> = chain[..k].to_vec();
+        // Arc length from `a` out to each tail node, as it was.
+        let mut arc = vec![0.0; k + 1];
+        for i in (0..k).rev() {
+            arc[i] = arc[i + 1] + (x.nodes[chain[i]] - x.nodes[chain[i + 1]]).norm();
+        }
+        let length = arc[0];
+        let origin = y.nodes[a];
+        let radius = surface.depth(&origin);
+        let moved = match tip(surface, &origin, &u, radius, 2.0 * length + 2.0 * radius) {
+            Some(s) => {
+                let reach = (s - radius).max(0.0);
+                (0..k)
+                    .map(|i| origin + u * (reach * arc[i] / length.max(1e-12)))
+                    .collect()
             }
-        })
-        .collect();
-    Skeleton { nodes, ..s.clone() }
+            None => {
+                let angle = before.dot(&u).clamp(-1.0, 1.0).acos();
+                let axis = before.cross(&u).try_normalize(1e-12);
+                let turn = axis.map_or_else(nalgebra::Rotation3::identity, |ax| {
+                    nalgebra::Rotation3::from_axis_angle(
+                        &nalgebra::Unit::new_unchecked(ax),
+                        angle.min(std::f64::consts::FRAC_PI_6),
+                    )
+                });
+                tail.iter()
+                    .map(|&j| origin + turn * (x.nodes[j] - x.nodes[a]))
+                    .collect()
+            }
+        };
+        out.push((tail, moved));
+    }
+    out
+}
+
+/// How far along the ray from `origin` in the unit direction `u` the
+/// surface around it goes: the farthest of the points within `1.5 radius`
+/// of the ray, ahead of `origin` and within `limit` of it, reached without
+/// a gap of more than `radius` along the ray (a limb, not another part
+/// across its line). `None` when the points run on to `limit`.
+fn tip(
+    surface: &CrossSections,
+    origin: &Point,
+    u: &Vector,
+    radius: f64,
+    limit: f64,
+) -> Option<f64> {
+    let mut along: Vec<f64> = Vec::new();
+    surface.tree.within(origin, limit, |j, _| {
+        let d = surface.points[j] - origin;
+        let s = d.dot(u);
+        if s >= 0.0 && (d - u * s).norm() <= 1.5 * radius {
+            along.push(s);
+        }
+    });
+    along.sort_by(f64::total_cmp);
+    let mut end = 0.0;
+    for s in along {
+        if s - end > radius {
+            return Some(end);
+        }
+        end = s;
+    }
+    (end < limit - radius).then_some(end)
 }
 
 #[cfg(test)]
@@ -113,18 +293,18 @@ mod tests {
                 Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
             })
             .collect();
-        let inv = vec![1.0; pts.len()];
-        let cloud = Cloud {
-            points: pts,
-            inv_density: inv,
+        let p = TrackParams {
+            points: pts.len(),
+            ..TrackParams::default()
         };
+        let cloud = Cloud::new(&pts, &p);
         let s = Skeleton::new(
             (0..21)
                 .map(|k| Point::new(-0.5 + k as f64 * 0.05, 0.04, 0.0))
                 .collect(),
             (0..20).map(|k| [k, k + 1]).collect(),
         );
-        let out = track(&s, &cloud, 2.0, &TrackParams::default());
+        let out = track(&s, &cloud, 2.0, &p);
         for (a, b) in s.nodes.iter().zip(&out.nodes) {
             assert!(b.y.abs() < 0.02, "still off axis: {b}");
             assert!(

@@ -1,0 +1,125 @@
+//! Precision of one propagation step, stage by stage: the key skeleton of
+//! frame 0 moved rigidly onto frame 1 (ICP), registered onto frame 1's
+//! initial skeleton (§5.1–5.4), then tracked onto its points (and, for
+//! comparison, tracked without the registration); each line is
+//! the mean distance (percent of the diagonal) from the skeleton to the
+//! ground-truth bones of frame 1, and the fraction of bone samples within
+//! 3%.
+//! `cargo run --release --example step_debug [SHAPE] [T] [PNG_DIR]`
+use clap::ValueEnum;
+use skelstream::gt::GroundTruth;
+use skelstream::initial::{initial_skeleton, InitialParams};
+use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::neighbors::PointTree;
+use skelstream::register::{moved, propagate, RegisterParams};
+use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::track::{track, Cloud, TrackParams};
+use skelstream::window::{Window, WindowFrame, WindowParams};
+use skelstream::{Frame, Skeleton};
+use std::sync::Arc;
+
+fn score(gt: &GroundTruth, t: usize, s: &Skeleton) -> String {
+    let diag = gt.diag;
+    let bones: Vec<_> = gt.bone_samples(t, 0.005).iter().map(|b| b.at).collect();
+    let bt = PointTree::new(&bones);
+    let samples = s.sample(0.005 * diag);
+    let st = PointTree::new(&samples);
+    let prec: f64 = samples
+        .iter()
+        .map(|p| bt.nearest(p).unwrap().1)
+        .sum::<f64>()
+        / samples.len() as f64;
+    let rec = bones
+        .iter()
+        .filter(|b| st.nearest(b).unwrap().1 <= 0.03 * diag)
+        .count() as f64
+        / bones.len() as f64;
+    format!(
+        "precision {:.2}%  recall {:.1}%",
+        prec / diag * 100.0,
+        rec * 100.0
+    )
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
+    let t: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let synth = Synth::new(
+        shape,
+        &SynthOptions {
+            frames: 60,
+            ..Default::default()
+        },
+    );
+    let gt = synth.ground_truth();
+    let wp = WindowParams::default();
+    let mut window = Window::new(wp);
+    let mut released = Vec::new();
+    for k in 0..t + 3 {
+        let prev = window.last_frame().cloned();
+        released.extend(window.push(Ok(Arc::new(WindowFrame::new(
+            Frame::new(k, "s", synth.frame_points(k)),
+            prev.as_deref(),
+            &wp,
+        )))));
+    }
+    let at = |i: usize| {
+        released
+            .iter()
+            .find(|w| w.center.as_ref().unwrap().frame.index == i)
+            .unwrap()
+    };
+    let f0 = at(t - 1).center.as_ref().unwrap().clone();
+    let wt = at(t);
+    let ft = wt.center.as_ref().unwrap();
+    let key = l1_medial_skeleton(&f0.frame.points, &L1Params::default(), 1);
+    println!("key on frame {}:      {}", t - 1, score(gt, t - 1, &key));
+    println!("key as is on {t}:     {}", score(gt, t, &key));
+    let rigid = moved(&key, &ft.to_prev.unwrap().1.transform.inverse());
+    println!("rigidly moved:      {}", score(gt, t, &rigid));
+    let init = initial_skeleton(wt, None, &InitialParams::default(), 2).skeleton;
+    println!("initial skeleton:   {}", score(gt, t, &init));
+    let t0 = std::time::Instant::now();
+    let reg = propagate(&rigid, &init, ft.diag, &RegisterParams::default(), 1);
+    println!(
+        "registered:         {}  ({:.1} ms)",
+        score(gt, t, &reg),
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    let d = TrackParams::default();
+    let tr = track(&reg, &Cloud::new(&ft.frame.points, &d), ft.diag, &d);
+    println!("tracked:            {}", score(gt, t, &tr));
+    for n in [20000, 6000, 4000, 2000] {
+        let t0 = std::time::Instant::now();
+        let dn = TrackParams { points: n, ..d };
+        let cloud = Cloud::new(&ft.frame.points, &dn);
+        let x = track(&rigid, &cloud, ft.diag, &dn);
+        println!(
+            "tracked, no reg., {} points: {}  ({:.1} ms)",
+            cloud.points.len(),
+            score(gt, t, &x),
+            t0.elapsed().as_secs_f64() * 1e3
+        );
+    }
+    if let Some(dir) = a.get(3) {
+        let dir = std::path::Path::new(dir);
+        std::fs::create_dir_all(dir).unwrap();
+        for (name, s) in [
+            ("rigid", &rigid),
+            ("init", &init),
+            ("reg", &reg),
+            ("tracked", &tr),
+        ] {
+            skelstream::render::render(
+                &ft.frame.points,
+                Some(s),
+                &dir.join(format!("{name}.png")),
+                400,
+            )
+            .unwrap();
+        }
+    }
+    let own = l1_medial_skeleton(&ft.frame.points, &L1Params::default(), 1);
+    println!("own key skeleton:   {}", score(gt, t, &own));
+}
