@@ -142,7 +142,7 @@ fn main() {
     );
 }
 
-/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`,
+/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`, `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`,
 /// `TRACK_STRIDE` and `TRACK_ED_SPACING` if set.
 fn track_params() -> skelstream::track::TrackParams {
     let d = skelstream::track::TrackParams::default();
@@ -162,6 +162,7 @@ fn track_params() -> skelstream::track::TrackParams {
         points: get("TRACK_POINTS", d.points),
         rounds: get("TRACK_ROUNDS", d.rounds),
         neighbours: get("TRACK_K", d.neighbours),
+        backward_rounds: get("TRACK_BACK_ROUNDS", d.backward_rounds),
         sections: skelstream::recentre::RecentreParams {
             reach: getf("TRACK_REACH", d.sections.reach),
             stride: get("TRACK_STRIDE", d.sections.stride),

@@ -201,7 +201,7 @@ impl Merger {
         let forward = match &self.chain {
             Some((k, s)) => {
                 let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-                self.step(&onto, f)
+                self.step(&onto, f, false)
             }
             None => {
                 let mut s = f.skeleton.clone();
@@ -258,7 +258,7 @@ impl Merger {
         {
             let onto = motion_from(chain.0, &e.live)
                 .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-            let f = self.step(&onto, &e.live);
+            let f = self.step(&onto, &e.live, false);
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);
         }
@@ -272,8 +272,9 @@ impl Merger {
     }
 
     /// One propagation step onto frame `f`: registration onto its initial
-    /// skeleton, then tracking onto its points.
-    fn step(&self, complete: &Skeleton, f: &LiveFrame) -> Skeleton {
+    /// skeleton, then tracking onto its points (`backward`: with the
+    /// backward pass's rounds).
+    fn step(&self, complete: &Skeleton, f: &LiveFrame, backward: bool) -> Skeleton {
         let registered = propagate(
             complete,
             &f.skeleton,
@@ -281,7 +282,11 @@ impl Merger {
             &self.p.register,
             self.p.seed ^ f.index as u64,
         );
-        track(&registered, &f.cloud, f.diag, &self.p.track)
+        let mut p = self.p.track;
+        if backward {
+            p.rounds = p.backward_rounds;
+        }
+        track(&registered, &f.cloud, f.diag, &p)
     }
 
     /// The key skeleton of frame `index` arrived; returns the events it
@@ -334,7 +339,7 @@ impl Merger {
             for e in before.iter().rev() {
                 let onto = motion_to_prev(&later, e.live.index)
                     .map_or_else(|| back.clone(), |t| moved(&back, &t));
-                back = self.step(&onto, &e.live);
+                back = self.step(&onto, &e.live, true);
                 let support = self.p.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.

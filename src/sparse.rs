@@ -6,11 +6,12 @@ use faer::linalg::solvers::Solve;
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 
-/// Accumulates a sparse symmetric matrix by its lower triangle.
+/// Accumulates a sparse symmetric matrix by its lower triangle, as a list
+/// of entries that faer sums where they repeat (no hashing per entry).
 #[derive(Debug, Clone, Default)]
 pub struct SymmetricBuilder {
     n: usize,
-    entries: std::collections::HashMap<(usize, usize), f64>,
+    entries: Vec<Triplet<usize, usize, f64>>,
 }
 
 impl SymmetricBuilder {
@@ -24,8 +25,8 @@ impl SymmetricBuilder {
 
     /// Adds `v` at `(r, c)` (and so at `(c, r)`).
     pub fn add(&mut self, r: usize, c: usize, v: f64) {
-        let key = if r >= c { (r, c) } else { (c, r) };
-        *self.entries.entry(key).or_insert(0.0) += v;
+        let (r, c) = if r >= c { (r, c) } else { (c, r) };
+        self.entries.push(Triplet::new(r, c, v));
     }
 
     /// Adds `w · gᵀg` for a residual whose gradient is `g` (sparse, as
@@ -43,14 +44,8 @@ impl SymmetricBuilder {
     /// Solves `A x = b` by sparse Cholesky; `None` if `A` is not positive
     /// definite.
     pub fn solve(&self, b: &[f64]) -> Option<Vec<f64>> {
-        let mut keys: Vec<(&(usize, usize), &f64)> = self.entries.iter().collect();
-        keys.sort_by_key(|(k, _)| (k.1, k.0));
-        let triplets: Vec<Triplet<usize, usize, f64>> = keys
-            .into_iter()
-            .map(|(&(r, c), &v)| Triplet::new(r, c, v))
-            .collect();
-        let a =
-            SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &triplets).ok()?;
+        let a = SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &self.entries)
+            .ok()?;
         let llt = a.sp_cholesky(Side::Lower).ok()?;
         let mut rhs = Mat::<f64>::from_fn(self.n, 1, |i, _| b[i]);
         llt.solve_in_place(&mut rhs);

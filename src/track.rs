@@ -25,10 +25,12 @@ pub struct TrackParams {
     /// Neighbours of a point in the cloud's graph (default 6: as good as
     /// 10 for sections, in two thirds of the time).
     pub neighbours: usize,
-    /// Rounds of [`follow`] a propagation step (default 1: a second one
-    /// takes the skeleton from 0.45% to 0.36% of the diagonal off the
-    /// bones, for 50% more time).
+    /// Rounds of [`follow`] a step of the live forward pass (default 1).
     pub rounds: usize,
+    /// Rounds of [`follow`] a step of the backward pass, which gives the
+    /// final skeletons (default 2: the second round takes a handle's
+    /// recall from 94.5% to 96.9%, for 50% more time a step).
+    pub backward_rounds: usize,
     /// Largest total move of a node (default 0.05).
     pub max_move: f64,
     /// The deformation that moves the nodes without a section of their own
@@ -48,6 +50,7 @@ impl Default for TrackParams {
             points: 6000,
             neighbours: 6,
             rounds: 1,
+            backward_rounds: 2,
             max_move: 0.05,
             fill: DeformParams {
                 node_spacing: 0.02,
@@ -98,8 +101,8 @@ impl std::fmt::Debug for Cloud {
 }
 
 /// Moves the nodes of `s` onto the medial axis of `cloud` (topology and ids
-/// kept): [`follow`] on the cloud's cross-sections; `diag` scales the
-/// parameters.
+/// kept): [`follow`] on the cloud's cross-sections, `p.rounds` rounds;
+/// `diag` scales the parameters.
 pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleton {
     if p.rounds == 0 || s.is_empty() || cloud.points.len() < 16 {
         return s.clone();

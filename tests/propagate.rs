@@ -1,0 +1,147 @@
+//! End-to-end tests of registration-based propagation (the default `run`)
+//! on synthetic sequences, through the binary: synth → run → eval.
+//!
+//! The thresholds are the levels the method reaches on these sequences
+//! with some margin (the targets where they are met: precision,
+//! recall, connected, topo_flips, id_kept; jitter and id_drift a little
+//! above), not values copied from a run: every assertion can fail.
+
+mod common;
+use common::bin;
+use std::path::Path;
+use std::process::Command;
+
+/// `skelstream synth SHAPE DIR --frames N` (default points and seed).
+fn synth(shape: &str, dir: &Path, frames: usize) {
+    let out = Command::new(bin())
+        .args(["synth", shape, dir.to_str().unwrap(), "--frames"])
+        .arg(frames.to_string())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Runs `skelstream run DIR/frames ARGS` and scores its `stage` events
+/// against `DIR/gt.json`; returns the metrics JSON of `eval --json`.
+fn run_and_eval(dir: &Path, args: &[&str], stage: &str) -> serde_json::Value {
+    let events = dir.join(format!(
+        "events{}.ndjson",
+        args.join("").replace(['-', ','], "")
+    ));
+    let out = Command::new(bin())
+        .arg("run")
+        .arg(dir.join("frames"))
+        .args(args)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(&events, &out.stdout).unwrap();
+    let json = dir.join("metrics.json");
+    let out = Command::new(bin())
+        .arg("eval")
+        .arg(dir.join("gt.json"))
+        .arg(&events)
+        .args(["--stage", stage, "--json"])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+}
+
+fn metric(m: &serde_json::Value, name: &str) -> f64 {
+    m[name]
+        .as_f64()
+        .unwrap_or_else(|| panic!("no {name} in {m}"))
+}
+
+/// A clean sequence of 40 frames (keys 0 and 30 and the last): the final
+/// skeletons against the rig, and against `--mode independent`.
+fn check_clean(shape: &str) {
+    let dir = tempfile::tempdir().unwrap();
+    synth(shape, dir.path(), 40);
+    let m = run_and_eval(dir.path(), &[], "final");
+    let line = format!("{shape}: {m}");
+    assert!(metric(&m, "coverage") == 1.0, "{line}");
+    assert!(metric(&m, "precision") <= 0.008, "{line}");
+    assert!(metric(&m, "recall") >= 0.95, "{line}");
+    assert!(metric(&m, "jitter") <= 0.0045, "{line}");
+    assert!(metric(&m, "connected") >= 0.99, "{line}");
+    assert!(metric(&m, "topo_flips") <= 0.05, "{line}");
+    assert!(metric(&m, "id_drift") <= 0.008, "{line}");
+    assert!(metric(&m, "id_kept") >= 0.95, "{line}");
+    let ind = run_and_eval(dir.path(), &["--mode", "independent"], "final");
+    assert!(
+        metric(&m, "topo_flips") * 3.0 <= metric(&ind, "topo_flips"),
+        "{line}\nindependent: {ind}"
+    );
+}
+
+#[test]
+fn walker_clean() {
+    check_clean("walker");
+}
+
+#[test]
+fn octopus_clean() {
+    check_clean("octopus");
+}
+
+#[test]
+fn handle_clean() {
+    check_clean("handle");
+}
+
+/// The horn of `grower` grows in from frame 21 of 60. With only the first
+/// and the last frames as key frames, the forward pass cannot know it; the
+/// backward pass from the last key frame brings it into the final
+/// skeletons: one endpoint more than forward-only over the last frames,
+/// and the horn recalled.
+#[test]
+fn a_branch_that_grows_in_reaches_the_final_skeletons() {
+    let dir = tempfile::tempdir().unwrap();
+    synth("grower", dir.path(), 60);
+    let keys = ["--keys", "0,59", "--key-every", "0"];
+    let both = run_and_eval(dir.path(), &keys, "final");
+    let mut fwd_args = keys.to_vec();
+    fwd_args.push("--forward-only");
+    let fwd = run_and_eval(dir.path(), &fwd_args, "final");
+    let per_frame = |m: &serde_json::Value, key: &str| -> Vec<f64> {
+        m["per_frame"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|f| f[key].as_f64().unwrap())
+            .collect()
+    };
+    let (eb, ef) = (per_frame(&both, "endpoints"), per_frame(&fwd, "endpoints"));
+    let late = 40..59;
+    let more = late.clone().filter(|&t| eb[t] > ef[t]).count();
+    assert!(
+        more * 10 >= late.len() * 8,
+        "final endpoints {:?}\nforward-only {:?}",
+        &eb[late.clone()],
+        &ef[late]
+    );
+    let (rb, rf) = (per_frame(&both, "recall"), per_frame(&fwd, "recall"));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        mean(&rb[40..59]) >= 0.97 && mean(&rb[40..59]) > mean(&rf[40..59]) + 0.02,
+        "recall over frames 40-58: final {:.3}, forward-only {:.3}",
+        mean(&rb[40..59]),
+        mean(&rf[40..59])
+    );
+}
