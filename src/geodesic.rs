@@ -207,29 +207,29 @@ impl NeighbourGraph {
         kth.sort_by(f64::total_cmp);
         let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
         let link_max = link_factor * spacing;
-        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        // Links both ways, each point's list sorted and without repeats.
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); points.len()];
         for (i, nbrs) in knn.iter().enumerate() {
             for &(j, d) in nbrs {
                 if j != i && d <= link_max {
-                    pairs.push((i as u32, j as u32));
-                    pairs.push((j as u32, i as u32));
+                    lists[i].push(j as u32);
+                    lists[j].push(i as u32);
                 }
             }
         }
-        pairs.par_sort_unstable();
-        pairs.dedup();
-        let mut offsets = vec![0usize; points.len() + 1];
-        for &(a, _) in &pairs {
-            offsets[a as usize + 1] += 1;
+        let mut offsets = Vec::with_capacity(points.len() + 1);
+        offsets.push(0usize);
+        let mut targets: Vec<u32> = Vec::new();
+        let mut lengths: Vec<f64> = Vec::new();
+        for (a, list) in lists.iter_mut().enumerate() {
+            list.sort_unstable();
+            list.dedup();
+            for &b in list.iter() {
+                targets.push(b);
+                lengths.push((points[a] - points[b as usize]).norm());
+            }
+            offsets.push(targets.len());
         }
-        for i in 0..points.len() {
-            offsets[i + 1] += offsets[i];
-        }
-        let targets: Vec<u32> = pairs.iter().map(|&(_, b)| b).collect();
-        let lengths: Vec<f64> = pairs
-            .iter()
-            .map(|&(a, b)| (points[a as usize] - points[b as usize]).norm())
-            .collect();
         NeighbourGraph {
             offsets,
             targets,

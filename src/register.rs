@@ -35,7 +35,9 @@ pub struct RegisterParams {
     /// A stage moving a node farther than this is not applied (default
     /// 0.1).
     pub max_move: f64,
-    /// Fine alignment.
+    /// Fine alignment (default: [`DeformParams`] with one Gauss–Newton
+    /// iteration per relaxation step; two give the same skeletons once
+    /// they are tracked, for 5% more time in the whole pipeline).
     pub deform: DeformParams,
     /// Merging.
     pub merge: MergeParams,
@@ -52,7 +54,10 @@ impl Default for RegisterParams {
             anchor_spacing: 0.05,
             anchor_weight: 0.2,
             max_move: 0.1,
-            deform: DeformParams::default(),
+            deform: DeformParams {
+                iterations: 1,
+                ..DeformParams::default()
+            },
             merge: MergeParams::default(),
         }
     }
