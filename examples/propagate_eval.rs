@@ -12,7 +12,7 @@ use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
 use skelstream::merger::{Live, LiveFrame, Merger, MergerParams};
 use skelstream::register::RegisterParams;
 use skelstream::synth::{Shape, Synth, SynthOptions};
-use skelstream::window::{Window, WindowFrame, WindowParams, Windowed};
+use skelstream::window::{Window, WindowParams};
 use skelstream::Frame;
 use std::sync::Arc;
 use std::time::Instant;
@@ -31,19 +31,10 @@ fn main() {
         ..Default::default()
     };
     let synth = Synth::new(shape, &opts);
-    let wp = WindowParams::default();
-    let mut window = Window::new(wp);
-    let mut released: Vec<Windowed> = Vec::new();
-    for t in 0..frames {
-        let prev = window.last_frame().cloned();
-        let wf = WindowFrame::new(
-            Frame::new(t, "synth", synth.frame_points(t)),
-            prev.as_deref(),
-            &wp,
-        );
-        released.extend(window.push(Ok(Arc::new(wf))));
-    }
-    released.extend(window.finish());
+    let released = Window::run(
+        (0..frames).map(|t| Frame::new(t, "synth", synth.frame_points(t))),
+        WindowParams::default(),
+    );
     let mut merger = Merger::new(MergerParams {
         mode: Mode::Propagate,
         emit_initial: false,

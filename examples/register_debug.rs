@@ -7,9 +7,8 @@ use skelstream::initial::{initial_skeleton, InitialParams};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
 use skelstream::register::{propagate, RegisterParams};
 use skelstream::synth::{Shape, Synth, SynthOptions};
-use skelstream::window::{Window, WindowFrame, WindowParams};
+use skelstream::window::{Window, WindowParams};
 use skelstream::{Frame, Skeleton};
-use std::sync::Arc;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -24,17 +23,10 @@ fn main() {
             ..Default::default()
         },
     );
-    let wp = WindowParams::default();
-    let mut window = Window::new(wp);
-    let mut released = Vec::new();
-    for k in 0..t + 3 {
-        let prev = window.last_frame().cloned();
-        released.extend(window.push(Ok(Arc::new(WindowFrame::new(
-            Frame::new(k, "s", synth.frame_points(k)),
-            prev.as_deref(),
-            &wp,
-        )))));
-    }
+    let released = Window::run(
+        (0..t + 3).map(|k| Frame::new(k, "s", synth.frame_points(k))),
+        WindowParams::default(),
+    );
     let w0 = &released[0];
     let wt = released
         .iter()

@@ -14,9 +14,8 @@ use skelstream::neighbors::PointTree;
 use skelstream::register::{moved, propagate, RegisterParams};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::track::{track, Cloud, TrackParams};
-use skelstream::window::{Window, WindowFrame, WindowParams};
+use skelstream::window::{Window, WindowParams};
 use skelstream::{Frame, Skeleton};
-use std::sync::Arc;
 
 fn score(gt: &GroundTruth, t: usize, s: &Skeleton) -> String {
     let diag = gt.diag;
@@ -53,17 +52,10 @@ fn main() {
         },
     );
     let gt = synth.ground_truth();
-    let wp = WindowParams::default();
-    let mut window = Window::new(wp);
-    let mut released = Vec::new();
-    for k in 0..t + 3 {
-        let prev = window.last_frame().cloned();
-        released.extend(window.push(Ok(Arc::new(WindowFrame::new(
-            Frame::new(k, "s", synth.frame_points(k)),
-            prev.as_deref(),
-            &wp,
-        )))));
-    }
+    let released = Window::run(
+        (0..t + 3).map(|k| Frame::new(k, "s", synth.frame_points(k))),
+        WindowParams::default(),
+    );
     let at = |i: usize| {
         released
             .iter()

@@ -108,7 +108,6 @@ pub fn align(
 ) -> Alignment {
     let src = strided(source, p.samples);
     let mut t = init;
-    let mut residual = f64::INFINITY;
     for _ in 0..p.iterations {
         let pairs = matches(&src, target, target_points, &t, p.keep);
         if pairs.len() < 3 {
@@ -120,14 +119,13 @@ pub fn align(
             .map(|q| (step.apply(&t.apply(q)) - t.apply(q)).norm())
             .fold(0.0, f64::max);
         t = step.then_after(&t);
-        residual = rms(&matches(&src, target, target_points, &t, p.keep));
         if moved < p.tolerance * diag {
             break;
         }
     }
-    if !residual.is_finite() {
-        residual = rms(&matches(&src, target, target_points, &t, p.keep));
-    }
+    // The residual at the final motion only: the loop stops on how far
+    // the source moved, not on the residual.
+    let residual = rms(&matches(&src, target, target_points, &t, p.keep));
     Alignment {
         transform: t,
         residual,

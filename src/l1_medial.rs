@@ -43,7 +43,7 @@
 //!    forks a short branch joins are merged.
 //! 4. **Clean-up**: bumps and parallel spurs pruned
 //!    ([`crate::graph::prune_bumps`]), resampled, smoothed.
-//! 5. **Centring** (`recentred`): every chain node moves to the centre
+//! 5. **Centring** ([`crate::recentre`]): every chain node moves to the centre
 //!    of a circle fitted to the surface's planar cross-section through it
 //!    (a slab perpendicular to the chain, the connected piece round the
 //!    node), which also centres a scan's half rings; a limb's axis is

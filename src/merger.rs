@@ -351,7 +351,7 @@ impl Merger {
                     &e.forward,
                     &back,
                     along,
-                    &e.live.cloud.points,
+                    &e.live.cloud.tree,
                     e.live.diag,
                     support,
                     &self.p.register,

@@ -262,16 +262,17 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// forward pass could not know, such as a branch that grows in later) are
 /// added, attached where they join, as far as the frame's points support
 /// them: through nodes within `support` (input units) of some point of
-/// `surface`. A piece is kept only where some node of it is farther from
-/// forward's nodes than twice its distance to the surface plus 1% of the
-/// diagonal (in a part of the body of its own), and only as many pieces,
-/// the farthest reaching first, as `backward` has endpoints more than
-/// `forward`: a new branch is a new endpoint.
+/// `surface` (a k-d tree of the frame's points). A piece is kept only
+/// where some node of it is farther from forward's nodes than twice its
+/// distance to the surface plus 1% of the diagonal (in a part of the body
+/// of its own), and only as many pieces, the farthest reaching first, as
+/// `backward` has endpoints more than `forward`: a new branch is a new
+/// endpoint.
 pub fn combine(
     forward: &Skeleton,
     backward: &Skeleton,
     backward_weight: f64,
-    surface: &[Point],
+    surface: &PointTree,
     diag: f64,
     support: f64,
     p: &RegisterParams,
@@ -307,7 +308,7 @@ pub fn combine(
         .enumerate()
         .map(|(i, &id)| (id, i))
         .collect();
-    let surface_tree = PointTree::new(surface);
+    let surface_tree = surface;
     let supported = |q: &Point| surface_tree.nearest(q).is_some_and(|(_, d)| d <= support);
     let adj = backward.adjacency();
     let mut placed: std::collections::HashMap<usize, usize> = Default::default();

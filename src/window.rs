@@ -178,6 +178,26 @@ impl Window {
         out
     }
 
+    /// Adds the next readable frame: prepares it ([`WindowFrame::new`],
+    /// aligned to the newest readable frame) and pushes it; returns the
+    /// frames this releases.
+    pub fn push_frame(&mut self, frame: Frame) -> Vec<Windowed> {
+        let f = WindowFrame::new(frame, self.last.as_deref(), &self.params);
+        self.push(Ok(Arc::new(f)))
+    }
+
+    /// A whole in-memory sequence through a fresh window: every released
+    /// frame, in order (for tools and tests that hold the sequence).
+    pub fn run(frames: impl IntoIterator<Item = Frame>, params: WindowParams) -> Vec<Windowed> {
+        let mut w = Window::new(params);
+        let mut out = Vec::new();
+        for f in frames {
+            out.extend(w.push_frame(f));
+        }
+        out.extend(w.finish());
+        out
+    }
+
     /// Releases every frame still waiting, at the end of the stream.
     pub fn finish(&mut self) -> Vec<Windowed> {
         let last = self.ring.iter().map(slot_index).max();

@@ -8,22 +8,14 @@
 //! assertion can fail.
 
 mod common;
-use common::bin;
+use common::succeed;
+use std::ffi::OsString;
 use std::path::Path;
-use std::process::Command;
 
 /// `skelstream synth SHAPE DIR --frames N` (default points and seed).
 fn synth(shape: &str, dir: &Path, frames: usize) {
-    let out = Command::new(bin())
-        .args(["synth", shape, dir.to_str().unwrap(), "--frames"])
-        .arg(frames.to_string())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let frames = frames.to_string();
+    succeed(["synth", shape, dir.to_str().unwrap(), "--frames", &frames]);
 }
 
 /// Runs `skelstream run DIR/frames ARGS` and scores its `stage` events
@@ -33,33 +25,20 @@ fn run_and_eval(dir: &Path, args: &[&str], stage: &str) -> serde_json::Value {
         "events{}.ndjson",
         args.join("").replace(['-', ','], "")
     ));
-    let out = Command::new(bin())
-        .arg("run")
-        .arg(dir.join("frames"))
-        .args(args)
-        .arg("--quiet")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    std::fs::write(&events, &out.stdout).unwrap();
+    let mut run: Vec<OsString> = vec!["run".into(), dir.join("frames").into()];
+    run.extend(args.iter().map(OsString::from));
+    run.push("--quiet".into());
+    std::fs::write(&events, succeed(run).stdout).unwrap();
     let json = dir.join("metrics.json");
-    let out = Command::new(bin())
-        .arg("eval")
-        .arg(dir.join("gt.json"))
-        .arg(&events)
-        .args(["--stage", stage, "--json"])
-        .arg(&json)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    succeed([
+        OsString::from("eval"),
+        dir.join("gt.json").into(),
+        events.into(),
+        "--stage".into(),
+        stage.into(),
+        "--json".into(),
+        json.clone().into(),
+    ]);
     serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
 }
 
