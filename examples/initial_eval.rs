@@ -1,6 +1,7 @@
 //! The spatio-temporal initial extractor on a synthetic sequence, in
 //! process: per-frame time, chain count, recall; then the sequence's
-//! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]`
+//! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]
+//! [--scan] [--cold]`
 
 use clap::ValueEnum;
 use skelstream::event::{Event, SkeletonEvent, Stage};
@@ -46,6 +47,19 @@ fn main() {
         warm_start: !cold,
         ..Default::default()
     };
+    // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
+    // INITIAL_SAMPLES, INITIAL_SIMILARITY override the defaults.
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    let mut p = p;
+    if let Some(v) = env("INITIAL_TRACE") {
+        p.trace.sigma = v;
+    }
+    if let Some(v) = env("INITIAL_SAMPLES") {
+        p.samples = v as usize;
+    }
+    if let Some(v) = env("INITIAL_SIMILARITY") {
+        p.similarity = v;
+    }
     let mut events = Vec::new();
     let mut warm: Option<Vec<skelstream::Point>> = None;
     let mut total = 0.0;

@@ -45,6 +45,10 @@ fn main() {
         support: 0.04,
         seed: 1,
         rebase_lag: 8,
+        time_smoothing: std::env::var("TIME_SMOOTHING")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1),
     });
     let mut events: Vec<Event> = Vec::new();
     let mut warm: Option<Vec<skelstream::Point>> = None;

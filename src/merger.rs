@@ -24,7 +24,6 @@ use crate::icp::Rigid;
 use crate::register::{combine, inherit_ids, moved, propagate, RegisterParams};
 use crate::skeleton::Skeleton;
 use crate::track::{track, Cloud, TrackParams};
-#[cfg(test)]
 use crate::Point;
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -90,6 +89,10 @@ pub struct MergerParams {
     /// after its key frame (default 8): late enough that key extraction
     /// has usually finished, so the live path does not wait.
     pub rebase_lag: usize,
+    /// Passes of [`smoothed_in_time`] over a segment's final skeletons
+    /// (default 1; 0 leaves them as the forward and backward passes give
+    /// them).
+    pub time_smoothing: usize,
 }
 
 /// A frame of the open segment.
@@ -358,8 +361,12 @@ impl Merger {
                 ));
                 later = e.live.clone();
             }
-            for (e, s) in before.iter().zip(finals.into_iter().rev()) {
-                out.push(Self::event(&e.live, Stage::Final, &s));
+            let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
+            for _ in 0..self.p.time_smoothing {
+                finals = self.smoothed_segment(&before, &finals, &kf, &key);
+            }
+            for (e, s) in before.iter().zip(&finals) {
+                out.push(Self::event(&e.live, Stage::Final, s));
             }
         } else {
             for e in &before {
@@ -375,6 +382,38 @@ impl Merger {
         out.push(Self::event(&kf, Stage::Final, &key));
         self.start = Some((k, key));
         out
+    }
+
+    /// [`smoothed_in_time`] for every frame of a closing segment (`before`,
+    /// with its final skeletons `finals`), between the opening key
+    /// skeleton and the closing one (`key`, of live frame `kf`), which
+    /// stay as they are.
+    fn smoothed_segment(
+        &self,
+        before: &[Entry],
+        finals: &[Skeleton],
+        kf: &LiveFrame,
+        key: &Skeleton,
+    ) -> Vec<Skeleton> {
+        (0..finals.len())
+            .map(|i| {
+                let live = &before[i].live;
+                let prev = match i {
+                    0 => self
+                        .start
+                        .as_ref()
+                        .and_then(|(k1, s)| motion_from(*k1, live).map(|t| moved(s, &t))),
+                    _ => motion_from(before[i - 1].live.index, live)
+                        .map(|t| moved(&finals[i - 1], &t)),
+                };
+                let (next_live, next) = match before.get(i + 1) {
+                    Some(e) => (&e.live, &finals[i + 1]),
+                    None => (kf, key),
+                };
+                let next = motion_to_prev(next_live, live.index).map(|t| moved(next, &t));
+                smoothed_in_time(&finals[i], prev.as_ref(), next.as_ref())
+            })
+            .collect()
     }
 
     /// End of the stream: whatever is still open becomes final with the
@@ -393,6 +432,36 @@ impl Merger {
         }
         out
     }
+}
+
+/// One step of a filter along every body point's path (beyond the paper):
+/// each node of `s` moves to `(p⁻ + 2 p + p⁺) / 4`, where `p⁻` and `p⁺`
+/// are the nodes with its id in the frames before and after (already moved
+/// into this frame by the frames' rigid motion; a missing one counts as
+/// `p`). Ids persist along the propagation, so this smooths each body
+/// point's path in time: a limb swinging at a steady rate keeps its place
+/// (the two neighbours' offsets cancel), frame-to-frame flicker does not.
+pub fn smoothed_in_time(
+    s: &Skeleton,
+    prev: Option<&Skeleton>,
+    next: Option<&Skeleton>,
+) -> Skeleton {
+    let index = |o: Option<&Skeleton>| -> HashMap<u64, Point> {
+        o.map(|o| o.ids.iter().copied().zip(o.nodes.iter().copied()).collect())
+            .unwrap_or_default()
+    };
+    let (before, after) = (index(prev), index(next));
+    let nodes = s
+        .ids
+        .iter()
+        .zip(&s.nodes)
+        .map(|(id, p)| {
+            let a = before.get(id).unwrap_or(p);
+            let b = after.get(id).unwrap_or(p);
+            Point::from((a.coords + p.coords * 2.0 + b.coords) / 4.0)
+        })
+        .collect();
+    Skeleton { nodes, ..s.clone() }
 }
 
 /// The rigid motion from frame `from` onto frame `f`, when `from` is the
@@ -428,6 +497,7 @@ mod tests {
             support: 0.04,
             seed: 1,
             rebase_lag: 2,
+            time_smoothing: 1,
         }
     }
 
@@ -438,6 +508,23 @@ mod tests {
                 .collect(),
             (0..n - 1).map(|k| [k, k + 1]).collect(),
         )
+    }
+
+    #[test]
+    fn smoothing_in_time_keeps_steady_motion_and_halves_flicker() {
+        // Steady motion: frames at y = 0, 0.01, 0.02.
+        let (a, b, c) = (line(5, 0.0), line(5, 0.01), line(5, 0.02));
+        let s = smoothed_in_time(&b, Some(&a), Some(&c));
+        assert!(s.nodes.iter().all(|p| (p.y - 0.01).abs() < 1e-12));
+        // Flicker: the middle frame off by 0.01 between two at 0.
+        let s = smoothed_in_time(&line(5, 0.01), Some(&a), Some(&a));
+        assert!(s.nodes.iter().all(|p| (p.y - 0.005).abs() < 1e-12));
+        // Ids the neighbours lack count as the node itself; the graph stays.
+        let mut other = line(5, 0.02);
+        other.ids = (100..105).collect();
+        let s = smoothed_in_time(&b, Some(&other), None);
+        assert_eq!(s.nodes, b.nodes);
+        assert_eq!(s.edges, b.edges);
     }
 
     fn live(index: usize, key: bool) -> Live {

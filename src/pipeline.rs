@@ -398,6 +398,7 @@ fn merge_stage(
         support: 0.04,
         seed: config.seed,
         rebase_lag: 8,
+        time_smoothing: 1,
     });
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);

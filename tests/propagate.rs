@@ -1,11 +1,11 @@
 //! End-to-end tests of registration-based propagation (the default `run`)
 //! on synthetic sequences, through the binary: synth → run → eval.
 //!
-//! The thresholds are the levels the method reaches on these sequences
-//! with some margin (the targets where they are met: precision,
-//! recall except the handle's, connected, id_kept; jitter, id_drift and
-//! topo_flips a little above), not values copied from a run: every
-//! assertion can fail.
+//! The thresholds are the targets where the method meets them
+//! (precision, recall except the handle's, jitter, connected, id_drift,
+//! id_kept) and the level it reaches otherwise (topo_flips: a key frame's
+//! fresh skeleton may differ by a junction), not values copied from a run:
+//! every assertion can fail.
 
 mod common;
 use common::succeed;
@@ -68,10 +68,10 @@ fn check_clean(shape: &str, min_recall: f64) {
     assert!(metric(&m, "coverage") == 1.0, "{line}");
     assert!(metric(&m, "precision") <= 0.008, "{line}");
     assert!(metric(&m, "recall") >= min_recall, "{line}");
-    assert!(metric(&m, "jitter") <= 0.0045, "{line}");
+    assert!(metric(&m, "jitter") <= 0.003, "{line}");
     assert!(metric(&m, "connected") >= 0.99, "{line}");
     assert!(metric(&m, "topo_flips") <= 0.06, "{line}");
-    assert!(metric(&m, "id_drift") <= 0.008, "{line}");
+    assert!(metric(&m, "id_drift") <= 0.005, "{line}");
     assert!(metric(&m, "id_kept") >= 0.95, "{line}");
     let ind = run_and_eval(dir.path(), &["--mode", "independent"], "final");
     assert!(
@@ -91,11 +91,11 @@ fn octopus_clean() {
     check_clean("octopus", 0.95);
 }
 
-/// Below the 95% target: the waving forearm is lost for part of the first
-/// segment (recall 92% at 40 frames), until the key frame at 30.
+/// Near the 95% target only: the waving forearm is lost for part of a
+/// segment (recall 93–96% depending on the sequence's length).
 #[test]
 fn handle_clean() {
-    check_clean("handle", 0.90);
+    check_clean("handle", 0.93);
 }
 
 /// The horn of `grower` grows in from frame 21 of 60. With only the first
