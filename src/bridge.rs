@@ -2,7 +2,6 @@
 //! left between them (Huang et al. 2013's bridge points), keeping the
 //! loops the shape has and not inventing others.
 
-use crate::geodesic::Ordered;
 use crate::neighbors::PointTree;
 use crate::skeleton::{Skeleton, UnionFind};
 use crate::Point;
@@ -204,35 +203,17 @@ pub struct Loops<'a> {
     pub min_cycle: f64,
 }
 
-/// The nodes of a shortest path from `a` to `b`, both included.
+/// The nodes of a shortest path between `a` and `b`, both included, from
+/// `b` back to `a`.
 fn shortest_path(points: &[Point], adj: &[Vec<usize>], a: usize, b: usize) -> Option<Vec<usize>> {
-    use std::cmp::Reverse;
-    let mut dist = vec![f64::INFINITY; adj.len()];
-    let mut prev = vec![usize::MAX; adj.len()];
-    let mut heap = std::collections::BinaryHeap::new();
-    dist[a] = 0.0;
-    heap.push((Reverse(Ordered(0.0)), a));
-    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
-        if u == b {
-            let mut path = vec![b];
-            while *path.last().unwrap() != a {
-                path.push(prev[*path.last().unwrap()]);
-            }
-            return Some(path);
-        }
-        if d > dist[u] {
-            continue;
-        }
+    let mut path = crate::shortest_path::dijkstra(&[a], f64::INFINITY, Some(b), |u, visit| {
         for &v in &adj[u] {
-            let nd = d + (points[u] - points[v]).norm();
-            if nd < dist[v] {
-                dist[v] = nd;
-                prev[v] = u;
-                heap.push((Reverse(Ordered(nd)), v));
-            }
+            visit(v, (points[u] - points[v]).norm());
         }
-    }
-    None
+    })
+    .path_to(b)?;
+    path.reverse();
+    Some(path)
 }
 
 fn adjacency(n: usize, edges: &[[usize; 2]]) -> Vec<Vec<usize>> {
@@ -252,27 +233,14 @@ fn graph_distance(
     b: usize,
     limit: f64,
 ) -> Option<f64> {
-    use std::cmp::Reverse;
-    let mut dist = std::collections::HashMap::new();
-    let mut heap = std::collections::BinaryHeap::new();
-    dist.insert(a, 0.0f64);
-    heap.push((Reverse(Ordered(0.0)), a));
-    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
-        if u == b {
-            return Some(d);
-        }
-        if d > dist[&u] {
-            continue;
-        }
+    crate::shortest_path::dijkstra(&[a], limit, Some(b), |u, visit| {
         for &v in &adj[u] {
-            let nd = d + (points[u] - points[v]).norm();
-            if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
-                dist.insert(v, nd);
-                heap.push((Reverse(Ordered(nd)), v));
-            }
+            visit(v, (points[u] - points[v]).norm());
         }
-    }
-    None
+    })
+    .dist
+    .get(&b)
+    .copied()
 }
 
 /// Which nodes stay once bridge points (not in a chain) of degree ≤ 1 are

@@ -282,25 +282,12 @@ fn weighted_adjacency(s: &Skeleton) -> Vec<Vec<(usize, f64)>> {
 
 /// Nodes within graph distance `limit` of `from`, with their distances.
 fn geodesic(adj: &[Vec<(usize, f64)>], from: usize, limit: f64) -> Vec<(usize, f64)> {
-    use crate::geodesic::Ordered;
-    use std::cmp::Reverse;
-    let mut dist: std::collections::HashMap<usize, f64> = Default::default();
-    let mut heap = std::collections::BinaryHeap::new();
-    dist.insert(from, 0.0);
-    heap.push((Reverse(Ordered(0.0)), from));
-    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
-        if d > dist[&u] {
-            continue;
-        }
+    let reached = crate::shortest_path::dijkstra(&[from], limit, None, |u, visit| {
         for &(v, w) in &adj[u] {
-            let nd = d + w;
-            if nd <= limit && dist.get(&v).is_none_or(|&o| nd < o) {
-                dist.insert(v, nd);
-                heap.push((Reverse(Ordered(nd)), v));
-            }
+            visit(v, w);
         }
-    }
-    let mut out: Vec<(usize, f64)> = dist.into_iter().collect();
+    });
+    let mut out: Vec<(usize, f64)> = reached.dist.into_iter().collect();
     out.sort_by_key(|a| a.0);
     out
 }

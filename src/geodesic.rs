@@ -157,26 +157,14 @@ impl SurfaceGraph {
     /// Graph distance from patch `a` to patch `b` if it is at most `limit`
     /// (input units).
     pub fn distance(&self, a: u32, b: u32, limit: f64) -> Option<f64> {
-        let mut dist: std::collections::HashMap<u32, f64> = std::collections::HashMap::new();
-        let mut heap = BinaryHeap::new();
-        dist.insert(a, 0.0);
-        heap.push((Reverse(Ordered(0.0)), a));
-        while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
-            if u == b {
-                return Some(d);
+        crate::shortest_path::dijkstra(&[a as usize], limit, Some(b as usize), |u, visit| {
+            for &(v, w) in &self.adj[u] {
+                visit(v as usize, w);
             }
-            if d > dist[&u] {
-                continue;
-            }
-            for &(v, w) in &self.adj[u as usize] {
-                let nd = d + w;
-                if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
-                    dist.insert(v, nd);
-                    heap.push((Reverse(Ordered(nd)), v));
-                }
-            }
-        }
-        None
+        })
+        .dist
+        .get(&(b as usize))
+        .copied()
     }
 }
 

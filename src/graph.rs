@@ -372,34 +372,12 @@ pub fn shortest_path(
     b: usize,
     limit: f64,
 ) -> Option<Vec<usize>> {
-    use std::cmp::Reverse;
-    let mut dist = std::collections::HashMap::new();
-    let mut prev = std::collections::HashMap::new();
-    let mut heap = std::collections::BinaryHeap::new();
-    dist.insert(a, 0.0f64);
-    heap.push((Reverse(crate::geodesic::Ordered(0.0)), a));
-    while let Some((Reverse(crate::geodesic::Ordered(d)), u)) = heap.pop() {
-        if u == b {
-            let mut path = vec![b];
-            while *path.last().unwrap() != a {
-                path.push(prev[path.last().unwrap()]);
-            }
-            path.reverse();
-            return Some(path);
-        }
-        if d > dist[&u] {
-            continue;
-        }
+    crate::shortest_path::dijkstra(&[a], limit, Some(b), |u, visit| {
         for &v in &adj[u] {
-            let nd = d + (nodes[u] - nodes[v]).norm();
-            if nd <= limit && dist.get(&v).is_none_or(|&old| nd < old) {
-                dist.insert(v, nd);
-                prev.insert(v, u);
-                heap.push((Reverse(crate::geodesic::Ordered(nd)), v));
-            }
+            visit(v, (nodes[u] - nodes[v]).norm());
         }
-    }
-    None
+    })
+    .path_to(b)
 }
 
 #[cfg(test)]

@@ -37,6 +37,7 @@ pub mod progress;
 pub mod recentre;
 pub mod register;
 pub mod render;
+pub mod shortest_path;
 pub mod skeleton;
 pub mod sparse;
 pub mod stats;
