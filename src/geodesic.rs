@@ -195,29 +195,57 @@ impl NeighbourGraph {
         kth.sort_by(f64::total_cmp);
         let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
         let link_max = link_factor * spacing;
-        // Links both ways, each point's list sorted and without repeats.
-        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); points.len()];
-        for (i, nbrs) in knn.iter().enumerate() {
-            for &(j, d) in nbrs {
-                if j != i && d <= link_max {
-                    lists[i].push(j as u32);
-                    lists[j].push(i as u32);
-                }
+        // Links both ways, each point's list sorted and without repeats,
+        // in flat arrays (a few allocations, not one a point).
+        let n = points.len();
+        let linked = |i: usize| {
+            knn[i]
+                .iter()
+                .filter(move |&&(j, d)| j != i && d <= link_max)
+                .map(|&(j, _)| j)
+        };
+        let mut start = vec![0usize; n + 1];
+        for i in 0..n {
+            for j in linked(i) {
+                start[i + 1] += 1;
+                start[j + 1] += 1;
             }
         }
-        let mut offsets = Vec::with_capacity(points.len() + 1);
+        for i in 0..n {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut raw = vec![0u32; start[n]];
+        for i in 0..n {
+            for j in linked(i) {
+                raw[fill[i]] = j as u32;
+                fill[i] += 1;
+                raw[fill[j]] = i as u32;
+                fill[j] += 1;
+            }
+        }
+        let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0usize);
-        let mut targets: Vec<u32> = Vec::new();
-        let mut lengths: Vec<f64> = Vec::new();
-        for (a, list) in lists.iter_mut().enumerate() {
+        let mut targets: Vec<u32> = Vec::with_capacity(raw.len());
+        for a in 0..n {
+            let list = &mut raw[start[a]..start[a + 1]];
             list.sort_unstable();
-            list.dedup();
+            let mut last = None;
             for &b in list.iter() {
-                targets.push(b);
-                lengths.push((points[a] - points[b as usize]).norm());
+                if last != Some(b) {
+                    targets.push(b);
+                    last = Some(b);
+                }
             }
             offsets.push(targets.len());
         }
+        let lengths: Vec<f64> = (0..n)
+            .flat_map(|a| {
+                let targets = &targets;
+                (offsets[a]..offsets[a + 1])
+                    .map(move |e| (points[a] - points[targets[e] as usize]).norm())
+            })
+            .collect();
         NeighbourGraph {
             offsets,
             targets,

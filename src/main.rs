@@ -5,17 +5,22 @@ fn main() {
     std::process::exit(skelstream::cli::main());
 }
 
-/// Makes glibc's malloc give large blocks (a frame's points, trees and
-/// neighbour lists: 128 KiB and up) their own mappings, returned to the
-/// system when freed. By default glibc raises that threshold each time such
-/// a block is freed, after which frame-sized blocks come from the per-thread
-/// heaps and fragment them: peak memory then creeps up with the length of
-/// the stream (47 → 56 MiB from 300 to 3000 frames; with this, 38 → 40).
+/// Keeps glibc's malloc from fragmenting over a long stream. Large blocks
+/// (a frame's points, trees and neighbour lists: 128 KiB and up) get their
+/// own mappings, returned to the system when freed: by default glibc raises
+/// that threshold each time such a block is freed, after which frame-sized
+/// blocks come from the heaps and fragment them (peak memory 47 → 56 MiB
+/// from 300 to 3000 frames; with this, 38 → 40). And the small blocks of
+/// the stage threads share two heaps instead of one a thread: the frames'
+/// small allocations, made on one thread and freed on another, left every
+/// heap partly used (`memory_bench`: 65.5 → 71.9 MiB with a heap a thread,
+/// 62.2 → 66.8 MiB with two, at the same speed).
 fn bounded_heap() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
-    // SAFETY: mallopt only sets an allocator parameter; it is called once,
+    // SAFETY: mallopt only sets allocator parameters; it is called once,
     // before any other thread exists.
     unsafe {
         libc::mallopt(libc::M_MMAP_THRESHOLD, 128 * 1024);
+        libc::mallopt(libc::M_ARENA_MAX, 2);
     }
 }

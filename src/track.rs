@@ -2,7 +2,8 @@
 //! skeleton, moved rigidly and registered onto the frame's initial
 //! skeleton (§5), is followed onto the frame's surface by its
 //! cross-sections ([`follow`]): chain nodes go to the centres of the
-//! sections cut through them, the rest move with their centred neighbours.
+//! sections cut through them, limb tips are laid along their limbs, and
+//! the rest moves with an embedded deformation fitted to those moves.
 //! What the registration of §5 cannot do for a part the initial skeleton
 //! missed (an initial skeleton often holds two or three limbs), this does
 //! from the points. Topology and ids are kept: nodes move across their
