@@ -2,7 +2,11 @@
 //! in order (every key skeleton available at once): per-frame metrics of
 //! the forward skeletons, then the sequence's forward and final metrics,
 //! and the time per propagation step.
-//! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]`
+//! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]
+//! [--scan] [--forward-only] [--render=DIR]` (KEY_EVERY 0: keys at the
+//! first and last frames only). Parameter studies: the `TRACK_*` variables
+//! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
+//! `TIME_SMOOTHING` (passes, default 1).
 
 use clap::ValueEnum;
 use skelstream::config::Mode;
@@ -42,7 +46,10 @@ fn main() {
         register: RegisterParams::default(),
         track: track_params(),
         inherit: 0.05,
-        support: 0.04,
+        support: std::env::var("SUPPORT")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.04),
         seed: 1,
         rebase_lag: 8,
         time_smoothing: std::env::var("TIME_SMOOTHING")
@@ -56,7 +63,7 @@ fn main() {
     for w in &released {
         let Ok(c) = &w.center else { continue };
         let s = c.frame.index;
-        let key = (every > 0 && s % every == 0) || s + 1 == frames;
+        let key = s == 0 || (every > 0 && s % every == 0) || s + 1 == frames;
         if key {
             let t = Instant::now();
             let k = l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64);
