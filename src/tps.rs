@@ -1,4 +1,4 @@
-//! Thin-plate spline warps in 3D (the paper's §5.2, its reference [13]):
+//! Thin-plate spline warps in 3D (the paper's §5.2, its reference \[13\]):
 //! `f(x) = A x + t + Σ_k w_k U(‖x − c_k‖)` with the 3D biharmonic kernel
 //! `U(r) = r`, fitted to control pairs `c_k → d_k` with a regulariser λ so
 //! that near-duplicate controls cannot make the system singular.

@@ -120,7 +120,7 @@ pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleto
 /// Follows a skeleton onto a surface by its cross-sections: `p.rounds`
 /// times, every chain node that has a clean section moves to its centre
 /// ([`crate::recentre::recentre`]), the uncentred tip of every limb is
-/// laid again along the limb ([`tails`]), every other node (junctions,
+/// laid again along the limb (`tails`), every other node (junctions,
 /// and chains where sections fail) moves with the embedded deformation
 /// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, and
 /// chains are smoothed (two Laplacian steps, λ = 0.5). A limb that has
