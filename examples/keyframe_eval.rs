@@ -28,6 +28,18 @@ fn main() {
         },
         ..L1Params::default()
     };
+    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE override defaults.
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    let mut params = params;
+    if let Some(v) = env("L1_BAND") {
+        params.band = v;
+    }
+    if let Some(v) = env("L1_LINK") {
+        params.link = v;
+    }
+    if let Some(v) = env("L1_MIN_PIECE") {
+        params.min_piece = v;
+    }
     let only: Option<&String> = args
         .iter()
         .skip(1)
