@@ -141,14 +141,7 @@ mod tests {
 
     /// Points on the surface of a cylinder of radius 0.1 along x, length 2.
     fn cylinder() -> Vec<Point> {
-        (0..4000)
-            .map(|i| {
-                // R2 low-discrepancy sequence over (length, angle).
-                let t = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract();
-                let a = std::f64::consts::TAU * (0.5 + i as f64 * 0.569_840_290_998_053_2).fract();
-                Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
-            })
-            .collect()
+        crate::test_shapes::cylinder(4000)
     }
 
     #[test]

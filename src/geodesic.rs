@@ -23,6 +23,25 @@ pub struct SurfaceGraph {
     pub spacing: f64,
 }
 
+/// Each point's `k` nearest other points (with itself first: `k + 1`
+/// entries, nearest first) and the sampling spacing, the median distance
+/// to the `k`-th neighbour.
+fn nearest_with_spacing(
+    points: &[Point],
+    tree: &PointTree,
+    k: usize,
+) -> (Vec<Vec<(usize, f64)>>, f64) {
+    use rayon::prelude::*;
+    let knn: Vec<Vec<(usize, f64)>> = points
+        .par_iter()
+        .map(|p| tree.nearest_n(p, k + 1))
+        .collect();
+    let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
+    kth.sort_by(f64::total_cmp);
+    let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+    (knn, spacing)
+}
+
 /// A set of patches, as bits.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PatchSet(Vec<u64>);
@@ -87,14 +106,7 @@ impl SurfaceGraph {
             .iter()
             .map(|p| ctree.nearest(p).map_or(0, |(k, _)| k as u32))
             .collect();
-        use rayon::prelude::*;
-        let knn: Vec<Vec<(usize, f64)>> = points
-            .par_iter()
-            .map(|p| tree.nearest_n(p, k + 1))
-            .collect();
-        let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
-        kth.sort_by(f64::total_cmp);
-        let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+        let (knn, spacing) = nearest_with_spacing(points, tree, k);
         let link_max = link_factor * spacing;
         let mut adj: Vec<Vec<(u32, f64)>> = vec![Vec::new(); centres.len()];
         for (i, nbrs) in knn.iter().enumerate() {
@@ -186,14 +198,7 @@ pub struct NeighbourGraph {
 impl NeighbourGraph {
     /// Builds the graph of `points` (with `tree` over them).
     pub fn new(points: &[Point], tree: &PointTree, k: usize, link_factor: f64) -> Self {
-        use rayon::prelude::*;
-        let knn: Vec<Vec<(usize, f64)>> = points
-            .par_iter()
-            .map(|p| tree.nearest_n(p, k + 1))
-            .collect();
-        let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
-        kth.sort_by(f64::total_cmp);
-        let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+        let (knn, spacing) = nearest_with_spacing(points, tree, k);
         let link_max = link_factor * spacing;
         // Links both ways, each point's list sorted and without repeats,
         // in flat arrays (a few allocations, not one a point).

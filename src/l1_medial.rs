@@ -1078,15 +1078,7 @@ fn limbs_extended(s: &Skeleton, centred: &[bool], surface: &Surface) -> Skeleton
 mod tests {
     use super::*;
 
-    fn cylinder(n: usize) -> Vec<Point> {
-        (0..n)
-            .map(|i| {
-                let t = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract();
-                let a = std::f64::consts::TAU * (0.5 + i as f64 * 0.569_840_290_998_053_2).fract();
-                Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
-            })
-            .collect()
-    }
+    use crate::test_shapes::cylinder;
 
     #[test]
     fn cylinder_is_one_chain_on_the_axis() {

@@ -318,13 +318,7 @@ mod tests {
     #[test]
     fn contraction_moves_ring_samples_to_the_axis() {
         // Cylinder of radius 0.1 around the x axis, length 2.
-        let pts: Vec<Point> = (0..6000)
-            .map(|i| {
-                let t = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract();
-                let a = std::f64::consts::TAU * (0.5 + i as f64 * 0.569_840_290_998_053_2).fract();
-                Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
-            })
-            .collect();
+        let pts = crate::test_shapes::cylinder(6000);
         let tree = PointTree::new(&pts);
         let h = 0.3;
         let inv = inverse_density(&pts, &tree, h);

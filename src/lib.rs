@@ -42,6 +42,8 @@ pub mod skeleton;
 pub mod sparse;
 pub mod stats;
 pub mod synth;
+#[cfg(test)]
+mod test_shapes;
 pub mod tps;
 pub mod track;
 pub mod window;

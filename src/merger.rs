@@ -501,14 +501,7 @@ mod tests {
         }
     }
 
-    fn line(n: usize, y: f64) -> Skeleton {
-        Skeleton::new(
-            (0..n)
-                .map(|k| Point::new(k as f64 * 0.05, y, 0.0))
-                .collect(),
-            (0..n - 1).map(|k| [k, k + 1]).collect(),
-        )
-    }
+    use crate::test_shapes::line;
 
     #[test]
     fn smoothing_in_time_keeps_steady_motion_and_halves_flicker() {

@@ -444,14 +444,7 @@ mod tests {
 mod line_tests {
     use super::*;
 
-    fn l(n: usize, y: f64) -> Skeleton {
-        Skeleton::new(
-            (0..n)
-                .map(|k| Point::new(k as f64 * 0.05, y, 0.0))
-                .collect(),
-            (0..n - 1).map(|k| [k, k + 1]).collect(),
-        )
-    }
+    use crate::test_shapes::line as l;
 
     #[test]
     fn a_line_onto_its_own_part_stays_put() {

@@ -290,13 +290,7 @@ mod tests {
 
     #[test]
     fn an_offset_line_moves_back_onto_the_tube_axis() {
-        let pts: Vec<Point> = (0..6000)
-            .map(|i| {
-                let t = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract();
-                let a = std::f64::consts::TAU * (0.5 + i as f64 * 0.569_840_290_998_053_2).fract();
-                Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
-            })
-            .collect();
+        let pts = crate::test_shapes::cylinder(6000);
         let p = TrackParams {
             points: pts.len(),
             ..TrackParams::default()
