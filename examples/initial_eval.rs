@@ -21,11 +21,9 @@ fn main() {
     let cold = a.iter().any(|x| x == "--cold");
     let opts = SynthOptions {
         frames,
-        scan,
-        noise: if scan { 0.005 } else { 0.0 },
-        outliers: if scan { 0.01 } else { 0.0 },
         ..Default::default()
-    };
+    }
+    .scanned(scan);
     let synth = Synth::new(shape, &opts);
     let wp = WindowParams {
         radius,

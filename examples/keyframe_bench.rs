@@ -33,11 +33,9 @@ fn main() {
                 &SynthOptions {
                     frames: 60,
                     points,
-                    scan,
-                    noise: if scan { 0.005 } else { 0.0 },
-                    outliers: if scan { 0.01 } else { 0.0 },
                     ..Default::default()
-                },
+                }
+                .scanned(scan),
             );
             let cloud = synth.frame_points(13);
             let mut ms: Vec<f64> = (0..runs)

@@ -64,11 +64,9 @@ fn main() {
         let opts = SynthOptions {
             frames: 60,
             points,
-            scan,
-            noise: if scan { 0.005 } else { 0.0 },
-            outliers: if scan { 0.01 } else { 0.0 },
             ..Default::default()
-        };
+        }
+        .scanned(scan);
         let synth = Synth::new(shape, &opts);
         let gt = synth.ground_truth();
         for &t in &poses {

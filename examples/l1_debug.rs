@@ -27,11 +27,9 @@ fn main() {
         &SynthOptions {
             frames: 60,
             points,
-            scan,
-            noise: if scan { 0.005 } else { 0.0 },
-            outliers: if scan { 0.01 } else { 0.0 },
             ..Default::default()
-        },
+        }
+        .scanned(scan),
     );
     let pts = synth.frame_points(t);
     let p = L1Params::default();

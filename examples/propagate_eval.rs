@@ -29,11 +29,9 @@ fn main() {
     let scan = a.iter().any(|x| x == "--scan");
     let opts = SynthOptions {
         frames,
-        scan,
-        noise: if scan { 0.005 } else { 0.0 },
-        outliers: if scan { 0.01 } else { 0.0 },
         ..Default::default()
-    };
+    }
+    .scanned(scan);
     let synth = Synth::new(shape, &opts);
     let released = Window::run(
         (0..frames).map(|t| Frame::new(t, "synth", synth.frame_points(t))),

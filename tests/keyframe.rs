@@ -22,11 +22,9 @@ fn synth(shape: Shape, points: usize, scan: bool) -> Synth {
         &SynthOptions {
             frames: 60,
             points,
-            scan,
-            noise: if scan { 0.005 } else { 0.0 },
-            outliers: if scan { 0.01 } else { 0.0 },
             ..Default::default()
-        },
+        }
+        .scanned(scan),
     )
 }
 

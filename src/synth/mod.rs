@@ -129,6 +129,24 @@ impl Default for SynthOptions {
     }
 }
 
+impl SynthOptions {
+    /// These options as the single-view scan variant that the quality
+    /// targets name (DESIGN.md): `scan` on, noise 0.5% and outliers 1% of
+    /// the diagonal, when `scan`; unchanged otherwise.
+    pub fn scanned(self, scan: bool) -> Self {
+        if scan {
+            SynthOptions {
+                scan: true,
+                noise: 0.005,
+                outliers: 0.01,
+                ..self
+            }
+        } else {
+            self
+        }
+    }
+}
+
 /// Hole radius as a fraction of the diagonal.
 const HOLE_RADIUS: f64 = 0.04;
 /// Camera distance from the scene centre, in diagonals.
