@@ -23,7 +23,7 @@ use crate::merger::{Live, LiveFrame, Merger, MergerParams};
 use crate::output::{write_skeleton, SkeletonFormat};
 use crate::progress::Progress;
 use crate::skeleton::Skeleton;
-use crate::window::{slot_index, Slot, Window, WindowFrame, Windowed};
+use crate::window::{slot_index, Window, WindowFrame, Windowed};
 use crate::Frame;
 use crossbeam_channel::{bounded, select, Receiver, Sender};
 use std::io::Write;
@@ -236,11 +236,7 @@ fn window_stage(
     for (item, at) in rx {
         let t = Instant::now();
         arrivals.push_back(at);
-        let slot: Slot = item.map(|f| {
-            let prev = window.last_frame().cloned();
-            Arc::new(WindowFrame::new(f, prev.as_deref(), &config.window))
-        });
-        let released = window.push(slot);
+        let released = window.push_read(item);
         time.add(t);
         for w in released {
             if !release(w, &mut key_due, false, &mut arrivals) {

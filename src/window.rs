@@ -178,12 +178,12 @@ impl Window {
         out
     }
 
-    /// Adds the next readable frame: prepares it ([`WindowFrame::new`],
-    /// aligned to the newest readable frame) and pushes it; returns the
-    /// frames this releases.
-    pub fn push_frame(&mut self, frame: Frame) -> Vec<Windowed> {
-        let f = WindowFrame::new(frame, self.last.as_deref(), &self.params);
-        self.push(Ok(Arc::new(f)))
+    /// Adds the next item read: a frame is prepared ([`WindowFrame::new`],
+    /// aligned to the newest readable frame), an error takes its slot;
+    /// returns the frames this releases.
+    pub fn push_read(&mut self, item: Result<Frame, FrameError>) -> Vec<Windowed> {
+        let slot = item.map(|f| Arc::new(WindowFrame::new(f, self.last.as_deref(), &self.params)));
+        self.push(slot)
     }
 
     /// A whole in-memory sequence through a fresh window: every released
@@ -192,7 +192,7 @@ impl Window {
         let mut w = Window::new(params);
         let mut out = Vec::new();
         for f in frames {
-            out.extend(w.push_frame(f));
+            out.extend(w.push_read(Ok(f)));
         }
         out.extend(w.finish());
         out
