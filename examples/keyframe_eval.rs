@@ -89,6 +89,7 @@ fn main() {
             ))];
             let r = skelstream::eval::evaluate(&gt1, &ev, Stage::Final);
             let topo = s.topology();
+            let (seen, seen_recall) = observed(&synth, t, &frame.points, &s);
             if args.iter().any(|a| a == "--bones") {
                 let sk = s.sample(0.002 * gt.diag);
                 let tree = skelstream::neighbors::PointTree::new(&sk);
@@ -121,11 +122,13 @@ fn main() {
                 }
             }
             println!(
-                "{:>9} t={t:<2} {:6.0} ms  precision {:5.2}%  recall {:5.1}%  components {}  loops {}  endpoints {} (rig leaves {})  junctions {}  nodes {}",
+                "{:>9} t={t:<2} {:6.0} ms  precision {:5.2}%  recall {:5.1}%  observed {:5.1}%  recall of observed {:5.1}%  components {}  loops {}  endpoints {} (rig leaves {})  junctions {}  nodes {}",
                 shape.name(),
                 ms,
                 r.precision * 100.0,
                 r.recall * 100.0,
+                seen * 100.0,
+                seen_recall * 100.0,
                 topo.components,
                 topo.loops,
                 topo.endpoints,
@@ -135,4 +138,33 @@ fn main() {
             );
         }
     }
+}
+
+/// How much of frame `t`'s rig its points show ([`Synth::observed`]) and
+/// how much of that the skeleton `s` recalls: (observed fraction, recall
+/// over observed samples).
+fn observed(
+    synth: &Synth,
+    t: usize,
+    points: &[skelstream::Point],
+    s: &skelstream::Skeleton,
+) -> (f64, f64) {
+    let gt = synth.ground_truth();
+    let seen = synth.observed(t, points);
+    let sk = skelstream::neighbors::PointTree::new(&s.sample(0.002 * gt.diag));
+    let samples = gt.bone_samples(t, skelstream::eval::SAMPLE_STEP * gt.diag);
+    let hit = samples
+        .iter()
+        .zip(&seen)
+        .filter(|(b, &o)| {
+            o && sk
+                .nearest(&b.at)
+                .is_some_and(|x| x.1 <= skelstream::eval::RECALL_RADIUS * gt.diag)
+        })
+        .count();
+    let n = seen.iter().filter(|&&o| o).count();
+    (
+        n as f64 / seen.len().max(1) as f64,
+        hit as f64 / n.max(1) as f64,
+    )
 }

@@ -36,7 +36,7 @@ fn main() {
     let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
         println!("{stage:>9}: {:?}", g.topology());
         let path = out.replace(".png", &format!("_{stage}.png"));
-        skelstream::render::render(&pts, Some(g), std::path::Path::new(&path), 400).unwrap();
+        skelstream::render::render(&pts, &[], Some(g), std::path::Path::new(&path), 400).unwrap();
     });
     let diag = skelstream::frame::diagonal(&pts);
     let tree = skelstream::neighbors::PointTree::new(&pts);

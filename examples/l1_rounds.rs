@@ -38,8 +38,14 @@ fn main() {
             pieces.chains.len()
         );
         let s = Skeleton::new(pieces.points.clone(), edges);
-        skelstream::render::render(&pts, Some(&s), &dir.join(format!("round_{round}.png")), 400)
-            .unwrap();
+        skelstream::render::render(
+            &pts,
+            &[],
+            Some(&s),
+            &dir.join(format!("round_{round}.png")),
+            400,
+        )
+        .unwrap();
         round += 1;
     });
 }

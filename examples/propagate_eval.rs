@@ -3,10 +3,13 @@
 //! the forward skeletons, then the sequence's forward and final metrics,
 //! and the time per propagation step.
 //! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]
-//! [--scan] [--forward-only] [--render=DIR]` (KEY_EVERY 0: keys at the
+//! [--scan] [--forward-only] [--render=DIR]` (`RENDER_FRAMES=1,5`: which
+//! frames' forward and final skeletons to draw) (KEY_EVERY 0: keys at the
 //! first and last frames only). Parameter studies: the `TRACK_*` variables
 //! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
-//! `TIME_SMOOTHING` (passes, default 1).
+//! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
+//! default 0.06), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
+//! key skeletons, a stand-in for user-corrected ones).
 
 use clap::ValueEnum;
 use skelstream::config::Mode;
@@ -22,6 +25,11 @@ use std::sync::Arc;
 use std::time::Instant;
 
 fn main() {
+    // RUST_LOG=skelstream=debug shows the merger's decisions on stderr.
+    tracing_subscriber::fmt()
+        .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+        .with_writer(std::io::stderr)
+        .init();
     let a: Vec<String> = std::env::args().collect();
     let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
     let frames: usize = a.get(2).and_then(|s| s.parse().ok()).unwrap_or(30);
@@ -29,12 +37,25 @@ fn main() {
     let scan = a.iter().any(|x| x == "--scan");
     let opts = SynthOptions {
         frames,
+        seed: std::env::var("SEED")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1),
         ..Default::default()
     }
     .scanned(scan);
     let synth = Synth::new(shape, &opts);
+    // As written to PLY files (float32), which is what `skelstream run`
+    // reads from `synth`'s output.
+    let f32_points = |t: usize| -> Vec<skelstream::Point> {
+        synth
+            .frame_points(t)
+            .iter()
+            .map(|p| p.cast::<f32>().cast::<f64>())
+            .collect()
+    };
     let released = Window::run(
-        (0..frames).map(|t| Frame::new(t, "synth", synth.frame_points(t))),
+        (0..frames).map(|t| Frame::new(t, "synth", f32_points(t))),
         WindowParams::default(),
     );
     let mut merger = Merger::new(MergerParams {
@@ -44,6 +65,10 @@ fn main() {
         register: RegisterParams::default(),
         track: track_params(),
         inherit: 0.05,
+        conform: std::env::var("CONFORM")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.06),
         support: std::env::var("SUPPORT")
             .ok()
             .and_then(|v| v.parse().ok())
@@ -64,7 +89,11 @@ fn main() {
         let key = s == 0 || (every > 0 && s % every == 0) || s + 1 == frames;
         if key {
             let t = Instant::now();
-            let k = l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64);
+            let k = if std::env::var("KEY_GT").is_ok_and(|v| v == "1") {
+                truth_skeleton(synth.ground_truth(), s)
+            } else {
+                l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64)
+            };
             t_key += t.elapsed().as_secs_f64();
             nk += 1;
             events.extend(merger.key(s, k));
@@ -100,11 +129,30 @@ fn main() {
         std::fs::create_dir_all(dir).unwrap();
         for e in &events {
             if let Event::Skeleton(s) = e {
-                if s.stage == Stage::Forward && [1, 5, 10, 20, 28].contains(&s.frame) {
-                    let path =
-                        std::path::Path::new(dir).join(format!("forward_{:02}.png", s.frame));
+                let wanted: Vec<usize> = std::env::var("RENDER_FRAMES")
+                    .ok()
+                    .map(|v| v.split(',').filter_map(|t| t.parse().ok()).collect())
+                    .unwrap_or_else(|| vec![1, 5, 10, 20, 28]);
+                if s.stage != Stage::Initial && wanted.contains(&s.frame) {
+                    let path = std::path::Path::new(dir).join(format!(
+                        "{}_{:02}.png",
+                        if s.stage == Stage::Final {
+                            "final"
+                        } else {
+                            "forward"
+                        },
+                        s.frame
+                    ));
+                    let gt = synth.ground_truth();
+                    let truth: Vec<[skelstream::Point; 2]> = gt
+                        .bones()
+                        .into_iter()
+                        .filter(|&b| gt.bone_active(s.frame, b))
+                        .map(|(p, c)| [gt.joint(s.frame, p), gt.joint(s.frame, c)])
+                        .collect();
                     skelstream::render::render(
                         &synth.frame_points(s.frame),
+                        &truth,
                         Some(&s.skeleton()),
                         &path,
                         400,
@@ -140,6 +188,70 @@ fn main() {
         "{}",
         skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
     );
+    if scan {
+        println!("{}", observed_line(&synth, &events));
+    }
+}
+
+/// The rig of frame `t` as a skeleton (active bones, resampled every 1%
+/// of the diagonal): a stand-in for a user-corrected key skeleton
+/// (`KEY_GT=1`).
+fn truth_skeleton(gt: &skelstream::gt::GroundTruth, t: usize) -> skelstream::Skeleton {
+    let nodes = (0..gt.joints.len()).map(|j| gt.joint(t, j)).collect();
+    let edges = gt
+        .bones()
+        .into_iter()
+        .filter(|&b| gt.bone_active(t, b))
+        .map(|(a, b)| [a, b])
+        .collect();
+    let s = skelstream::Skeleton::new(nodes, edges);
+    skelstream::graph::resample(&s, 0.01 * gt.diag)
+}
+
+/// On a scan: how much of the rig the frames show ([`Synth::observed`]),
+/// per frame and in any frame of the sequence (a bone sample named by its
+/// bone and its place along it), and the final skeletons' recall over the
+/// samples their own frame shows.
+fn observed_line(synth: &Synth, events: &[Event]) -> String {
+    use std::collections::HashSet;
+    let gt = synth.ground_truth();
+    let step = skelstream::eval::SAMPLE_STEP * gt.diag;
+    let frames = gt.frames.len();
+    let seen: Vec<Vec<bool>> = (0..frames)
+        .map(|t| synth.observed(t, &synth.frame_points(t)))
+        .collect();
+    let mut ever = HashSet::new();
+    for (t, flags) in seen.iter().enumerate() {
+        for (b, &o) in gt.bone_samples(t, step).iter().zip(flags) {
+            if o {
+                ever.insert((b.bone, b.k));
+            }
+        }
+    }
+    let (mut n, mut shown, mut shown_ever, mut hit) = (0usize, 0usize, 0usize, 0usize);
+    for e in events {
+        let Event::Skeleton(s) = e else { continue };
+        if s.stage != Stage::Final || s.frame >= frames {
+            continue;
+        }
+        let sk = skelstream::neighbors::PointTree::new(&s.skeleton().sample(0.002 * gt.diag));
+        for (b, &o) in gt.bone_samples(s.frame, step).iter().zip(&seen[s.frame]) {
+            n += 1;
+            shown += o as usize;
+            shown_ever += ever.contains(&(b.bone, b.k)) as usize;
+            let near = sk
+                .nearest(&b.at)
+                .is_some_and(|x| x.1 <= skelstream::eval::RECALL_RADIUS * gt.diag);
+            hit += (o && near) as usize;
+        }
+    }
+    let pct = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
+    format!(
+        "observed {:.1}% per frame, {:.1}% in some frame; final recall of observed {:.1}%",
+        pct(shown, n),
+        pct(shown_ever, n),
+        pct(hit, shown)
+    )
 }
 
 /// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`, `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`,

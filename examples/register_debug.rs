@@ -54,14 +54,28 @@ fn main() {
     nodes.extend(to.iter().copied());
     let m = from.len();
     let pairs = Skeleton::new(nodes, (0..m).map(|k| [k, m + k]).collect());
-    skelstream::render::render(&ft.frame.points, Some(&pairs), &dir.join("pairs.png"), 400)
+    skelstream::render::render(
+        &ft.frame.points,
+        &[],
+        Some(&pairs),
+        &dir.join("pairs.png"),
+        400,
+    )
+    .unwrap();
+    skelstream::render::render(&ft.frame.points, &[], Some(&key), &dir.join("key.png"), 400)
         .unwrap();
-    skelstream::render::render(&ft.frame.points, Some(&key), &dir.join("key.png"), 400).unwrap();
-    skelstream::render::render(&ft.frame.points, Some(&init), &dir.join("initial.png"), 400)
-        .unwrap();
+    skelstream::render::render(
+        &ft.frame.points,
+        &[],
+        Some(&init),
+        &dir.join("initial.png"),
+        400,
+    )
+    .unwrap();
     let out = propagate(&key, &init, diag, &RegisterParams::default(), 1);
     skelstream::render::render(
         &ft.frame.points,
+        &[],
         Some(&out),
         &dir.join("propagated.png"),
         400,

@@ -52,8 +52,14 @@ fn main() {
         },
     );
     let gt = synth.ground_truth();
+    // FROM=F: the key skeleton of frame F (default t − 1; t + 1 is a
+    // backward step).
+    let from: usize = std::env::var("FROM")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(t - 1);
     let released = Window::run(
-        (0..t + 3).map(|k| Frame::new(k, "s", synth.frame_points(k))),
+        (0..t.max(from) + 3).map(|k| Frame::new(k, "s", synth.frame_points(k))),
         WindowParams::default(),
     );
     let at = |i: usize| {
@@ -62,13 +68,17 @@ fn main() {
             .find(|w| w.center.as_ref().unwrap().frame.index == i)
             .unwrap()
     };
-    let f0 = at(t - 1).center.as_ref().unwrap().clone();
+    let f0 = at(from).center.as_ref().unwrap().clone();
     let wt = at(t);
     let ft = wt.center.as_ref().unwrap();
     let key = l1_medial_skeleton(&f0.frame.points, &L1Params::default(), 1);
-    println!("key on frame {}:      {}", t - 1, score(gt, t - 1, &key));
+    println!("key on frame {from}:      {}", score(gt, from, &key));
     println!("key as is on {t}:     {}", score(gt, t, &key));
-    let rigid = moved(&key, &ft.to_prev.unwrap().1.transform.inverse());
+    let rigid = if from < t {
+        moved(&key, &ft.to_prev.unwrap().1.transform.inverse())
+    } else {
+        moved(&key, &f0.to_prev.unwrap().1.transform)
+    };
     println!("rigidly moved:      {}", score(gt, t, &rigid));
     let init = initial_skeleton(wt, None, &InitialParams::default(), 2).skeleton;
     println!("initial skeleton:   {}", score(gt, t, &init));
@@ -103,8 +113,15 @@ fn main() {
             ("reg", &reg),
             ("tracked", &tr),
         ] {
+            let truth: Vec<[skelstream::Point; 2]> = gt
+                .bones()
+                .into_iter()
+                .filter(|&b| gt.bone_active(t, b))
+                .map(|(p, c)| [gt.joint(t, p), gt.joint(t, c)])
+                .collect();
             skelstream::render::render(
                 &ft.frame.points,
+                &truth,
                 Some(s),
                 &dir.join(format!("{name}.png")),
                 400,

@@ -128,6 +128,10 @@ struct RenderArgs {
     /// Pixels per view (the picture is 3 views wide).
     #[arg(long, default_value_t = 500)]
     size: u32,
+    /// Also draw the ground-truth bones of frame `--index` from this
+    /// `gt.json` (orange, under the skeleton).
+    #[arg(long)]
+    truth: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -382,7 +386,26 @@ fn cmd_render(a: RenderArgs) -> Result<i32, String> {
         }
         None => extract(&frame, &config),
     };
-    crate::render::render(&frame.points, Some(&skeleton), &a.output, a.size)?;
+    let truth = match &a.truth {
+        Some(path) => {
+            let gt = crate::gt::GroundTruth::load(path).map_err(|e| e.to_string())?;
+            if a.index >= gt.frames.len() {
+                return Err(format!(
+                    "{}: no frame {} (it has {})",
+                    path.display(),
+                    a.index,
+                    gt.frames.len()
+                ));
+            }
+            gt.bones()
+                .into_iter()
+                .filter(|&b| gt.bone_active(a.index, b))
+                .map(|(p, c)| [gt.joint(a.index, p), gt.joint(a.index, c)])
+                .collect()
+        }
+        None => Vec::new(),
+    };
+    crate::render::render(&frame.points, &truth, Some(&skeleton), &a.output, a.size)?;
     eprintln!("wrote {}", a.output.display());
     Ok(0)
 }
@@ -474,7 +497,7 @@ fn cmd_demo(a: DemoArgs) -> Result<i32, String> {
         }
         _ => None,
     });
-    crate::render::render(&first.points, skeleton.as_ref(), &picture, 500)?;
+    crate::render::render(&first.points, &[], skeleton.as_ref(), &picture, 500)?;
     println!(
         "ran {} frames ({} errors) in {:.1} s: {:.1} frames/s",
         report.frames,

@@ -21,7 +21,7 @@
 use crate::config::Mode;
 use crate::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::icp::Rigid;
-use crate::register::{combine, inherit_ids, moved, propagate, RegisterParams};
+use crate::register::{combine, conformed, inherit_ids, moved, propagate, RegisterParams};
 use crate::skeleton::Skeleton;
 use crate::track::{track, Cloud, TrackParams};
 use crate::Point;
@@ -79,6 +79,12 @@ pub struct MergerParams {
     /// A new key skeleton takes the id of a forward node within this
     /// fraction of the diagonal (default 0.05).
     pub inherit: f64,
+    /// A new key skeleton whose curves lie within this fraction of the
+    /// diagonal of the propagated skeleton's, joined differently, is drawn
+    /// in the propagated skeleton's graph ([`conformed`]; default 0.06,
+    /// twice the recall radius): the topology changes at a key frame only
+    /// when the key shows a part the propagation did not have.
+    pub conform: f64,
     /// A branch only the backward pass knows is kept as far as its nodes
     /// stay within this fraction of the diagonal of the frame's points
     /// (default 0.04).
@@ -319,16 +325,34 @@ impl Merger {
         let mut key = self.keys.remove(&k).expect("ready key");
         let kf = self.segment[end].live.clone();
         let propagating = self.p.mode == Mode::Propagate;
+        // Whether the forward pass reached the closing key frame with the
+        // key's curves (then its graph serves the whole segment).
+        let mut agreed = true;
         if key.is_empty() {
             key = self.segment[end].forward.clone();
         } else if propagating {
             let diag = kf.diag;
-            inherit_ids(
-                &mut key,
-                &self.segment[end].forward,
-                self.p.inherit * diag,
-                &mut self.next_id,
-            );
+            let forward = &self.segment[end].forward;
+            match conformed(forward, &key, self.p.conform * diag) {
+                Some(same) => {
+                    tracing::debug!(frame = k, "key skeleton drawn in the propagated graph");
+                    key = same
+                }
+                None if forward.topology() == key.topology() => {
+                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id)
+                }
+                None => {
+                    tracing::debug!(
+                        frame = k,
+                        apart = crate::register::hausdorff(forward, &key, 0.003 * diag) / diag,
+                        key = ?key.topology(),
+                        forward = ?forward.topology(),
+                        "key skeleton taken as it is"
+                    );
+                    agreed = false;
+                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id)
+                }
+            }
         } else {
             self.fresh_ids(&mut key);
         }
@@ -339,6 +363,11 @@ impl Merger {
             let mut finals = Vec::with_capacity(before.len());
             let mut back = key.clone();
             let mut later = kf.clone();
+            // A part only the backward pass has (a branch that grew in) is
+            // added back in time from the closing key frame for as long as
+            // the frames support it, and not again before the first frame
+            // that does not: a branch appears once, it does not flicker.
+            let mut growing = true;
             for e in before.iter().rev() {
                 let onto = motion_to_prev(&later, e.live.index)
                     .map_or_else(|| back.clone(), |t| moved(&back, &t));
@@ -350,15 +379,34 @@ impl Merger {
                     Some(k1) if k > k1 => (e.live.index - k1) as f64 / (k - k1) as f64,
                     _ => 1.0,
                 };
-                finals.push(combine(
-                    &e.forward,
-                    &back,
-                    along,
+                // When the forward pass arrived at another topology than
+                // the closing key's (it lost or tore a part on the way),
+                // the graph of the nearer key: forward's in the first half
+                // of the segment, backward's in the second.
+                let forward_graph = agreed || along <= 0.5;
+                let (base, other, weight) = if forward_graph {
+                    (&e.forward, &back, along)
+                } else {
+                    (&back, &e.forward, 1.0 - along)
+                };
+                let mut combined = combine(
+                    base,
+                    other,
+                    weight,
                     &e.live.cloud.tree,
                     e.live.diag,
                     support,
                     &self.p.register,
-                ));
+                );
+                // On the backward graph (the closing key's) nothing is
+                // added: a part only the forward pass has is one the key
+                // frame does not show.
+                if !(forward_graph && growing) {
+                    let keep: Vec<bool> = (0..combined.len()).map(|i| i < base.len()).collect();
+                    combined = crate::graph::keep_nodes(&combined, &keep);
+                }
+                growing &= !forward_graph || combined.len() > base.len();
+                finals.push(combined);
                 later = e.live.clone();
             }
             let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
@@ -494,6 +542,7 @@ mod tests {
             register: RegisterParams::default(),
             track: TrackParams::default(),
             inherit: 0.05,
+            conform: 0.06,
             support: 0.04,
             seed: 1,
             rebase_lag: 2,

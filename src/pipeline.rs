@@ -391,6 +391,7 @@ fn merge_stage(
         register: config.register,
         track: config.track,
         inherit: 0.05,
+        conform: 0.06,
         support: 0.04,
         seed: config.seed,
         rebase_lag: 8,

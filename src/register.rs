@@ -219,6 +219,58 @@ pub fn moved(s: &Skeleton, t: &crate::icp::Rigid) -> Skeleton {
     }
 }
 
+/// The new key skeleton `key` drawn in the graph of the propagated skeleton
+/// `forward` it replaces, when the two are the same curves joined
+/// differently: same components and loops, other endpoint or junction
+/// counts, and the curves within `tolerance` (input units) of each other
+/// ([`hausdorff`], sampled every `tolerance / 8`). Two forks close
+/// together on one and a single fork on the other (a hand touching a hip
+/// just above the pelvis) are such a case: the key's graph would flip the
+/// topology at the key frame, and back at the next. Returns `forward`
+/// (graph and ids) with every node moved to the nearest point of `key`,
+/// then one Laplacian step (λ = 0.5); `None` when the curves differ more
+/// (a branch one has and the other does not: the key's topology is then
+/// the news).
+pub fn conformed(forward: &Skeleton, key: &Skeleton, tolerance: f64) -> Option<Skeleton> {
+    let (a, b) = (forward.topology(), key.topology());
+    let joined_differently = a.components == b.components
+        && a.loops == b.loops
+        && (a.endpoints != b.endpoints || a.junctions != b.junctions);
+    if !joined_differently || tolerance <= 0.0 || forward.is_empty() || key.is_empty() {
+        return None;
+    }
+    let step = tolerance / 8.0;
+    if hausdorff(forward, key, step) > tolerance {
+        return None;
+    }
+    let ks = key.sample(step);
+    let kt = PointTree::new(&ks);
+    let nodes = forward
+        .nodes
+        .iter()
+        .map(|p| kt.nearest(p).map_or(*p, |(j, _)| ks[j]))
+        .collect();
+    let on_key = Skeleton {
+        nodes,
+        ..forward.clone()
+    };
+    Some(crate::graph::smooth(&on_key, 0.5, 1))
+}
+
+/// The Hausdorff distance between the curves of `a` and `b` (input units),
+/// both sampled every `step`: the farthest any sample of one lies from the
+/// samples of the other. Infinite when one is empty and the other not.
+pub fn hausdorff(a: &Skeleton, b: &Skeleton, step: f64) -> f64 {
+    let (sa, sb) = (a.sample(step), b.sample(step));
+    let (ta, tb) = (PointTree::new(&sa), PointTree::new(&sb));
+    let farthest = |pts: &[Point], tree: &PointTree| {
+        pts.iter()
+            .map(|p| tree.nearest(p).map_or(f64::INFINITY, |(_, d)| d))
+            .fold(0.0, f64::max)
+    };
+    farthest(&sa, &tb).max(farthest(&sb, &ta))
+}
+
 /// Gives `fresh` the ids of `old` where its nodes lie within `radius` of a
 /// node of `old` (nearest first, each old id used once); the others get new
 /// ids from `next`. How a new key skeleton inherits the identities of the
@@ -387,6 +439,7 @@ pub fn combine(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vector;
 
     fn bent(n: usize, bend: f64, len: f64) -> Skeleton {
         Skeleton::new(
@@ -424,6 +477,57 @@ mod tests {
             "{}",
             out.length()
         );
+    }
+
+    /// A stem along x from 0 to 1 (nodes every 0.05), a branch to +y from
+    /// x = `a` and one to −y from x = `b` (each 0.3 long, nodes every
+    /// 0.05), plus `extra` (a third branch to +z from x = 0.8) if asked.
+    fn forks(a: f64, b: f64, extra: bool) -> Skeleton {
+        let mut nodes: Vec<Point> = (0..=20)
+            .map(|k| Point::new(k as f64 * 0.05, 0.0, 0.0))
+            .collect();
+        let mut edges: Vec<[usize; 2]> = (0..20).map(|k| [k, k + 1]).collect();
+        let mut branch = |from: usize, dir: Vector, nodes: &mut Vec<Point>| {
+            let mut prev = from;
+            for k in 1..=6 {
+                nodes.push(nodes[from] + dir * (k as f64 * 0.05));
+                edges.push([prev, nodes.len() - 1]);
+                prev = nodes.len() - 1;
+            }
+        };
+        let at = |x: f64| (x / 0.05).round() as usize;
+        branch(at(a), Vector::y(), &mut nodes);
+        branch(at(b), -Vector::y(), &mut nodes);
+        if extra {
+            branch(at(0.8), Vector::z(), &mut nodes);
+        }
+        let mut s = Skeleton::new(nodes, Vec::new());
+        s.edges = edges;
+        s
+    }
+
+    #[test]
+    fn a_key_with_the_same_curves_takes_the_propagated_graph() {
+        // Forward: two forks 0.1 apart; key: one fork between them.
+        let mut forward = forks(0.45, 0.55, false);
+        forward.ids = (500..500 + forward.len() as u64).collect();
+        let key = forks(0.5, 0.5, false);
+        assert_eq!(forward.topology().junctions, 2);
+        assert_eq!(key.topology().junctions, 1);
+        assert!(hausdorff(&forward, &key, 0.005) < 0.06);
+        let out = conformed(&forward, &key, 0.06).expect("same curves");
+        assert_eq!(out.edges, forward.edges);
+        assert_eq!(out.ids, forward.ids);
+        // Its nodes lie on the key's curves (the Laplacian step rounds
+        // the corners by a little).
+        let tree = PointTree::new(&key.sample(0.005));
+        for p in &out.nodes {
+            assert!(tree.nearest(p).unwrap().1 < 0.03, "{p} off the key");
+        }
+        // Same topology: nothing to conform. A branch the forward skeleton
+        // lacks: the key is news.
+        assert!(conformed(&key, &key, 0.06).is_none());
+        assert!(conformed(&forward, &forks(0.5, 0.5, true), 0.06).is_none());
     }
 
     #[test]

@@ -14,13 +14,16 @@ const POINT: RGBColor = RGBColor(170, 170, 180);
 const EDGE: RGBColor = RGBColor(20, 60, 160);
 const JUNCTION: RGBColor = RGBColor(220, 30, 30);
 const ENDPOINT: RGBColor = RGBColor(20, 160, 60);
+const TRUTH: RGBColor = RGBColor(240, 140, 20);
 
-/// Draws `points` (grey) and `skeleton` (blue edges, red junctions, green
-/// endpoints, black dots for isolated nodes) into `path` (`.png` or `.svg`), three views side by side,
-/// each `panel` pixels square. At most 30,000 points are drawn (evenly
-/// strided).
+/// Draws `points` (grey), the ground-truth bones `truth` (orange segments,
+/// drawn first, so under the skeleton) and `skeleton` (blue edges, red
+/// junctions, green endpoints, black dots for isolated nodes) into `path`
+/// (`.png` or `.svg`), three views side by side, each `panel` pixels
+/// square. At most 30,000 points are drawn (evenly strided).
 pub fn render(
     points: &[Point],
+    truth: &[[Point; 2]],
     skeleton: Option<&Skeleton>,
     path: &Path,
     panel: u32,
@@ -32,11 +35,11 @@ pub fn render(
     let err = |e: String| format!("cannot draw {}: {e}", path.display());
     if svg {
         let root = SVGBackend::new(path, size).into_drawing_area();
-        draw(&root, points, skeleton).map_err(err)?;
+        draw(&root, points, truth, skeleton).map_err(err)?;
         root.present().map_err(|e| err(e.to_string()))
     } else {
         let root = BitMapBackend::new(path, size).into_drawing_area();
-        draw(&root, points, skeleton).map_err(err)?;
+        draw(&root, points, truth, skeleton).map_err(err)?;
         root.present().map_err(|e| err(e.to_string()))
     }
 }
@@ -44,6 +47,7 @@ pub fn render(
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     points: &[Point],
+    truth: &[[Point; 2]],
     skeleton: Option<&Skeleton>,
 ) -> Result<(), String> {
     let e = |x: DrawingAreaErrorKind<DB::ErrorType>| x.to_string();
@@ -51,6 +55,7 @@ fn draw<DB: DrawingBackend>(
     let all: Vec<Point> = points
         .iter()
         .chain(skeleton.map_or(&[][..], |s| &s.nodes[..]))
+        .chain(truth.iter().flatten())
         .copied()
         .collect();
     let Some((lo, hi)) = crate::frame::bounds(&all) else {
@@ -76,6 +81,10 @@ fn draw<DB: DrawingBackend>(
         .map_err(e)?;
         for p in points.iter().step_by(stride) {
             area.draw(&Pixel::new(px(p), POINT)).map_err(e)?;
+        }
+        for [a, b] in truth {
+            area.draw(&PathElement::new(vec![px(a), px(b)], TRUTH.stroke_width(3)))
+                .map_err(e)?;
         }
         let Some(s) = skeleton else { continue };
         for &[a, b] in &s.edges {

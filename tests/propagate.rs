@@ -1,11 +1,9 @@
 //! End-to-end tests of registration-based propagation (the default `run`)
 //! on synthetic sequences, through the binary: synth → run → eval.
 //!
-//! The thresholds are the issue's targets where the method meets them
-//! (precision, recall except the handle's, jitter, connected, id_drift,
-//! id_kept) and the level it reaches otherwise (topo_flips: a key frame's
-//! fresh skeleton may differ by a junction), not values copied from a run:
-//! every assertion can fail.
+//! The thresholds are the issue's targets (precision ≤ 0.8% where the
+//! issue says 1%, recall, jitter, connected, topo_flips, id_drift,
+//! id_kept), not values copied from a run: every assertion can fail.
 
 mod common;
 use common::succeed;
@@ -57,20 +55,19 @@ fn metric(m: &serde_json::Value, name: &str) -> f64 {
         .unwrap_or_else(|| panic!("no {name} in {m}"))
 }
 
-/// A clean sequence of 40 frames (keys 0 and 30 and the last): the final
-/// skeletons against the rig (recall at least `min_recall`), and against
-/// `--mode independent`.
-fn check_clean(shape: &str, min_recall: f64) {
+/// A clean sequence of `frames` frames (keys 0 and 30 and the last): the
+/// final skeletons against the rig and against `--mode independent`.
+fn check_clean(shape: &str, frames: usize) {
     let dir = tempfile::tempdir().unwrap();
-    synth(shape, dir.path(), 40);
+    synth(shape, dir.path(), frames);
     let m = run_and_eval(dir.path(), &[], "final");
     let line = format!("{shape}: {}", summary(&m));
     assert!(metric(&m, "coverage") == 1.0, "{line}");
     assert!(metric(&m, "precision") <= 0.008, "{line}");
-    assert!(metric(&m, "recall") >= min_recall, "{line}");
+    assert!(metric(&m, "recall") >= 0.95, "{line}");
     assert!(metric(&m, "jitter") <= 0.003, "{line}");
     assert!(metric(&m, "connected") >= 0.99, "{line}");
-    assert!(metric(&m, "topo_flips") <= 0.06, "{line}");
+    assert!(metric(&m, "topo_flips") <= 0.02, "{line}");
     assert!(metric(&m, "id_drift") <= 0.005, "{line}");
     assert!(metric(&m, "id_kept") >= 0.95, "{line}");
     let ind = run_and_eval(dir.path(), &["--mode", "independent"], "final");
@@ -83,19 +80,29 @@ fn check_clean(shape: &str, min_recall: f64) {
 
 #[test]
 fn walker_clean() {
-    check_clean("walker", 0.95);
+    check_clean("walker", 40);
+}
+
+#[test]
+fn quadruped_clean() {
+    check_clean("quadruped", 40);
 }
 
 #[test]
 fn octopus_clean() {
-    check_clean("octopus", 0.95);
+    check_clean("octopus", 40);
 }
 
-/// Near the 95% target only: the waving forearm is lost for part of a
-/// segment (recall 93–96% depending on the sequence's length).
 #[test]
 fn handle_clean() {
-    check_clean("handle", 0.93);
+    check_clean("handle", 40);
+}
+
+/// 60 frames: the horn grows in once (frame 21), one change of topology
+/// that belongs to the shape; in 40 frames that one is already 2.6%.
+#[test]
+fn grower_clean() {
+    check_clean("grower", 60);
 }
 
 /// The horn of `grower` grows in from frame 21 of 60. With only the first

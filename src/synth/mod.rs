@@ -250,6 +250,33 @@ impl Synth {
         self.eye
     }
 
+    /// Which of frame `t`'s GT bone samples the cloud `points` shows: one
+    /// flag per sample of `ground_truth().bone_samples(t, SAMPLE_STEP ×
+    /// diag)` (eval's samples, same order), true when at least 5 points
+    /// lie within the sample's tube radius + 2% of the diagonal (its tube:
+    /// the widest capsule whose axis passes through it). On a single-view
+    /// scan the samples not shown (limbs behind the body) bound what a
+    /// skeleton of that frame alone can recall.
+    pub fn observed(&self, t: usize, points: &[Point]) -> Vec<bool> {
+        let diag = self.gt.diag;
+        let caps = self.capsules(t);
+        let cloud = crate::neighbors::PointTree::new(points);
+        self.gt
+            .bone_samples(t, crate::eval::SAMPLE_STEP * diag)
+            .iter()
+            .map(|b| {
+                let r = caps
+                    .iter()
+                    .filter(|c| c.axis_distance(&b.at) <= 1e-6 * diag)
+                    .map(|c| c.r)
+                    .fold(0.0, f64::max);
+                let mut n = 0;
+                cloud.within(&b.at, r + 0.02 * diag, |_, _| n += 1);
+                n >= 5
+            })
+            .collect()
+    }
+
     /// Centre of the bounding box of the whole sequence's clean surface.
     pub fn centre(&self) -> Point {
         self.centre
