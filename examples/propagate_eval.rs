@@ -229,6 +229,9 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
         }
     }
     let (mut n, mut shown, mut shown_ever, mut hit) = (0usize, 0usize, 0usize, 0usize);
+    // Per bone: samples, observed, recalled.
+    let bones = gt.bones();
+    let mut per = vec![[0usize; 3]; bones.len()];
     for e in events {
         let Event::Skeleton(s) = e else { continue };
         if s.stage != Stage::Final || s.frame >= frames {
@@ -243,14 +246,32 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
                 .nearest(&b.at)
                 .is_some_and(|x| x.1 <= skelstream::eval::RECALL_RADIUS * gt.diag);
             hit += (o && near) as usize;
+            per[b.bone][0] += 1;
+            per[b.bone][1] += o as usize;
+            per[b.bone][2] += near as usize;
         }
     }
     let pct = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
+    let worst: Vec<String> = per
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c[2] * 10 < c[0] * 9)
+        .map(|(k, c)| {
+            format!(
+                "{} {:.0}/{:.0}",
+                gt.joints[bones[k].1],
+                pct(c[2], c[0]),
+                pct(c[1], c[0])
+            )
+        })
+        .collect();
     format!(
-        "observed {:.1}% per frame, {:.1}% in some frame; final recall of observed {:.1}%",
+        "observed {:.1}% per frame, {:.1}% in some frame; final recall of observed {:.1}%\n\
+         bones below 90% recall (recalled/observed %): {}",
         pct(shown, n),
         pct(shown_ever, n),
-        pct(hit, shown)
+        pct(hit, shown),
+        worst.join(", ")
     )
 }
 
