@@ -188,7 +188,7 @@ fn main() {
         "{}",
         skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
     );
-    if scan {
+    if scan || a.iter().any(|x| x == "--bones") {
         println!("{}", observed_line(&synth, &events));
     }
 }
