@@ -144,12 +144,7 @@ fn main() {
                         s.frame
                     ));
                     let gt = synth.ground_truth();
-                    let truth: Vec<[skelstream::Point; 2]> = gt
-                        .bones()
-                        .into_iter()
-                        .filter(|&b| gt.bone_active(s.frame, b))
-                        .map(|(p, c)| [gt.joint(s.frame, p), gt.joint(s.frame, c)])
-                        .collect();
+                    let truth = gt.segments(s.frame);
                     skelstream::render::render(
                         &synth.frame_points(s.frame),
                         &truth,
@@ -197,15 +192,7 @@ fn main() {
 /// of the diagonal): a stand-in for a user-corrected key skeleton
 /// (`KEY_GT=1`).
 fn truth_skeleton(gt: &skelstream::gt::GroundTruth, t: usize) -> skelstream::Skeleton {
-    let nodes = (0..gt.joints.len()).map(|j| gt.joint(t, j)).collect();
-    let edges = gt
-        .bones()
-        .into_iter()
-        .filter(|&b| gt.bone_active(t, b))
-        .map(|(a, b)| [a, b])
-        .collect();
-    let s = skelstream::Skeleton::new(nodes, edges);
-    skelstream::graph::resample(&s, 0.01 * gt.diag)
+    skelstream::graph::resample(&gt.skeleton(t), 0.01 * gt.diag)
 }
 
 /// On a scan: how much of the rig the frames show ([`Synth::observed`]),

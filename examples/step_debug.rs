@@ -113,12 +113,7 @@ fn main() {
             ("reg", &reg),
             ("tracked", &tr),
         ] {
-            let truth: Vec<[skelstream::Point; 2]> = gt
-                .bones()
-                .into_iter()
-                .filter(|&b| gt.bone_active(t, b))
-                .map(|(p, c)| [gt.joint(t, p), gt.joint(t, c)])
-                .collect();
+            let truth = gt.segments(t);
             skelstream::render::render(
                 &ft.frame.points,
                 &truth,

@@ -24,14 +24,7 @@ fn main() {
     );
     let gt = synth.ground_truth();
     let frame = Frame::new(t, "synth", synth.frame_points(t));
-    let nodes = (0..gt.joints.len()).map(|j| gt.joint(t, j)).collect();
-    let edges = gt
-        .bones()
-        .into_iter()
-        .filter(|&b| gt.bone_active(t, b))
-        .map(|(p, c)| [p, c])
-        .collect();
-    let rig = skelstream::graph::resample(&skelstream::Skeleton::new(nodes, edges), 0.01 * gt.diag);
+    let rig = skelstream::graph::resample(&gt.skeleton(t), 0.01 * gt.diag);
     let p = TrackParams::default();
     let cloud = Cloud::new(&frame.points, &p);
     let one = TrackParams { rounds: 1, ..p };
@@ -61,12 +54,7 @@ fn main() {
     };
     println!("round  0: {}", score(&s));
     if let Some(dir) = a.iter().find_map(|x| x.strip_prefix("--render=")) {
-        let truth: Vec<[skelstream::Point; 2]> = gt
-            .bones()
-            .into_iter()
-            .filter(|&b| gt.bone_active(t, b))
-            .map(|(p, c)| [gt.joint(t, p), gt.joint(t, c)])
-            .collect();
+        let truth = gt.segments(t);
         let once = track(&s, &cloud, frame.diagonal(), &one);
         let tree = skelstream::neighbors::PointTree::new(&once.sample(0.002 * gt.diag));
         let bones = gt.bones();

@@ -397,11 +397,7 @@ fn cmd_render(a: RenderArgs) -> Result<i32, String> {
                     gt.frames.len()
                 ));
             }
-            gt.bones()
-                .into_iter()
-                .filter(|&b| gt.bone_active(a.index, b))
-                .map(|(p, c)| [gt.joint(a.index, p), gt.joint(a.index, c)])
-                .collect()
+            gt.segments(a.index)
         }
         None => Vec::new(),
     };

@@ -1,6 +1,7 @@
 //! Ground-truth rigs (`gt.json`, DESIGN.md "Ground truth and metrics") and
 //! their bone samples.
 
+use crate::skeleton::Skeleton;
 use crate::Point;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -156,6 +157,33 @@ impl GroundTruth {
             .collect()
     }
 
+    /// The active bones of frame `t` as segments between their joints
+    /// (input units): what `render --truth` draws.
+    pub fn segments(&self, t: usize) -> Vec<[Point; 2]> {
+        self.bones()
+            .into_iter()
+            .filter(|&b| self.bone_active(t, b))
+            .map(|(a, b)| [self.joint(t, a), self.joint(t, b)])
+            .collect()
+    }
+
+    /// The rig of frame `t` as a skeleton: one node per active joint at
+    /// its position (input units), one edge per active bone, node ids the
+    /// joint indices. A stand-in for a perfect skeleton in studies.
+    pub fn skeleton(&self, t: usize) -> Skeleton {
+        let nodes = (0..self.joints.len()).map(|j| self.joint(t, j)).collect();
+        let edges = self
+            .bones()
+            .into_iter()
+            .filter(|&b| self.bone_active(t, b))
+            .map(|(a, b)| [a, b])
+            .collect();
+        let active: Vec<bool> = (0..self.joints.len())
+            .map(|j| self.is_active(t, j))
+            .collect();
+        crate::graph::keep_nodes(&Skeleton::new(nodes, edges), &active)
+    }
+
     /// Whether bone `(a, b)` exists in frame `t` (both joints active).
     pub fn bone_active(&self, t: usize, (a, b): (usize, usize)) -> bool {
         self.is_active(t, a) && self.is_active(t, b)
@@ -222,6 +250,20 @@ mod tests {
             diag: 2.0,
             links: vec![],
         }
+    }
+
+    #[test]
+    fn the_rig_of_a_frame_has_its_active_bones_only() {
+        let gt = two_bone();
+        assert_eq!(gt.segments(0).len(), 2);
+        assert_eq!(
+            gt.segments(1),
+            vec![[Point::origin(), Point::new(1.0, 0.0, 0.0)]]
+        );
+        let s = gt.skeleton(1);
+        assert_eq!((s.len(), s.edges.len()), (2, 1));
+        assert_eq!(s.ids, vec![0, 1]);
+        assert_eq!(gt.skeleton(0).topology().endpoints, 2);
     }
 
     #[test]

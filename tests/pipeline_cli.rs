@@ -209,3 +209,45 @@ fn demo_runs_and_prints_metrics() {
     assert!(dir.path().join("frame_0000.png").exists());
     assert!(dir.path().join("skeletons/frame_00003.ply").exists());
 }
+
+/// `render --truth` draws the rig with the skeleton; a frame index the
+/// ground truth does not have is a clear error naming the file.
+#[test]
+fn render_draws_the_truth_and_rejects_a_frame_it_lacks() {
+    let dir = tempfile::tempdir().unwrap();
+    synth("walker", dir.path(), &[]);
+    let frame = dir.path().join("frames/frame_0002.ply");
+    let gt = dir.path().join("gt.json");
+    let png = dir.path().join("t.png");
+    let out = Command::new(bin())
+        .arg("render")
+        .arg(&frame)
+        .arg("--truth")
+        .arg(&gt)
+        .args(["--index", "2", "-o"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert!(bytes.starts_with(b"\x89PNG"), "not a PNG");
+    let out = Command::new(bin())
+        .arg("render")
+        .arg(&frame)
+        .arg("--truth")
+        .arg(&gt)
+        .args(["--index", "99", "-o"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("gt.json") && err.contains("no frame 99"),
+        "{err}"
+    );
+}
