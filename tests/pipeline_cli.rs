@@ -219,15 +219,18 @@ fn render_draws_the_truth_and_rejects_a_frame_it_lacks() {
     let frame = dir.path().join("frames/frame_0002.ply");
     let gt = dir.path().join("gt.json");
     let png = dir.path().join("t.png");
-    let out = Command::new(bin())
-        .arg("render")
-        .arg(&frame)
-        .arg("--truth")
-        .arg(&gt)
-        .args(["--index", "2", "-o"])
-        .arg(&png)
-        .output()
-        .unwrap();
+    let render = |index: &str| {
+        Command::new(bin())
+            .arg("render")
+            .arg(&frame)
+            .arg("--truth")
+            .arg(&gt)
+            .args(["--index", index, "-o"])
+            .arg(&png)
+            .output()
+            .unwrap()
+    };
+    let out = render("2");
     assert!(
         out.status.success(),
         "{}",
@@ -235,15 +238,7 @@ fn render_draws_the_truth_and_rejects_a_frame_it_lacks() {
     );
     let bytes = std::fs::read(&png).unwrap();
     assert!(bytes.starts_with(b"\x89PNG"), "not a PNG");
-    let out = Command::new(bin())
-        .arg("render")
-        .arg(&frame)
-        .arg("--truth")
-        .arg(&gt)
-        .args(["--index", "99", "-o"])
-        .arg(&png)
-        .output()
-        .unwrap();
+    let out = render("99");
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
