@@ -8,7 +8,8 @@
 //! `--contraction` runs Huang et
 //! al.'s contraction pipeline instead of the default level sets,
 //! `--bones` prints the bones with missed samples (`name:hit/total`),
-//! `--bone=NAME` every sample of one bone with its distance.
+//! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
+//! the synthetic sequence's seed (default 1).
 
 use skelstream::event::{Event, SkeletonEvent, Stage};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params, Structure};
@@ -64,6 +65,8 @@ fn main() {
         let opts = SynthOptions {
             frames: 60,
             points,
+            // SEED: the synthetic sequence's seed (default 1).
+            seed: env("SEED").map_or(1, |s| s as u64),
             ..Default::default()
         }
         .scanned(scan);
