@@ -29,7 +29,8 @@ fn main() {
         },
         ..L1Params::default()
     };
-    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE override defaults.
+    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE, L1_JUNCTION_MERGE
+    // override defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut params = params;
     if let Some(v) = env("L1_BAND") {
@@ -40,6 +41,9 @@ fn main() {
     }
     if let Some(v) = env("L1_MIN_PIECE") {
         params.min_piece = v;
+    }
+    if let Some(v) = env("L1_JUNCTION_MERGE") {
+        params.junction_merge = v;
     }
     let only: Option<&String> = args
         .iter()
