@@ -12,18 +12,20 @@ use crate::skeleton::Skeleton;
 use crate::track::TrackParams;
 use crate::window::WindowParams;
 
-/// Which extractor `skelstream run` uses.
+/// Which extractor `skelstream run` uses. (The variants' doc comments are
+/// also the CLI's `--help` text, so they name modules in plain text, not
+/// as doc links.)
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Mode {
-    /// The per-frame baseline of [`crate::baseline`]: L1-median
+    /// The per-frame baseline (module `baseline`): L1-median
     /// contraction, clustering, minimum spanning tree, spur pruning. No
     /// temporal coherence.
     Baseline,
     /// The complete L1-medial skeleton of every frame on its own
-    /// ([`crate::l1_medial`], Huang et al. 2013) with one parameter set: the
+    /// (module `l1_medial`, Huang et al. 2013) with one parameter set: the
     /// paper's per-frame comparison (its Figure 2, top row).
     Independent,
-    /// Spatio-temporal initial skeletons ([`crate::initial`], eq. 2) for
+    /// Spatio-temporal initial skeletons (module `initial`, eq. 2) for
     /// every frame, live as `forward` events; key frames get the complete
     /// L1-medial skeleton beside the live path. `final` events (the initial
     /// skeleton, the key skeleton on key frames) follow when the next key
