@@ -6,7 +6,7 @@
 //! distance, depths, distance to the rest of the skeleton).
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
-//! [--points=N]`
+//! [--points=N]` (`SEED`: the sequence's seed, default 1)
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
@@ -27,6 +27,11 @@ fn main() {
         &SynthOptions {
             frames: 60,
             points,
+            // SEED: the sequence's seed (default 1).
+            seed: std::env::var("SEED")
+                .ok()
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(1),
             ..Default::default()
         }
         .scanned(scan),

@@ -9,7 +9,8 @@
 //! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
 //! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
 //! default 0.06), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
-//! key skeletons, a stand-in for user-corrected ones).
+//! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
+//! steps of the registration's deformation, default 3).
 
 use clap::ValueEnum;
 use skelstream::config::Mode;
@@ -62,7 +63,20 @@ fn main() {
         mode: Mode::Propagate,
         emit_initial: false,
         forward_only: a.iter().any(|x| x == "--forward-only"),
-        register: RegisterParams::default(),
+        register: {
+            // REG_RELAX: relaxation steps of the registration's deformation.
+            let d = RegisterParams::default();
+            RegisterParams {
+                deform: skelstream::deform::DeformParams {
+                    relaxations: std::env::var("REG_RELAX")
+                        .ok()
+                        .and_then(|v| v.parse().ok())
+                        .unwrap_or(d.deform.relaxations),
+                    ..d.deform
+                },
+                ..d
+            }
+        },
         track: track_params(),
         inherit: 0.05,
         conform: std::env::var("CONFORM")
