@@ -48,8 +48,11 @@
 //!    (a slab perpendicular to the chain, the connected piece round the
 //!    node), which also centres a scan's half rings; a limb's axis is
 //!    carried on into the junction it meets (`limbs_extended`: through
-//!    the hip joint up to the pelvis's height, then in); tips are drawn
-//!    back from the surface to the centre of their end caps.
+//!    the hip joint up to the pelvis's height, then in); a limb whose
+//!    branch runs on past its root to a fork behind it (an arm hanging
+//!    beside the torso, joined below the shoulder) is attached at its root
+//!    instead (`limbs_rerooted`); tips are drawn back from the surface to
+//!    the centre of their end caps.
 //!
 //! Everything is relative to the bounding-box diagonal and the sampling
 //! spacing, so a scaled cloud gives the scaled skeleton, and no step is
@@ -852,6 +855,7 @@ fn finish_level_sets(
         s = crate::graph::smooth(&s, 0.5, 2);
     }
     s = limbs_extended(&s, &centred, surface);
+    s = limbs_rerooted(&s, surface);
     observe("centred", &s);
     s = pruned(&s, surface, p);
     s = tips_trimmed(&s, surface, 2.0 * p.spur * diag);
@@ -1069,6 +1073,88 @@ fn limbs_extended(s: &Skeleton, centred: &[bool], surface: &Surface) -> Skeleton
                     f + (p0 - f) * ((w - l1) / l2.max(1e-300))
                 };
             }
+        }
+    }
+    out
+}
+
+/// Every limb attached at its root: walking in from a limb's tip, its root
+/// `P` is the first node past the tip's half of the limb that lies more
+/// than 1.6 times as deep as the limb (median depth of that half): where
+/// its tube enters a thicker part. When the limb's junction `J` lies
+/// behind `P` (farther back along the limb's axis than half `P`'s depth:
+/// an arm hanging beside a torso whose level sets joined it at the armpit,
+/// its branch running down inside the torso to a fork below the
+/// shoulder), the limb is attached at the node of the rest of the skeleton
+/// nearest `P` that a straight link inside the shape reaches, and its
+/// nodes from `J` to `P` are laid along that link. The fork at `J` loses
+/// the branch.
+fn limbs_rerooted(s: &Skeleton, surface: &Surface) -> Skeleton {
+    let deg = s.degrees();
+    let mut out = s.clone();
+    for b in s.branches() {
+        let (first, last) = (b[0], b[b.len() - 1]);
+        let chain: Vec<usize> = match (deg[first], deg[last]) {
+            (d, 1) if d >= 3 => b.clone(),
+            (1, d) if d >= 3 => b.iter().rev().copied().collect(),
+            _ => continue,
+        };
+        let n = chain.len();
+        if n < 12 {
+            continue;
+        }
+        let depth: Vec<f64> = chain
+            .iter()
+            .map(|&i| surface.depth(&out.nodes[i]))
+            .collect();
+        // The tip's half, from the tip in.
+        let half: Vec<f64> = {
+            let mut h: Vec<f64> = depth[n / 2..].to_vec();
+            h.sort_by(f64::total_cmp);
+            h
+        };
+        let limb = half[half.len() / 2];
+        let Some(r) = (1..n / 2)
+            .rev()
+            .find(|&i| (depth[i] - limb).abs() > 0.4 * limb)
+        else {
+            continue;
+        };
+        let p = out.nodes[chain[r]];
+        // The limb's axis near its root, pointing in.
+        let (near, far) = (
+            out.nodes[chain[(r + 3).min(n - 1)]],
+            out.nodes[chain[(r + 9).min(n - 1)]],
+        );
+        let Some(u) = (near - far).try_normalize(1e-12) else {
+            continue;
+        };
+        let j = out.nodes[chain[0]];
+        if (j - p).dot(&u) > -0.5 * depth[r] {
+            continue;
+        }
+        let on_chain: std::collections::HashSet<usize> = chain.iter().copied().collect();
+        let odeg = out.degrees();
+        let Some(g) = (0..out.len())
+            .filter(|&i| odeg[i] > 0 && !on_chain.contains(&i))
+            .map(|i| (i, (out.nodes[i] - p).norm()))
+            .filter(|&(i, _)| !surface.leaves(&out.nodes[i], &p))
+            .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)))
+            .map(|(i, _)| i)
+        else {
+            continue;
+        };
+        let Some(e) = out
+            .edges
+            .iter()
+            .position(|&[x, y]| (x, y) == (chain[0], chain[1]) || (x, y) == (chain[1], chain[0]))
+        else {
+            continue;
+        };
+        out.edges[e] = [g, chain[1]];
+        let gp = out.nodes[g];
+        for (k, &i) in chain.iter().enumerate().take(r).skip(1) {
+            out.nodes[i] = gp + (p - gp) * (k as f64 / r as f64);
         }
     }
     out

@@ -84,6 +84,34 @@ fn walker_clean() {
     check_clean(Shape::Walker, 0.005, 0.97);
 }
 
+/// The walker with its arms hanging down (pose 0 and 41 of seed 3): one
+/// arm's level sets join the torso at the armpit, and its branch used to
+/// meet the spine below the shoulder (recall 94.1% and 94.3%); attached at
+/// its root it reaches the 95%.
+#[test]
+fn walker_arms_down_are_attached_at_the_shoulders() {
+    let synth = Synth::new(
+        Shape::Walker,
+        &SynthOptions {
+            frames: 60,
+            points: 20_000,
+            seed: 3,
+            ..Default::default()
+        },
+    );
+    for t in [0, 41] {
+        let s = skeleton(&synth.frame_points(t));
+        let (precision, recall) = score(&synth, t, &s);
+        let what = format!(
+            "t={t}: precision {:.2}% recall {:.1}%",
+            precision * 100.0,
+            recall * 100.0
+        );
+        assert!(recall >= 0.95 && precision <= 0.005, "{what}");
+        assert_eq!(s.topology().components, 1, "{what}");
+    }
+}
+
 #[test]
 fn quadruped_clean() {
     check_clean(Shape::Quadruped, 0.005, 0.97);
