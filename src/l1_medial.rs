@@ -1135,12 +1135,16 @@ fn limbs_rerooted(s: &Skeleton, surface: &Surface) -> Skeleton {
         }
         let on_chain: std::collections::HashSet<usize> = chain.iter().copied().collect();
         let odeg = out.degrees();
-        let Some(g) = (0..out.len())
+        // Nearest first: the straight-link test is the costly part.
+        let mut near: Vec<(usize, f64)> = (0..out.len())
             .filter(|&i| odeg[i] > 0 && !on_chain.contains(&i))
             .map(|i| (i, (out.nodes[i] - p).norm()))
-            .filter(|&(i, _)| !surface.leaves(&out.nodes[i], &p))
-            .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)))
-            .map(|(i, _)| i)
+            .collect();
+        near.sort_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+        let Some(g) = near
+            .iter()
+            .map(|&(i, _)| i)
+            .find(|&i| !surface.leaves(&out.nodes[i], &p))
         else {
             continue;
         };
