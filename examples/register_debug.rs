@@ -54,32 +54,13 @@ fn main() {
     nodes.extend(to.iter().copied());
     let m = from.len();
     let pairs = Skeleton::new(nodes, (0..m).map(|k| [k, m + k]).collect());
-    skelstream::render::render(
-        &ft.frame.points,
-        &[],
-        Some(&pairs),
-        &dir.join("pairs.png"),
-        400,
-    )
-    .unwrap();
-    skelstream::render::render(&ft.frame.points, &[], Some(&key), &dir.join("key.png"), 400)
-        .unwrap();
-    skelstream::render::render(
-        &ft.frame.points,
-        &[],
-        Some(&init),
-        &dir.join("initial.png"),
-        400,
-    )
-    .unwrap();
+    let draw = |s: &Skeleton, name: &str| {
+        skelstream::render::render(&ft.frame.points, &[], Some(s), &dir.join(name), 400).unwrap()
+    };
+    draw(&pairs, "pairs.png");
+    draw(&key, "key.png");
+    draw(&init, "initial.png");
     let out = propagate(&key, &init, diag, &RegisterParams::default(), 1);
-    skelstream::render::render(
-        &ft.frame.points,
-        &[],
-        Some(&out),
-        &dir.join("propagated.png"),
-        400,
-    )
-    .unwrap();
+    draw(&out, "propagated.png");
     println!("wrote {}", dir.display());
 }
