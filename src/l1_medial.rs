@@ -1079,10 +1079,12 @@ fn limbs_extended(s: &Skeleton, centred: &[bool], surface: &Surface) -> Skeleton
 }
 
 /// Every limb attached at its root: walking in from a limb's tip, its root
-/// `P` is the first node past the tip's half of the limb that lies more
-/// than 1.6 times as deep as the limb (median depth of that half): where
-/// its tube enters a thicker part. When the limb's junction `J` lies
-/// behind `P` (farther back along the limb's axis than half `P`'s depth:
+/// `P` is the first node past the tip's half of the limb whose depth
+/// differs from the limb's (median depth of that half) by more than 40%:
+/// where its tube enters a thicker part, or runs along the surface into
+/// one. The limb's axis is the line through the nodes 3 and 9 past `P`
+/// towards the tip. When the limb's junction `J` lies
+/// behind `P` (farther back along that axis than half `P`'s depth:
 /// an arm hanging beside a torso whose level sets joined it at the armpit,
 /// its branch running down inside the torso to a fork below the
 /// shoulder), the limb is attached at the node of the rest of the skeleton
@@ -1122,11 +1124,11 @@ fn limbs_rerooted(s: &Skeleton, surface: &Surface) -> Skeleton {
         };
         let p = out.nodes[chain[r]];
         // The limb's axis near its root, pointing in.
-        let (near, far) = (
+        let (inner, outer) = (
             out.nodes[chain[(r + 3).min(n - 1)]],
             out.nodes[chain[(r + 9).min(n - 1)]],
         );
-        let Some(u) = (near - far).try_normalize(1e-12) else {
+        let Some(u) = (inner - outer).try_normalize(1e-12) else {
             continue;
         };
         let j = out.nodes[chain[0]];

@@ -326,7 +326,7 @@ impl Merger {
         let kf = self.segment[end].live.clone();
         let propagating = self.p.mode == Mode::Propagate;
         // Whether the forward pass reached the closing key frame with the
-        // key's curves (then its graph serves the whole segment).
+        // key's topology (then its graph serves the whole segment).
         let mut agreed = true;
         if key.is_empty() {
             key = self.segment[end].forward.clone();
@@ -338,18 +338,17 @@ impl Merger {
                     tracing::debug!(frame = k, "key skeleton drawn in the propagated graph");
                     key = same
                 }
-                None if forward.topology() == key.topology() => {
-                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id)
-                }
                 None => {
-                    tracing::debug!(
-                        frame = k,
-                        apart = crate::register::hausdorff(forward, &key, 0.003 * diag) / diag,
-                        key = ?key.topology(),
-                        forward = ?forward.topology(),
-                        "key skeleton taken as it is"
-                    );
-                    agreed = false;
+                    agreed = forward.topology() == key.topology();
+                    if !agreed {
+                        tracing::debug!(
+                            frame = k,
+                            apart = crate::register::hausdorff(forward, &key, 0.003 * diag) / diag,
+                            key = ?key.topology(),
+                            forward = ?forward.topology(),
+                            "key skeleton taken as it is"
+                        );
+                    }
                     inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id)
                 }
             }
@@ -389,22 +388,19 @@ impl Merger {
                 } else {
                     (&back, &e.forward, 1.0 - along)
                 };
-                let mut combined = combine(
+                // On the backward graph (the closing key's) nothing is
+                // added: a part only the forward pass has is one the key
+                // frame does not show.
+                let adding = forward_graph && growing;
+                let combined = combine(
                     base,
                     other,
                     weight,
                     &e.live.cloud.tree,
                     e.live.diag,
-                    support,
+                    adding.then_some(support),
                     &self.p.register,
                 );
-                // On the backward graph (the closing key's) nothing is
-                // added: a part only the forward pass has is one the key
-                // frame does not show.
-                if !(forward_graph && growing) {
-                    let keep: Vec<bool> = (0..combined.len()).map(|i| i < base.len()).collect();
-                    combined = crate::graph::keep_nodes(&combined, &keep);
-                }
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
                 later = e.live.clone();

@@ -314,7 +314,8 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// forward pass could not know, such as a branch that grows in later) are
 /// added, attached where they join, as far as the frame's points support
 /// them: through nodes within `support` (input units) of some point of
-/// `surface` (a k-d tree of the frame's points). A piece is kept only
+/// `surface` (a k-d tree of the frame's points); with `support` `None`
+/// none is added (the blend on `forward`'s graph alone). A piece is kept only
 /// where some node of it is farther from forward's nodes than twice its
 /// distance to the surface plus 1% of the diagonal (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
@@ -326,7 +327,7 @@ pub fn combine(
     backward_weight: f64,
     surface: &PointTree,
     diag: f64,
-    support: f64,
+    support: Option<f64>,
     p: &RegisterParams,
 ) -> Skeleton {
     if forward.is_empty() {
@@ -352,6 +353,9 @@ pub fn combine(
         pairs = correspond(&fb, &bb, p.radius * diag, p.min_pairs).pairs;
     }
     let mut out = merge_weighted(forward, backward, &pairs, backward_weight, &p.merge);
+    let Some(support) = support else {
+        return out;
+    };
     // Backward-only parts: nodes whose ids forward does not have.
     let known: std::collections::HashSet<u64> = forward.ids.iter().copied().collect();
     let forward_of: std::collections::HashMap<u64, usize> = forward
