@@ -9,13 +9,10 @@
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
+mod common;
+
 fn main() {
-    let exe = std::env::current_exe().expect("exe");
-    let bin = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .map(|d| d.join("skelstream"))
-        .expect("target dir");
+    let bin = common::skelstream_binary();
     let counts: Vec<usize> = std::env::args()
         .skip(1)
         .filter_map(|a| a.parse().ok())

@@ -11,13 +11,10 @@
 use std::process::Command;
 use std::time::Instant;
 
+mod common;
+
 fn main() {
-    let exe = std::env::current_exe().expect("exe");
-    let bin = exe
-        .parent()
-        .and_then(|d| d.parent())
-        .map(|d| d.join("skelstream"))
-        .expect("target dir");
+    let bin = common::skelstream_binary();
     let n: usize = std::env::args()
         .nth(1)
         .and_then(|a| a.parse().ok())
