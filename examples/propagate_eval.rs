@@ -13,7 +13,6 @@
 //! steps of the registration's deformation, default 3).
 
 use clap::ValueEnum;
-use skelstream::config::Mode;
 use skelstream::event::{Event, Stage};
 use skelstream::initial::{initial_skeleton, InitialParams};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
@@ -60,8 +59,6 @@ fn main() {
         WindowParams::default(),
     );
     let mut merger = Merger::new(MergerParams {
-        mode: Mode::Propagate,
-        emit_initial: false,
         forward_only: a.iter().any(|x| x == "--forward-only"),
         register: {
             // REG_RELAX: relaxation steps of the registration's deformation.
@@ -78,7 +75,6 @@ fn main() {
             }
         },
         track: track_params(),
-        inherit: 0.05,
         conform: std::env::var("CONFORM")
             .ok()
             .and_then(|v| v.parse().ok())
@@ -87,12 +83,11 @@ fn main() {
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.04),
-        seed: 1,
-        rebase_lag: 8,
         time_smoothing: std::env::var("TIME_SMOOTHING")
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(1),
+        ..MergerParams::default()
     });
     let mut events: Vec<Event> = Vec::new();
     let mut warm: Option<Vec<skelstream::Point>> = None;

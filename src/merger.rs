@@ -101,6 +101,26 @@ pub struct MergerParams {
     pub time_smoothing: usize,
 }
 
+impl Default for MergerParams {
+    /// The defaults documented on each field, in `Mode::Propagate`, no
+    /// initial events, with the backward pass, seed 1.
+    fn default() -> Self {
+        MergerParams {
+            mode: Mode::Propagate,
+            emit_initial: false,
+            forward_only: false,
+            register: RegisterParams::default(),
+            track: TrackParams::default(),
+            inherit: 0.05,
+            conform: 0.06,
+            support: 0.04,
+            seed: 1,
+            rebase_lag: 8,
+            time_smoothing: 1,
+        }
+    }
+}
+
 /// A frame of the open segment.
 #[derive(Debug, Clone)]
 struct Entry {
@@ -533,16 +553,8 @@ mod tests {
     fn params(mode: Mode) -> MergerParams {
         MergerParams {
             mode,
-            emit_initial: false,
-            forward_only: false,
-            register: RegisterParams::default(),
-            track: TrackParams::default(),
-            inherit: 0.05,
-            conform: 0.06,
-            support: 0.04,
-            seed: 1,
             rebase_lag: 2,
-            time_smoothing: 1,
+            ..MergerParams::default()
         }
     }
 

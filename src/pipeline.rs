@@ -390,12 +390,8 @@ fn merge_stage(
         forward_only: config.forward_only,
         register: config.register,
         track: config.track,
-        inherit: 0.05,
-        conform: 0.06,
-        support: 0.04,
         seed: config.seed,
-        rebase_lag: 8,
-        time_smoothing: 1,
+        ..MergerParams::default()
     });
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
