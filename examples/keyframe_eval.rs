@@ -11,7 +11,6 @@
 //! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
 //! the synthetic sequence's seed (default 1).
 
-use skelstream::event::{Event, SkeletonEvent, Stage};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params, Structure};
 use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::Frame;
@@ -81,20 +80,7 @@ fn main() {
             let start = Instant::now();
             let s = l1_medial_skeleton(&frame.points, &params, 1);
             let ms = start.elapsed().as_secs_f64() * 1e3;
-            let mut gt1 = gt.clone();
-            gt1.frames = vec![gt.frames[t].clone()];
-            gt1.active = gt
-                .active
-                .get(t)
-                .map(|a| vec![a.clone()])
-                .unwrap_or_default();
-            let ev = [Event::Skeleton(SkeletonEvent::new(
-                &Frame::new(0, "", vec![]),
-                Stage::Final,
-                true,
-                &s,
-            ))];
-            let r = skelstream::eval::evaluate(&gt1, &ev, Stage::Final);
+            let r = skelstream::eval::evaluate_skeleton(gt, t, &s);
             let topo = s.topology();
             let (seen, seen_recall) = observed(&synth, t, &frame.points, &s);
             if args.iter().any(|a| a == "--bones") {

@@ -30,22 +30,7 @@ fn main() {
     let one = TrackParams { rounds: 1, ..p };
     let mut s = rig.clone();
     let score = |s: &skelstream::Skeleton| {
-        let ev = [skelstream::event::Event::Skeleton(
-            skelstream::event::SkeletonEvent::new(
-                &Frame::new(t, "", vec![]),
-                skelstream::event::Stage::Final,
-                true,
-                s,
-            ),
-        )];
-        let mut g = gt.clone();
-        g.frames = g.frames.split_off(t);
-        g.active = g.active.split_off(t);
-        let mut ev = ev;
-        if let skelstream::event::Event::Skeleton(e) = &mut ev[0] {
-            e.frame = 0;
-        }
-        let r = skelstream::eval::evaluate(&g, &ev, skelstream::event::Stage::Final);
+        let r = skelstream::eval::evaluate_skeleton(gt, t, s);
         format!(
             "precision {:.2}%  recall {:.1}%",
             r.precision * 100.0,

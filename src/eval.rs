@@ -156,6 +156,27 @@ pub struct FrameScore {
     pub id_kept: Option<f64>,
 }
 
+/// Scores one skeleton `s` against frame `t` of `gt` alone (a one-frame
+/// [`evaluate`]): precision, recall, connectivity of that frame; no
+/// temporal metric. For studies of single key skeletons.
+pub fn evaluate_skeleton(gt: &GroundTruth, t: usize, s: &Skeleton) -> Report {
+    let mut one = gt.clone();
+    one.frames = vec![gt.frames[t].clone()];
+    one.active = gt
+        .active
+        .get(t)
+        .map(|a| vec![a.clone()])
+        .unwrap_or_default();
+    let frame = crate::Frame::new(0, "", Vec::new());
+    let ev = [Event::Skeleton(SkeletonEvent::new(
+        &frame,
+        Stage::Final,
+        true,
+        s,
+    ))];
+    evaluate(&one, &ev, Stage::Final)
+}
+
 /// Scores the skeleton events of `stage` in `events` against `gt`.
 ///
 /// Inputs: a checked ground truth (see [`GroundTruth::check`]) and an event

@@ -7,11 +7,10 @@
 //! some margin (see each test), not the targets where those are not
 //! met: every assertion can fail.
 
-use skelstream::event::{Event, SkeletonEvent, Stage};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
 use skelstream::neighbors::PointTree;
 use skelstream::synth::{Shape, Synth, SynthOptions};
-use skelstream::{Frame, Point, Skeleton};
+use skelstream::{Point, Skeleton};
 
 /// Poses tested per shape.
 const POSES: [usize; 2] = [13, 41];
@@ -31,21 +30,7 @@ fn synth(shape: Shape, points: usize, scan: bool) -> Synth {
 /// Precision and recall (fractions of the diagonal / of the bone samples)
 /// of `s` against frame `t` of `synth`'s rig.
 fn score(synth: &Synth, t: usize, s: &Skeleton) -> (f64, f64) {
-    let gt = synth.ground_truth();
-    let mut one = gt.clone();
-    one.frames = vec![gt.frames[t].clone()];
-    one.active = gt
-        .active
-        .get(t)
-        .map(|a| vec![a.clone()])
-        .unwrap_or_default();
-    let ev = [Event::Skeleton(SkeletonEvent::new(
-        &Frame::new(0, "", vec![]),
-        Stage::Final,
-        true,
-        s,
-    ))];
-    let r = skelstream::eval::evaluate(&one, &ev, Stage::Final);
+    let r = skelstream::eval::evaluate_skeleton(synth.ground_truth(), t, s);
     (r.precision, r.recall)
 }
 
