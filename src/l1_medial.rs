@@ -950,22 +950,93 @@ fn ascent(surface: &Surface, x: &Point, slack: f64) -> Vec<Point> {
     path
 }
 
+/// The depth of the thinnest part meeting at junction `k` of `s`: over
+/// the branches from `k`, the smallest median depth of a branch's first
+/// ten nodes.
+fn thinnest_part(s: &Skeleton, adj: &[Vec<usize>], k: usize, surface: &Surface) -> f64 {
+    adj[k]
+        .iter()
+        .map(|&v| {
+            let (mut prev, mut cur) = (k, v);
+            let mut d = vec![surface.depth(&s.nodes[v])];
+            while d.len() < 10 && adj[cur].len() == 2 {
+                let next = if adj[cur][0] == prev {
+                    adj[cur][1]
+                } else {
+                    adj[cur][0]
+                };
+                (prev, cur) = (cur, next);
+                d.push(surface.depth(&s.nodes[cur]));
+            }
+            d.sort_by(f64::total_cmp);
+            d[d.len() / 2]
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The deepest node of `s` connected to node `k` through nodes within
+/// `reach` of it, if deeper than `k`.
+fn deepest_near(
+    s: &Skeleton,
+    adj: &[Vec<usize>],
+    k: usize,
+    reach: f64,
+    surface: &Surface,
+) -> Option<usize> {
+    let x = s.nodes[k];
+    let mut best = (surface.depth(&x), k);
+    let mut seen = std::collections::HashSet::from([k]);
+    let mut stack = vec![k];
+    while let Some(u) = stack.pop() {
+        for &v in &adj[u] {
+            if (s.nodes[v] - x).norm() <= reach && seen.insert(v) {
+                let d = surface.depth(&s.nodes[v]);
+                if d > best.0 {
+                    best = (d, v);
+                }
+                stack.push(v);
+            }
+        }
+    }
+    (best.1 != k).then_some(best.1)
+}
+
 /// Every junction of `s` moved along its [`ascent`] into the thick part it
 /// sits in (a fork of the level sets lies where the parts separate, at the
 /// surface, not where their axes meet). The branches that met there are
 /// attached to the deepest point of the way whose link to them stays
 /// inside the shape: straight to the new junction from inside a body (a
 /// leg up through the hip into the trunk), along the way where the straight
-/// link would leave it (an arm round the shoulder into the chest).
+/// link would leave it (an arm round the shoulder into the chest). A
+/// junction less than half as deep as the thinnest part meeting there
+/// ([`thinnest_part`]) sits at the surface, where the ascent could end in
+/// a limb: its ascent starts from the deepest node of the graph near it
+/// ([`deepest_near`], within the ascent's own reach).
 fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
     let deg = s.degrees();
+    let adj = s.adjacency();
     let paths: Vec<Vec<Point>> = (0..s.len())
         .into_par_iter()
         .map(|k| {
-            if deg[k] >= 3 {
-                ascent(surface, &s.nodes[k], slack)
-            } else {
-                vec![s.nodes[k]]
+            if deg[k] < 3 {
+                return vec![s.nodes[k]];
+            }
+            let x = s.nodes[k];
+            // A junction less than half as deep as the thinnest part that
+            // meets there lies at the surface (a crotch: the fork of the
+            // level sets between two legs): its ascent could end in a
+            // thigh. It starts from the deepest node near it instead, in
+            // the trunk above.
+            if surface.depth(&x) >= 0.5 * thinnest_part(s, &adj, k, surface) {
+                return ascent(surface, &x, slack);
+            }
+            match deepest_near(s, &adj, k, 2.0 * surface.depth(&x) + slack, surface) {
+                Some(start) => {
+                    let mut path = vec![x];
+                    path.extend(ascent(surface, &s.nodes[start], slack));
+                    path
+                }
+                None => ascent(surface, &x, slack),
             }
         })
         .collect();

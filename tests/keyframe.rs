@@ -97,6 +97,33 @@ fn walker_arms_down_are_attached_at_the_shoulders() {
     }
 }
 
+/// The walker in mid-stride (pose 30 of seed 2): the level sets fork
+/// between the legs at the crotch's surface, and the ascent from there
+/// ended in a thigh, so both hips missed their upper half (recall 94.1%);
+/// started from the deepest node near the fork, in the pelvis, the legs
+/// meet the spine where the rig's hips do.
+#[test]
+fn walker_legs_meet_in_the_pelvis_not_at_the_crotch() {
+    let synth = Synth::new(
+        Shape::Walker,
+        &SynthOptions {
+            frames: 60,
+            points: 20_000,
+            seed: 2,
+            ..Default::default()
+        },
+    );
+    let s = skeleton(&synth.frame_points(30));
+    let (precision, recall) = score(&synth, 30, &s);
+    let what = format!(
+        "precision {:.2}% recall {:.1}%",
+        precision * 100.0,
+        recall * 100.0
+    );
+    assert!(recall >= 0.97 && precision <= 0.005, "{what}");
+    assert_eq!(s.topology().components, 1, "{what}");
+}
+
 #[test]
 fn quadruped_clean() {
     check_clean(Shape::Quadruped, 0.005, 0.97);
