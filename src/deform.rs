@@ -135,6 +135,8 @@ pub fn deform(skeleton: &Skeleton, fits: &[Fit], diag: f64, p: &DeformParams) ->
         n
     ];
     let (mut a_s, mut a_r) = (p.smooth, p.rigid);
+    // Every step's normal equations have one pattern: one ordering.
+    let mut solver = crate::sparse::Cholesky::default();
     for _ in 0..p.relaxations.max(1) {
         for _ in 0..p.iterations.max(1) {
             let mut jtj = SymmetricBuilder::new(12 * n);
@@ -200,7 +202,9 @@ pub fn deform(skeleton: &Skeleton, fits: &[Fit], diag: f64, p: &DeformParams) ->
                 jtj.add(u, u, 1e-9);
             }
             let rhs: Vec<f64> = jtr.iter().map(|v| -v).collect();
-            let Some(delta) = jtj.solve(&rhs) else { break };
+            let Some(delta) = solver.solve(&jtj, &rhs) else {
+                break;
+            };
             for (k, xk) in x.iter_mut().enumerate() {
                 for col in 0..3 {
                     for row in 0..3 {

@@ -3,6 +3,7 @@
 //! too slow for the normal equations of embedded deformation).
 
 use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 
@@ -42,14 +43,46 @@ impl SymmetricBuilder {
     }
 
     /// Solves `A x = b` by sparse Cholesky; `None` if `A` is not positive
-    /// definite.
+    /// definite. (One system; for several of one pattern, [`Cholesky`].)
     pub fn solve(&self, b: &[f64]) -> Option<Vec<f64>> {
-        let a = SparseColMat::<usize, f64>::try_new_from_triplets(self.n, self.n, &self.entries)
-            .ok()?;
-        let llt = a.sp_cholesky(Side::Lower).ok()?;
-        let mut rhs = Mat::<f64>::from_fn(self.n, 1, |i, _| b[i]);
+        Cholesky::default().solve(self, b)
+    }
+}
+
+/// Sparse Cholesky solves that keep the symbolic factorization (the
+/// fill-reducing ordering and the elimination tree) of the last sparsity
+/// pattern: the Gauss–Newton steps of one embedded deformation solve
+/// systems of one pattern again and again, and the ordering is about
+/// half the cost of a factorization.
+#[derive(Debug, Clone, Default)]
+pub struct Cholesky {
+    /// The pattern (column pointers, row indices) and its factorization.
+    symbolic: Option<(Vec<usize>, Vec<usize>, SymbolicLlt<usize>)>,
+}
+
+impl Cholesky {
+    /// Solves `A x = b` for the matrix `a` has accumulated; `None` if it is
+    /// not positive definite. The symbolic factorization is reused when
+    /// `a` has the pattern of the previous call.
+    pub fn solve(&mut self, a: &SymmetricBuilder, b: &[f64]) -> Option<Vec<f64>> {
+        let m = SparseColMat::<usize, f64>::try_new_from_triplets(a.n, a.n, &a.entries).ok()?;
+        let pattern = m.symbolic();
+        let same = self.symbolic.as_ref().is_some_and(|(cols, rows, _)| {
+            cols.as_slice() == pattern.col_ptr() && rows.as_slice() == pattern.row_idx()
+        });
+        if !same {
+            let symbolic = SymbolicLlt::try_new(pattern, Side::Lower).ok()?;
+            self.symbolic = Some((
+                pattern.col_ptr().to_vec(),
+                pattern.row_idx().to_vec(),
+                symbolic,
+            ));
+        }
+        let symbolic = self.symbolic.as_ref()?.2.clone();
+        let llt = Llt::try_new_with_symbolic(symbolic, m.as_ref(), Side::Lower).ok()?;
+        let mut rhs = Mat::<f64>::from_fn(a.n, 1, |i, _| b[i]);
         llt.solve_in_place(&mut rhs);
-        let x: Vec<f64> = (0..self.n).map(|i| rhs[(i, 0)]).collect();
+        let x: Vec<f64> = (0..a.n).map(|i| rhs[(i, 0)]).collect();
         x.iter().all(|v| v.is_finite()).then_some(x)
     }
 }
