@@ -34,6 +34,7 @@ pub mod neighbors;
 pub mod output;
 pub mod pipeline;
 pub mod progress;
+pub mod radius;
 pub mod recentre;
 pub mod register;
 pub mod render;

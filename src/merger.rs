@@ -21,6 +21,7 @@
 use crate::config::Mode;
 use crate::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::icp::Rigid;
+use crate::radius::{better_fitting, radii};
 use crate::register::{combine, conformed, inherit_ids, moved, propagate, RegisterParams};
 use crate::skeleton::Skeleton;
 use crate::track::{track, Cloud, TrackParams};
@@ -89,6 +90,11 @@ pub struct MergerParams {
     /// stay within this fraction of the diagonal of the frame's points
     /// (default 0.04).
     pub support: f64,
+    /// Whether each registered branch is checked against the key frame's
+    /// radii ([`better_fitting`]; default true): a branch the registration
+    /// moved off its radii farther than the rigid motion alone moves
+    /// rigidly. Off, every step is the paper's registration as it is.
+    pub check_radii: bool,
     /// Seed of the random choices.
     pub seed: u64,
     /// The forward chain switches to a new key skeleton this many frames
@@ -114,6 +120,7 @@ impl Default for MergerParams {
             inherit: 0.05,
             conform: 0.06,
             support: 0.04,
+            check_radii: true,
             seed: 1,
             rebase_lag: 8,
             time_smoothing: 1,
@@ -143,6 +150,11 @@ pub struct Merger {
     /// The key frame the chain descends from.
     chain_from: Option<usize>,
     next_id: u64,
+    /// The radii of the key skeleton the chain descends from, by id
+    /// ([`crate::radius::radii`] on its frame).
+    radii: HashMap<u64, f64>,
+    /// The radii of the key skeleton that opened the current segment.
+    start_radii: HashMap<u64, f64>,
 }
 
 impl Merger {
@@ -156,6 +168,8 @@ impl Merger {
             chain: None,
             chain_from: None,
             next_id: 0,
+            radii: HashMap::new(),
+            start_radii: HashMap::new(),
         }
     }
 
@@ -222,6 +236,7 @@ impl Merger {
         if self.chain.is_none() {
             if let Some(mut key) = self.keys.get(&f.index).cloned().filter(|_| f.key) {
                 self.fresh_ids(&mut key);
+                self.radii = radii(&key, &f.cloud);
                 self.chain_from = Some(f.index);
                 self.chain = Some((f.index, key.clone()));
                 return key;
@@ -230,7 +245,7 @@ impl Merger {
         let forward = match &self.chain {
             Some((k, s)) => {
                 let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-                self.step(&onto, f, false)
+                self.step(&onto, f, false, &self.radii)
             }
             None => {
                 let mut s = f.skeleton.clone();
@@ -279,6 +294,7 @@ impl Merger {
             return;
         }
         let mut chain = (*k, key.clone());
+        self.radii = self.start_radii.clone();
         let mut rebuilt = Vec::new();
         for e in self
             .segment
@@ -287,7 +303,7 @@ impl Merger {
         {
             let onto = motion_from(chain.0, &e.live)
                 .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-            let f = self.step(&onto, &e.live, false);
+            let f = self.step(&onto, &e.live, false, &self.radii);
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);
         }
@@ -301,16 +317,27 @@ impl Merger {
     }
 
     /// One propagation step onto frame `f`: registration onto its initial
-    /// skeleton, then tracking onto its points (`backward`: with the
-    /// backward pass's rounds).
-    fn step(&self, complete: &Skeleton, f: &LiveFrame, backward: bool) -> Skeleton {
-        let registered = propagate(
+    /// skeleton, kept branch by branch where it does not move the branch
+    /// off its radii (`radii`, by id; [`better_fitting`]) more than the
+    /// rigid motion alone, then tracking onto its points (`backward`: with
+    /// the backward pass's rounds).
+    fn step(
+        &self,
+        complete: &Skeleton,
+        f: &LiveFrame,
+        backward: bool,
+        radii: &HashMap<u64, f64>,
+    ) -> Skeleton {
+        let mut registered = propagate(
             complete,
             &f.skeleton,
             f.diag,
             &self.p.register,
             self.p.seed ^ f.index as u64,
         );
+        if self.p.check_radii {
+            registered = better_fitting(complete, &registered, radii, &f.cloud);
+        }
         let mut p = self.p.track;
         if backward {
             p.rounds = p.backward_rounds;
@@ -375,6 +402,11 @@ impl Merger {
         } else {
             self.fresh_ids(&mut key);
         }
+        let key_radii = if propagating {
+            radii(&key, &kf.cloud)
+        } else {
+            HashMap::new()
+        };
         let mut out = Vec::new();
         let before: Vec<Entry> = self.segment.drain(..end).collect();
         if propagating && !self.p.forward_only && !before.is_empty() {
@@ -390,7 +422,7 @@ impl Merger {
             for e in before.iter().rev() {
                 let onto = motion_to_prev(&later, e.live.index)
                     .map_or_else(|| back.clone(), |t| moved(&back, &t));
-                back = self.step(&onto, &e.live, true);
+                back = self.step(&onto, &e.live, true, &key_radii);
                 let support = self.p.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.
@@ -445,6 +477,7 @@ impl Merger {
         self.segment.remove(0);
         out.push(Self::event(&kf, Stage::Final, &key));
         self.start = Some((k, key));
+        self.start_radii = key_radii;
         out
     }
 

@@ -95,6 +95,14 @@ impl Cloud {
     }
 }
 
+impl Cloud {
+    /// Distance from `x` to the surface: to its third-nearest point, which
+    /// one outlier does not shorten (as [`CrossSections::depth`]).
+    pub fn depth(&self, x: &Point) -> f64 {
+        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
+    }
+}
+
 impl std::fmt::Debug for Cloud {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "Cloud({} points)", self.points.len())

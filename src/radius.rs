@@ -1,0 +1,154 @@
+//! Radii of a propagated skeleton: how far each body point's node lies
+//! from the surface, measured on a key frame ([`radii`]), and the choice,
+//! branch by branch, between two placements of one skeleton by how well
+//! they keep those radii on a later frame ([`better_fitting`]).
+//!
+//! Beyond the paper: the registration of §5 warps the propagated skeleton
+//! onto the frame's initial skeleton, which often holds two or three limbs
+//! and puts them where its samples contracted; a limb it matched wrongly
+//! (a waving forearm) is pulled off its body part, and the tracking onto
+//! the points cannot bring it back. A part keeps its thickness from frame
+//! to frame, so a node that has moved off its part's axis no longer lies
+//! at its radius from the surface.
+
+use crate::track::Cloud;
+use crate::{Point, Skeleton, Vector};
+use std::collections::HashMap;
+
+/// Per id of `s`, its node's distance to the surface of `cloud` (input
+/// units; [`Cloud::depth`]): the radius of the part it is the axis of.
+pub fn radii(s: &Skeleton, cloud: &Cloud) -> HashMap<u64, f64> {
+    s.ids
+        .iter()
+        .zip(&s.nodes)
+        .map(|(&id, x)| (id, cloud.depth(x)))
+        .collect()
+}
+
+/// How one-sided the surface of `cloud` is around `x`: the length of the
+/// mean unit vector from `x` to the points within 1.5 times its depth. 0
+/// where the surface closes round `x` (a node on a tube's axis: 0.1–0.5
+/// on the synthetic shapes), about 0.7 where it sees half a shell (a
+/// single-view scan), 1 for a lone point.
+pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
+    let d = cloud.depth(x);
+    let mut sum = Vector::zeros();
+    let mut n = 0usize;
+    cloud.tree.within(x, 1.5 * d, |j, _| {
+        if let Some(u) = (cloud.points[j] - x).try_normalize(1e-12) {
+            sum += u;
+            n += 1;
+        }
+    });
+    if n == 0 {
+        1.0
+    } else {
+        sum.norm() / n as f64
+    }
+}
+
+/// Branches whose surface is more open than this ([`openness`], mean over
+/// the branch) keep the registered placement: on half a shell, a node
+/// behind the axis is as far from the visible points as one on it, so the
+/// radius does not tell the better placement. (0.45: the clean synthetic
+/// branches have a median of 0.21, the scanned ones 0.67.)
+pub const MAX_OPENNESS: f64 = 0.45;
+
+/// The placement of each branch of one skeleton that keeps its radii
+/// better: `registered` and `rigid` have the same graph and ids (the
+/// chain's skeleton warped by §5's registration, and moved rigidly only);
+/// per branch (its chain and end nodes, not junctions), the mean
+/// `|depth − radius|` over its nodes with a known radius decides, and the
+/// rigid placement is taken only where it is lower and the surface
+/// closes round the branch ([`MAX_OPENNESS`]). Returns `registered` with
+/// those branches replaced.
+pub fn better_fitting(
+    rigid: &Skeleton,
+    registered: &Skeleton,
+    radii: &HashMap<u64, f64>,
+    cloud: &Cloud,
+) -> Skeleton {
+    let misfit = |s: &Skeleton, nodes: &[usize]| -> Option<f64> {
+        let off: Vec<f64> = nodes
+            .iter()
+            .filter_map(|&i| {
+                radii
+                    .get(&s.ids[i])
+                    .map(|r| (cloud.depth(&s.nodes[i]) - r).abs())
+            })
+            .collect();
+        (!off.is_empty()).then(|| off.iter().sum::<f64>() / off.len() as f64)
+    };
+    let deg = rigid.degrees();
+    let mut out = registered.clone();
+    for b in rigid.branches() {
+        let nodes: Vec<usize> = b.into_iter().filter(|&i| deg[i] <= 2).collect();
+        if nodes.is_empty() {
+            continue;
+        }
+        let (Some(m_rigid), Some(m_registered)) =
+            (misfit(rigid, &nodes), misfit(registered, &nodes))
+        else {
+            continue;
+        };
+        if m_rigid >= m_registered {
+            continue;
+        }
+        let open = nodes
+            .iter()
+            .map(|&i| openness(&rigid.nodes[i], cloud))
+            .sum::<f64>()
+            / nodes.len() as f64;
+        if open <= MAX_OPENNESS {
+            for &i in &nodes {
+                out.nodes[i] = rigid.nodes[i];
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::track::TrackParams;
+
+    fn tube() -> Cloud {
+        Cloud::new(&crate::test_shapes::cylinder(6000), &TrackParams::default())
+    }
+
+    #[test]
+    fn the_placement_that_keeps_the_radius_wins_branch_by_branch() {
+        let cloud = tube();
+        // On the axis of the tube of radius 0.1, and 0.06 off it.
+        let on = crate::test_shapes::line(20, 0.0);
+        let off = crate::test_shapes::line(20, 0.06);
+        let r = radii(&on, &cloud);
+        assert!(r.values().all(|&d| (d - 0.1).abs() < 0.01), "{r:?}");
+        let kept = better_fitting(&on, &off, &r, &cloud);
+        assert_eq!(kept.nodes, on.nodes);
+        let kept = better_fitting(&off, &on, &r, &cloud);
+        assert_eq!(kept.nodes, on.nodes);
+    }
+
+    #[test]
+    fn on_half_a_shell_the_registration_stays() {
+        // Only the half of the tube facing +y: a node behind the axis is as
+        // far from it as one on the axis.
+        let half: Vec<Point> = crate::test_shapes::cylinder(6000)
+            .into_iter()
+            .filter(|p| p.y > 0.0)
+            .collect();
+        let cloud = Cloud::new(&half, &TrackParams::default());
+        let on = crate::test_shapes::line(20, 0.0);
+        assert!(openness(&on.nodes[10], &cloud) > MAX_OPENNESS);
+        assert!(openness(&on.nodes[10], &tube()) < MAX_OPENNESS);
+        // Behind the axis keeps the radius (0.104 from the nearest points)
+        // better than towards the shell (0.05), but that says nothing here.
+        let behind = crate::test_shapes::line(20, -0.03);
+        let front = crate::test_shapes::line(20, 0.05);
+        let r = radii(&on, &cloud);
+        let kept = better_fitting(&behind, &front, &r, &cloud);
+        assert_eq!(kept.nodes, front.nodes);
+    }
+}
