@@ -309,7 +309,7 @@ impl<'a> Surface<'a> {
     }
 
     fn depth(&self, x: &Point) -> f64 {
-        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
+        self.tree.depth(x)
     }
 
     /// Whether `x`, near the surface, lies on its outer side: beyond its
@@ -950,24 +950,21 @@ fn ascent(surface: &Surface, x: &Point, slack: f64) -> Vec<Point> {
     path
 }
 
-/// The depth of the thinnest part meeting at junction `k` of `s`: over
-/// the branches from `k`, the smallest median depth of a branch's first
-/// ten nodes.
-fn thinnest_part(s: &Skeleton, adj: &[Vec<usize>], k: usize, surface: &Surface) -> f64 {
-    adj[k]
-        .iter()
-        .map(|&v| {
-            let (mut prev, mut cur) = (k, v);
-            let mut d = vec![surface.depth(&s.nodes[v])];
-            while d.len() < 10 && adj[cur].len() == 2 {
-                let next = if adj[cur][0] == prev {
-                    adj[cur][1]
-                } else {
-                    adj[cur][0]
-                };
-                (prev, cur) = (cur, next);
-                d.push(surface.depth(&s.nodes[cur]));
-            }
+/// The depth of the thinnest part meeting at junction `k`: over the
+/// `branches` of the skeleton that end at `k`, the smallest median depth
+/// (the upper of two middle values) of a branch's first ten nodes after
+/// `k`, the node at its other end included when that is among them.
+fn thinnest_part(branches: &[Vec<usize>], k: usize, s: &Skeleton, surface: &Surface) -> f64 {
+    let from_k = branches.iter().flat_map(|b| {
+        let ends = [b[0] == k, b[b.len() - 1] == k];
+        let forward = ends[0].then(|| b[1..].iter().take(10).copied().collect::<Vec<_>>());
+        let backward = ends[1].then(|| b.iter().rev().skip(1).take(10).copied().collect());
+        forward.into_iter().chain(backward)
+    });
+    from_k
+        .filter(|c: &Vec<usize>| !c.is_empty())
+        .map(|c| {
+            let mut d: Vec<f64> = c.iter().map(|&i| surface.depth(&s.nodes[i])).collect();
             d.sort_by(f64::total_cmp);
             d[d.len() / 2]
         })
@@ -1010,11 +1007,14 @@ fn deepest_near(
 /// link would leave it (an arm round the shoulder into the chest). A
 /// junction less than half as deep as the thinnest part meeting there
 /// ([`thinnest_part`]) sits at the surface, where the ascent could end in
-/// a limb: its ascent starts from the deepest node of the graph near it
-/// ([`deepest_near`], within the ascent's own reach).
+/// a limb: its way runs straight to the deepest node of the graph near it
+/// ([`deepest_near`], within the ascent's own reach) and ascends from
+/// there; the trunk's nodes between the fork and that node become a spur
+/// that the pruning removes.
 fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
     let deg = s.degrees();
     let adj = s.adjacency();
+    let branches = s.branches();
     let paths: Vec<Vec<Point>> = (0..s.len())
         .into_par_iter()
         .map(|k| {
@@ -1027,7 +1027,7 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
             // level sets between two legs): its ascent could end in a
             // thigh. It starts from the deepest node near it instead, in
             // the trunk above.
-            if surface.depth(&x) >= 0.5 * thinnest_part(s, &adj, k, surface) {
+            if surface.depth(&x) >= 0.5 * thinnest_part(&branches, k, s, surface) {
                 return ascent(surface, &x, slack);
             }
             match deepest_near(s, &adj, k, 2.0 * surface.depth(&x) + slack, surface) {

@@ -91,9 +91,10 @@ pub struct MergerParams {
     /// (default 0.04).
     pub support: f64,
     /// Whether each registered branch is checked against the key frame's
-    /// radii ([`better_fitting`]; default true): a branch the registration
-    /// moved off its radii farther than the rigid motion alone moves
-    /// rigidly. Off, every step is the paper's registration as it is.
+    /// radii ([`better_fitting`]; default true): a branch is replaced by its
+    /// rigidly moved placement where that keeps the radii better and the
+    /// surface closes round it ([`crate::radius::MAX_OPENNESS`]). Off,
+    /// every step takes the paper's registration as it is.
     pub check_radii: bool,
     /// Seed of the random choices.
     pub seed: u64,

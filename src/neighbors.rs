@@ -83,6 +83,14 @@ impl PointTree {
             .map(|n| (n.item as usize, n.distance.sqrt()))
             .collect()
     }
+
+    /// How deep `q` lies in the sampled surface: its distance to the third
+    /// nearest point, which one stray outlier does not shorten (input
+    /// units; the distance to the farthest point when there are fewer, 0
+    /// when there are none).
+    pub fn depth(&self, q: &Point) -> f64 {
+        self.nearest_n(q, 3).last().map_or(0.0, |&(_, d)| d)
+    }
 }
 
 #[cfg(test)]

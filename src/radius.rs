@@ -16,7 +16,8 @@ use crate::{Point, Skeleton, Vector};
 use std::collections::HashMap;
 
 /// Per id of `s`, its node's distance to the surface of `cloud` (input
-/// units; [`Cloud::depth`]): the radius of the part it is the axis of.
+/// units; [`Cloud::depth`]): for a chain node on a part's axis, the
+/// part's radius; for a tip, the radius of its end cap.
 pub fn radii(s: &Skeleton, cloud: &Cloud) -> HashMap<u64, f64> {
     s.ids
         .iter()
@@ -26,10 +27,10 @@ pub fn radii(s: &Skeleton, cloud: &Cloud) -> HashMap<u64, f64> {
 }
 
 /// How one-sided the surface of `cloud` is around `x`: the length of the
-/// mean unit vector from `x` to the points within 1.5 times its depth. 0
-/// where the surface closes round `x` (a node on a tube's axis: 0.1–0.5
-/// on the synthetic shapes), about 0.7 where it sees half a shell (a
-/// single-view scan), 1 for a lone point.
+/// mean unit vector from `x` to the points within 1.5 times its depth.
+/// Near 0 where the surface closes round `x` (nodes on the axes of the
+/// clean synthetic shapes: 0.1–0.5), about 0.7 where it sees half a
+/// shell (a single-view scan), 1 where no point is that near.
 pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
     let d = cloud.depth(x);
     let mut sum = Vector::zeros();
@@ -57,11 +58,14 @@ pub const MAX_OPENNESS: f64 = 0.45;
 /// The placement of each branch of one skeleton that keeps its radii
 /// better: `registered` and `rigid` have the same graph and ids (the
 /// chain's skeleton warped by §5's registration, and moved rigidly only);
-/// per branch (its chain and end nodes, not junctions), the mean
+/// per branch (its chain and end nodes; junctions keep the registered
+/// place, and the link to a replaced branch stretches by what the
+/// registration moved them, at most its `max_move`), the mean
 /// `|depth − radius|` over its nodes with a known radius decides, and the
-/// rigid placement is taken only where it is lower and the surface
-/// closes round the branch ([`MAX_OPENNESS`]). Returns `registered` with
-/// those branches replaced.
+/// rigid placement is taken only where it is lower and the surface closes
+/// round the branch at the rigid placement ([`MAX_OPENNESS`]). Returns
+/// `registered` with those branches replaced (unchanged when the two do
+/// not have the same ids).
 pub fn better_fitting(
     rigid: &Skeleton,
     registered: &Skeleton,
@@ -79,6 +83,9 @@ pub fn better_fitting(
             .collect();
         (!off.is_empty()).then(|| off.iter().sum::<f64>() / off.len() as f64)
     };
+    if rigid.ids != registered.ids || rigid.nodes.len() != registered.nodes.len() {
+        return registered.clone();
+    }
     let deg = rigid.degrees();
     let mut out = registered.clone();
     for b in rigid.branches() {
@@ -94,11 +101,13 @@ pub fn better_fitting(
         if m_rigid >= m_registered {
             continue;
         }
-        let open = nodes
+        // Every third node tells how open the branch's surface is.
+        let sampled: Vec<usize> = nodes.iter().copied().step_by(3).collect();
+        let open = sampled
             .iter()
             .map(|&i| openness(&rigid.nodes[i], cloud))
             .sum::<f64>()
-            / nodes.len() as f64;
+            / sampled.len() as f64;
         if open <= MAX_OPENNESS {
             for &i in &nodes {
                 out.nodes[i] = rigid.nodes[i];

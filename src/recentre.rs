@@ -52,7 +52,7 @@ impl CrossSections<'_> {
     /// Distance from `x` to the surface: to its third-nearest point, which
     /// one outlier does not shorten.
     pub fn depth(&self, x: &Point) -> f64 {
-        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
+        self.tree.depth(x)
     }
 }
 

@@ -114,4 +114,39 @@ mod tests {
             assert!((got - want).abs() < 1e-12);
         }
     }
+
+    /// A tridiagonal `n × n` matrix with `d` on the diagonal and -1 beside
+    /// it; `skip` leaves out the link between `skip` and `skip + 1`.
+    fn tridiagonal(n: usize, d: f64, skip: Option<usize>) -> SymmetricBuilder {
+        let mut a = SymmetricBuilder::new(n);
+        for i in 0..n {
+            a.add(i, i, d);
+            if i + 1 < n && skip != Some(i) {
+                a.add(i + 1, i, -1.0);
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn a_kept_ordering_solves_new_values_and_a_new_pattern() {
+        let b: Vec<f64> = (0..40).map(|i| (i as f64).sin()).collect();
+        let mut solver = Cholesky::default();
+        // Same pattern, other values; then another pattern.
+        for a in [
+            tridiagonal(40, 3.0, None),
+            tridiagonal(40, 5.0, None),
+            tridiagonal(40, 4.0, Some(7)),
+        ] {
+            let kept = solver.solve(&a, &b).unwrap();
+            let fresh = a.solve(&b).unwrap();
+            for (x, y) in kept.iter().zip(&fresh) {
+                assert!((x - y).abs() < 1e-12, "{x} {y}");
+            }
+        }
+        assert_ne!(
+            solver.solve(&tridiagonal(40, 3.0, None), &b),
+            solver.solve(&tridiagonal(40, 5.0, None), &b)
+        );
+    }
 }

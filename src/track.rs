@@ -93,13 +93,10 @@ impl Cloud {
             graph,
         }
     }
-}
 
-impl Cloud {
-    /// Distance from `x` to the surface: to its third-nearest point, which
-    /// one outlier does not shorten (as [`CrossSections::depth`]).
+    /// Distance from `x` to the surface ([`PointTree::depth`]).
     pub fn depth(&self, x: &Point) -> f64 {
-        self.tree.nearest_n(x, 3).last().map_or(0.0, |&(_, d)| d)
+        self.tree.depth(x)
     }
 }
 

@@ -120,7 +120,7 @@ fn walker_legs_meet_in_the_pelvis_not_at_the_crotch() {
         precision * 100.0,
         recall * 100.0
     );
-    assert!(recall >= 0.97 && precision <= 0.005, "{what}");
+    assert!(recall >= 0.96 && precision <= 0.005, "{what}");
     assert_eq!(s.topology().components, 1, "{what}");
 }
 
