@@ -29,8 +29,11 @@ pub struct TrackParams {
     /// Rounds of [`follow`] a step of the live forward pass (default 1).
     pub rounds: usize,
     /// Rounds of [`follow`] a step of the backward pass, which gives the
-    /// final skeletons (default 2: the second round takes a handle's
-    /// recall from 94.5% to 96.9%, for 50% more time a step).
+    /// final skeletons (default 1: with the registration checked by the
+    /// key's radii, a second round moved the final clean recall of five
+    /// shapes on two seeds from 98.99% to 99.09% mean, for a fifth of the
+    /// merger's time; before that check it took a handle from 94.5% to
+    /// 96.9%).
     pub backward_rounds: usize,
     /// Largest total move of a node (default 0.05).
     pub max_move: f64,
@@ -51,7 +54,7 @@ impl Default for TrackParams {
             points: 6000,
             neighbours: 6,
             rounds: 1,
-            backward_rounds: 2,
+            backward_rounds: 1,
             max_move: 0.05,
             fill: DeformParams {
                 node_spacing: 0.02,
