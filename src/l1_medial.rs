@@ -1027,10 +1027,11 @@ fn junctions_deepened(s: &Skeleton, surface: &Surface, slack: f64) -> Skeleton {
             // level sets between two legs): its ascent could end in a
             // thigh. It starts from the deepest node near it instead, in
             // the trunk above.
-            if surface.depth(&x) >= 0.5 * thinnest_part(&branches, k, s, surface) {
+            let d0 = surface.depth(&x);
+            if d0 >= 0.5 * thinnest_part(&branches, k, s, surface) {
                 return ascent(surface, &x, slack);
             }
-            match deepest_near(s, &adj, k, 2.0 * surface.depth(&x) + slack, surface) {
+            match deepest_near(s, &adj, k, 2.0 * d0 + slack, surface) {
                 Some(start) => {
                     let mut path = vec![x];
                     path.extend(ascent(surface, &s.nodes[start], slack));

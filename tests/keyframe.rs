@@ -38,17 +38,32 @@ fn skeleton(points: &[Point]) -> Skeleton {
     l1_medial_skeleton(points, &L1Params::default(), 1)
 }
 
-/// Clean frames, 20k points: per shape the precision and recall floor it
-/// reaches, one component, endpoints = rig leaves ± 1, loops = the rig's.
+/// Clean frames, 20k points, poses [`POSES`] of seed 1: per shape the
+/// precision and recall floor it reaches ([`check_clean_at`]).
 fn check_clean(shape: Shape, max_precision: f64, min_recall: f64) {
-    let synth = synth(shape, 20_000, false);
-    for t in POSES {
+    check_clean_at(shape, 1, &POSES, max_precision, min_recall);
+}
+
+/// Clean frames of sequence `seed`, 20k points, at `poses`: precision and
+/// recall floors, one component, endpoints = rig leaves ± 1, loops = the
+/// rig's.
+fn check_clean_at(shape: Shape, seed: u64, poses: &[usize], max_precision: f64, min_recall: f64) {
+    let synth = Synth::new(
+        shape,
+        &SynthOptions {
+            frames: 60,
+            points: 20_000,
+            seed,
+            ..Default::default()
+        },
+    );
+    for &t in poses {
         let s = skeleton(&synth.frame_points(t));
         let (precision, recall) = score(&synth, t, &s);
         let topo = s.topology();
         let leaves = synth.ground_truth().leaf_count(t);
         let what = format!(
-            "{} t={t}: precision {:.2}% recall {:.1}% {topo:?} leaves {leaves}",
+            "{} seed {seed} t={t}: precision {:.2}% recall {:.1}% {topo:?} leaves {leaves}",
             shape.name(),
             precision * 100.0,
             recall * 100.0
@@ -75,26 +90,7 @@ fn walker_clean() {
 /// its root it reaches the 95%.
 #[test]
 fn walker_arms_down_are_attached_at_the_shoulders() {
-    let synth = Synth::new(
-        Shape::Walker,
-        &SynthOptions {
-            frames: 60,
-            points: 20_000,
-            seed: 3,
-            ..Default::default()
-        },
-    );
-    for t in [0, 41] {
-        let s = skeleton(&synth.frame_points(t));
-        let (precision, recall) = score(&synth, t, &s);
-        let what = format!(
-            "t={t}: precision {:.2}% recall {:.1}%",
-            precision * 100.0,
-            recall * 100.0
-        );
-        assert!(recall >= 0.95 && precision <= 0.005, "{what}");
-        assert_eq!(s.topology().components, 1, "{what}");
-    }
+    check_clean_at(Shape::Walker, 3, &[0, 41], 0.005, 0.95);
 }
 
 /// The walker in mid-stride (pose 30 of seed 2): the level sets fork
@@ -104,24 +100,7 @@ fn walker_arms_down_are_attached_at_the_shoulders() {
 /// meet the spine where the rig's hips do.
 #[test]
 fn walker_legs_meet_in_the_pelvis_not_at_the_crotch() {
-    let synth = Synth::new(
-        Shape::Walker,
-        &SynthOptions {
-            frames: 60,
-            points: 20_000,
-            seed: 2,
-            ..Default::default()
-        },
-    );
-    let s = skeleton(&synth.frame_points(30));
-    let (precision, recall) = score(&synth, 30, &s);
-    let what = format!(
-        "precision {:.2}% recall {:.1}%",
-        precision * 100.0,
-        recall * 100.0
-    );
-    assert!(recall >= 0.96 && precision <= 0.005, "{what}");
-    assert_eq!(s.topology().components, 1, "{what}");
+    check_clean_at(Shape::Walker, 2, &[30], 0.005, 0.96);
 }
 
 #[test]
