@@ -482,23 +482,36 @@ pub fn section(
         trim_rounds,
     } = *slab;
     let (x, t) = (&x, &t);
-    let mut slab: Vec<usize> = Vec::new();
-    tree.within(x, reach, |j, _| {
-        if (points[j] - x).dot(t).abs() <= half_width {
-            slab.push(j);
+    let reach2 = reach * reach;
+    let in_slab = |j: usize| {
+        let d = points[j] - x;
+        d.dot(t).abs() <= half_width && d.norm_squared() <= reach2
+    };
+    // The slab's point nearest to `x`, looked for in spheres growing from
+    // about the surface's distance out to `reach` (the slab is never
+    // gathered whole: on a thick part the sphere of `reach` holds
+    // thousands of points, the slab's piece a few hundred).
+    let mut r = (1.5 * tree.depth(x) + g.spacing).min(reach);
+    let seed = loop {
+        let mut best: Option<(f64, usize)> = None;
+        tree.within(x, r, |j, _| {
+            if in_slab(j) {
+                let d2 = (points[j] - x).norm_squared();
+                if best.is_none_or(|(b, i)| d2.total_cmp(&b).then(j.cmp(&i)).is_lt()) {
+                    best = Some((d2, j));
+                }
+            }
+        });
+        match best {
+            Some((_, j)) => break j,
+            None if r >= reach => return None,
+            None => r = (2.0 * r).min(reach),
         }
-    });
-    slab.sort_unstable();
-    let seed = *slab.iter().min_by(|&&a, &&b| {
-        (points[a] - x)
-            .norm_squared()
-            .total_cmp(&(points[b] - x).norm_squared())
-            .then(a.cmp(&b))
-    })?;
-    let mut seen = vec![false; slab.len()];
-    let pos = |j: usize| slab.binary_search(&j).ok();
+    };
+    // The connected piece of the slab round the seed, along `g`'s links.
+    let mut seen = vec![false; points.len()];
     let mut piece = vec![seed];
-    seen[pos(seed)?] = true;
+    seen[seed] = true;
     let mut k = 0;
     let edge = 0.9 * reach;
     while k < piece.len() {
@@ -508,11 +521,9 @@ pub fn section(
             return None;
         }
         for (v, _) in g.neighbours(u) {
-            if let Some(i) = pos(v) {
-                if !seen[i] {
-                    seen[i] = true;
-                    piece.push(v);
-                }
+            if !seen[v] && in_slab(v) {
+                seen[v] = true;
+                piece.push(v);
             }
         }
     }
