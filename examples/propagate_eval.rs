@@ -8,6 +8,7 @@
 //! first and last frames only). Parameter studies: the `TRACK_*` variables
 //! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
 //! `CHECK_RADII=0` (the registration unchecked by the key's radii),
+//! `ARTICULATE=0` (no branch follows its own points between frames),
 //! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
 //! default 0.06), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
@@ -62,6 +63,7 @@ fn main() {
     let mut merger = Merger::new(MergerParams {
         forward_only: a.iter().any(|x| x == "--forward-only"),
         check_radii: std::env::var("CHECK_RADII").map_or(true, |v| v != "0"),
+        articulate: std::env::var("ARTICULATE").map_or(true, |v| v != "0"),
         register: {
             // REG_RELAX: relaxation steps of the registration's deformation.
             let d = RegisterParams::default();

@@ -10,6 +10,7 @@
 //! the diagonal": every scale-dependent parameter is relative to the
 //! bounding-box diagonal of the frame.
 
+pub mod articulate;
 pub mod baseline;
 pub mod branch;
 pub mod bridge;

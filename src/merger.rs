@@ -18,6 +18,7 @@
 //! The store holds skeleton-sized data only: per frame of the open segment
 //! its initial and forward skeletons and a subsample of its points.
 
+use crate::articulate::{branches_followed, ArticulateParams};
 use crate::config::Mode;
 use crate::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::icp::Rigid;
@@ -96,6 +97,10 @@ pub struct MergerParams {
     /// surface closes round it ([`crate::radius::MAX_OPENNESS`]). Off,
     /// every step takes the paper's registration as it is.
     pub check_radii: bool,
+    /// Whether each branch first follows the points round it from the
+    /// previous frame by its own rigid motion
+    /// ([`crate::articulate::branches_followed`]; default true).
+    pub articulate: bool,
     /// Seed of the random choices.
     pub seed: u64,
     /// The forward chain switches to a new key skeleton this many frames
@@ -122,6 +127,7 @@ impl Default for MergerParams {
             conform: 0.06,
             support: 0.04,
             check_radii: true,
+            articulate: true,
             seed: 1,
             rebase_lag: 8,
             time_smoothing: 1,
@@ -156,6 +162,10 @@ pub struct Merger {
     radii: HashMap<u64, f64>,
     /// The radii of the key skeleton that opened the current segment.
     start_radii: HashMap<u64, f64>,
+    /// The cloud of the chain's frame (where its branches' points are).
+    chain_cloud: Option<Arc<Cloud>>,
+    /// The cloud of the key frame that opened the current segment.
+    start_cloud: Option<Arc<Cloud>>,
 }
 
 impl Merger {
@@ -171,6 +181,8 @@ impl Merger {
             next_id: 0,
             radii: HashMap::new(),
             start_radii: HashMap::new(),
+            chain_cloud: None,
+            start_cloud: None,
         }
     }
 
@@ -238,6 +250,7 @@ impl Merger {
             if let Some(mut key) = self.keys.get(&f.index).cloned().filter(|_| f.key) {
                 self.fresh_ids(&mut key);
                 self.radii = radii(&key, &f.cloud);
+                self.chain_cloud = Some(f.cloud.clone());
                 self.chain_from = Some(f.index);
                 self.chain = Some((f.index, key.clone()));
                 return key;
@@ -245,8 +258,13 @@ impl Merger {
         }
         let forward = match &self.chain {
             Some((k, s)) => {
-                let onto = motion_from(*k, f).map_or_else(|| s.clone(), |t| moved(s, &t));
-                self.step(&onto, f, false, &self.radii)
+                let t = motion_from(*k, f);
+                let onto = t.map_or_else(|| s.clone(), |t| moved(s, &t));
+                let from = self
+                    .chain_cloud
+                    .as_deref()
+                    .map(|c| (c, t.unwrap_or_default()));
+                self.step(&onto, f, from, false, &self.radii)
             }
             None => {
                 let mut s = f.skeleton.clone();
@@ -255,6 +273,7 @@ impl Merger {
             }
         };
         self.chain = Some((f.index, forward.clone()));
+        self.chain_cloud = Some(f.cloud.clone());
         forward
     }
 
@@ -295,6 +314,7 @@ impl Merger {
             return;
         }
         let mut chain = (*k, key.clone());
+        let mut cloud = self.start_cloud.clone();
         self.radii = self.start_radii.clone();
         let mut rebuilt = Vec::new();
         for e in self
@@ -302,11 +322,13 @@ impl Merger {
             .iter()
             .filter(|e| e.live.index > *k && e.live.index < s)
         {
-            let onto = motion_from(chain.0, &e.live)
-                .map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-            let f = self.step(&onto, &e.live, false, &self.radii);
+            let t = motion_from(chain.0, &e.live);
+            let onto = t.map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
+            let from = cloud.as_deref().map(|c| (c, t.unwrap_or_default()));
+            let f = self.step(&onto, &e.live, from, false, &self.radii);
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);
+            cloud = Some(e.live.cloud.clone());
         }
         for e in self.segment.iter_mut() {
             if let Some((_, f)) = rebuilt.iter().find(|(i, _)| *i == e.live.index) {
@@ -315,9 +337,13 @@ impl Merger {
         }
         self.chain_from = Some(*k);
         self.chain = Some(chain);
+        self.chain_cloud = cloud;
     }
 
-    /// One propagation step onto frame `f`: registration onto its initial
+    /// One propagation step onto frame `f`: with `from` (the cloud of the
+    /// frame `complete` was on, and the rigid motion that moved it onto
+    /// `f`), each branch first follows its points from there
+    /// ([`branches_followed`]); registration onto its initial
     /// skeleton, kept branch by branch where it does not move the branch
     /// off its radii (`radii`, by id; [`better_fitting`]) more than the
     /// rigid motion alone, then tracking onto its points (`backward`: with
@@ -326,9 +352,25 @@ impl Merger {
         &self,
         complete: &Skeleton,
         f: &LiveFrame,
+        from: Option<(&Cloud, Rigid)>,
         backward: bool,
         radii: &HashMap<u64, f64>,
     ) -> Skeleton {
+        let followed;
+        let complete = match from.filter(|_| self.p.articulate) {
+            Some((c, t)) => {
+                followed = branches_followed(
+                    complete,
+                    c,
+                    &t,
+                    &f.cloud,
+                    f.diag,
+                    &ArticulateParams::default(),
+                );
+                &followed
+            }
+            None => complete,
+        };
         let mut registered = propagate(
             complete,
             &f.skeleton,
@@ -421,9 +463,10 @@ impl Merger {
             // that does not: a branch appears once, it does not flicker.
             let mut growing = true;
             for e in before.iter().rev() {
-                let onto = motion_to_prev(&later, e.live.index)
-                    .map_or_else(|| back.clone(), |t| moved(&back, &t));
-                back = self.step(&onto, &e.live, true, &key_radii);
+                let t = motion_to_prev(&later, e.live.index);
+                let onto = t.map_or_else(|| back.clone(), |t| moved(&back, &t));
+                let from = Some((&*later.cloud, t.unwrap_or_default()));
+                back = self.step(&onto, &e.live, from, true, &key_radii);
                 let support = self.p.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.
@@ -479,6 +522,7 @@ impl Merger {
         out.push(Self::event(&kf, Stage::Final, &key));
         self.start = Some((k, key));
         self.start_radii = key_radii;
+        self.start_cloud = Some(kf.cloud.clone());
         out
     }
 
