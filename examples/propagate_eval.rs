@@ -10,7 +10,7 @@
 //! `CHECK_RADII=0` (the registration unchecked by the key's radii),
 //! `ARTICULATE=0` (no branch follows its own points between frames),
 //! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
-//! default 0.06), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
+//! default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
 //! steps of the registration's deformation, default 3).
 
@@ -82,7 +82,7 @@ fn main() {
         conform: std::env::var("CONFORM")
             .ok()
             .and_then(|v| v.parse().ok())
-            .unwrap_or(0.06),
+            .unwrap_or(MergerParams::default().conform),
         support: std::env::var("SUPPORT")
             .ok()
             .and_then(|v| v.parse().ok())

@@ -83,9 +83,12 @@ pub struct MergerParams {
     pub inherit: f64,
     /// A new key skeleton whose curves lie within this fraction of the
     /// diagonal of the propagated skeleton's, joined differently, is drawn
-    /// in the propagated skeleton's graph ([`conformed`]; default 0.06,
-    /// twice the recall radius): the topology changes at a key frame only
-    /// when the key shows a part the propagation did not have.
+    /// in the propagated skeleton's graph ([`conformed`]; default 0.08: the
+    /// handle's key skeletons join its loop with two forks or three from
+    /// pose to pose, up to 6.8% of the diagonal from the propagated
+    /// curves, and 0.06 let one such key flip the topology of half a
+    /// segment): the topology changes at a key frame only when the key
+    /// shows a part the propagation did not have.
     pub conform: f64,
     /// A branch only the backward pass knows is kept as far as its nodes
     /// stay within this fraction of the diagonal of the frame's points
@@ -124,7 +127,7 @@ impl Default for MergerParams {
             register: RegisterParams::default(),
             track: TrackParams::default(),
             inherit: 0.05,
-            conform: 0.06,
+            conform: 0.08,
             support: 0.04,
             check_radii: true,
             articulate: true,
