@@ -63,7 +63,9 @@ fn main() {
     let mut merger = Merger::new(MergerParams {
         forward_only: a.iter().any(|x| x == "--forward-only"),
         check_radii: std::env::var("CHECK_RADII").map_or(true, |v| v != "0"),
-        articulate: std::env::var("ARTICULATE").map_or(true, |v| v != "0"),
+        articulate: MergerParams::default()
+            .articulate
+            .filter(|_| std::env::var("ARTICULATE").map_or(true, |v| v != "0")),
         register: {
             // REG_RELAX: relaxation steps of the registration's deformation.
             let d = RegisterParams::default();

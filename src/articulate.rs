@@ -178,13 +178,25 @@ mod tests {
                 "upper tube follows: {moved:?}"
             );
         }
-        // A move beyond `max_move` is not taken.
-        let (far, _) = tubes(Vector::new(0.0, 0.3, 0.0));
-        let out = branches_followed(&s, &from, &Rigid::identity(), &far, 2.5, &p);
-        assert!(out
-            .nodes
-            .iter()
-            .zip(&s.nodes)
-            .all(|(a, b)| (a - b).norm() < 0.13));
+        // The earlier frame in coordinates of its own, `t` taking them to
+        // the later frame's (where `s` already is): the same moves.
+        let t = Rigid {
+            rotation: nalgebra::Rotation3::from_axis_angle(&Vector::y_axis(), 0.3),
+            translation: Vector::new(0.2, -0.1, 0.05),
+        };
+        let own: Vec<Point> = from.points.iter().map(|q| t.inverse().apply(q)).collect();
+        let own = Cloud::new(&own, &TrackParams::default());
+        let again = branches_followed(&s, &own, &t, &to, 2.5, &p);
+        for (a, b) in again.nodes.iter().zip(&out.nodes) {
+            assert!((a - b).norm() < 1e-3, "{a} vs {b}");
+        }
+        // A move beyond `max_move` (here 0.025) is not taken: the upper
+        // tube stays where it was.
+        let tight = ArticulateParams {
+            max_move: 0.01,
+            ..p
+        };
+        let out = branches_followed(&s, &from, &Rigid::identity(), &to, 2.5, &tight);
+        assert_eq!(out.nodes[20..], s.nodes[20..]);
     }
 }

@@ -491,7 +491,14 @@ pub fn section(
     // about the surface's distance out to `reach` (the slab is never
     // gathered whole: on a thick part the sphere of `reach` holds
     // thousands of points, the slab's piece a few hundred).
+    // A NaN or empty reach has no section (and would never be reached).
+    if !reach.is_finite() || reach <= 0.0 {
+        return None;
+    }
     let mut r = (1.5 * tree.depth(x) + g.spacing).min(reach);
+    if r.is_nan() || r <= 0.0 {
+        r = reach;
+    }
     let seed = loop {
         let mut best: Option<(f64, usize)> = None;
         tree.within(x, r, |j, _| {
@@ -590,8 +597,11 @@ pub fn section(
     })
 }
 
-/// The circle through planar points `(u, v)`: centre `(u, v)` and radius,
-/// or `None` for a degenerate set. The simple algebraic (Kåsa) fit where
+/// The circle through planar points `(u, v)`: centre `(u, v)` and radius
+/// (the points' units), or `None` for fewer than 3 points or points that
+/// are not finite (points on a line give no circle or one that does not
+/// fit them; [`section`] reports the fit's rms for its callers to judge).
+/// The simple algebraic (Kåsa) fit where
 /// the points go round at least 270° of it ([`arc_sectors`] ≥ 12 of 16),
 /// [`circle_taubin`] where they cover a partial arc (a single-view scan's
 /// half ring: Kåsa's circle shrinks towards the points there, and the
@@ -668,20 +678,30 @@ pub fn circle_taubin(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     let a2 = -3.0 * mz * mz - mzz;
     let a1 = var_z * mz + 4.0 * cov_xy * mz - mxz * mxz - myz * myz;
     let a0 = mxz * (mxz * myy - myz * mxy) + myz * (myz * mxx - mxz * mxy) - var_z * cov_xy;
-    // Newton's method on the characteristic polynomial, from 0.
+    // Newton's method on the characteristic polynomial, from 0 (where
+    // the polynomial is Kåsa's); it stops where a step no longer lowers
+    // |P|. A root below 0, or no stop within the steps, is no Taubin
+    // circle: `None` (and `circle_fit` keeps Kåsa's).
+    const NEWTON_STEPS: usize = 99;
     let (mut x, mut y) = (0.0f64, a0);
-    for _ in 0..99 {
+    let mut stopped = false;
+    for _ in 0..NEWTON_STEPS {
         let dy = a1 + x * (2.0 * a2 + 3.0 * a3 * x);
         let xn = x - y / dy;
         if xn == x || !xn.is_finite() {
+            stopped = true;
             break;
         }
         let yn = a0 + xn * (a1 + xn * (a2 + xn * a3));
         if yn.abs() >= y.abs() {
+            stopped = true;
             break;
         }
         x = xn;
         y = yn;
+    }
+    if !stopped || x < 0.0 {
+        return None;
     }
     let det = x * x - x * mz + cov_xy;
     let cx = (mxz * (myy - x) - myz * mxy) / det / 2.0;
@@ -734,6 +754,50 @@ mod tests {
         assert!(!disc.contains(q), "the other tube is not");
     }
 
+    /// A tube's section is its ring; a NaN node or reach has none (and
+    /// does not hang the search).
+    #[test]
+    fn sections_of_a_tube_and_of_nan() {
+        let pts = crate::test_shapes::cylinder(6000);
+        let tree = PointTree::new(&pts);
+        let g = NeighbourGraph::new(&pts, &tree, 6, 1.5);
+        let slab = Slab {
+            through: Point::new(0.1, 0.02, 0.0),
+            normal: crate::Vector::x(),
+            half_width: 0.01,
+            reach: 0.3,
+            trim_rounds: 2,
+        };
+        let s = section(&pts, &tree, &g, &slab).expect("a ring");
+        assert!(
+            (s.centre - Point::new(0.1, 0.0, 0.0)).norm() < 0.005,
+            "{:?}",
+            s.centre
+        );
+        assert!((s.radius - 0.1).abs() < 0.005);
+        let nan = Point::new(f64::NAN, 0.0, 0.0);
+        assert!(section(
+            &pts,
+            &tree,
+            &g,
+            &Slab {
+                through: nan,
+                ..slab
+            }
+        )
+        .is_none());
+        assert!(section(
+            &pts,
+            &tree,
+            &g,
+            &Slab {
+                reach: f64::NAN,
+                ..slab
+            }
+        )
+        .is_none());
+    }
+
     /// A half ring of radius 1 with noise a fifth of the radius, as a
     /// single-view scan cuts a limb: Taubin's fit keeps the radius and
     /// the centre, Kåsa's shrinks the circle towards the points.
@@ -765,5 +829,10 @@ mod tests {
             .collect();
         let (cu, cv, r) = circle_fit(&ring).unwrap();
         assert!(cu.abs() < 1e-9 && cv.abs() < 1e-9 && (r - 1.0).abs() < 1e-9);
+        // No circle through two points or a NaN.
+        assert!(circle_fit(&ring[..2]).is_none());
+        let mut bad = pts.clone();
+        bad[7].0 = f64::NAN;
+        assert!(circle_fit(&bad).is_none());
     }
 }

@@ -100,10 +100,12 @@ pub struct MergerParams {
     /// surface closes round it ([`crate::radius::MAX_OPENNESS`]). Off,
     /// every step takes the paper's registration as it is.
     pub check_radii: bool,
-    /// Whether each branch first follows the points round it from the
-    /// previous frame by its own rigid motion
-    /// ([`crate::articulate::branches_followed`]; default true).
-    pub articulate: bool,
+    /// How each branch first follows the points round it from the frame
+    /// the propagation comes from (the previous frame forward, the next
+    /// one backward) by its own rigid motion
+    /// ([`crate::articulate::branches_followed`]; default
+    /// `Some(ArticulateParams::default())`; `None` skips it).
+    pub articulate: Option<ArticulateParams>,
     /// Seed of the random choices.
     pub seed: u64,
     /// The forward chain switches to a new key skeleton this many frames
@@ -130,7 +132,7 @@ impl Default for MergerParams {
             conform: 0.08,
             support: 0.04,
             check_radii: true,
-            articulate: true,
+            articulate: Some(ArticulateParams::default()),
             seed: 1,
             rebase_lag: 8,
             time_smoothing: 1,
@@ -360,19 +362,12 @@ impl Merger {
         radii: &HashMap<u64, f64>,
     ) -> Skeleton {
         let followed;
-        let complete = match from.filter(|_| self.p.articulate) {
-            Some((c, t)) => {
-                followed = branches_followed(
-                    complete,
-                    c,
-                    &t,
-                    &f.cloud,
-                    f.diag,
-                    &ArticulateParams::default(),
-                );
+        let complete = match (from, &self.p.articulate) {
+            (Some((c, t)), Some(ap)) => {
+                followed = branches_followed(complete, c, &t, &f.cloud, f.diag, ap);
                 &followed
             }
-            None => complete,
+            _ => complete,
         };
         let mut registered = propagate(
             complete,
@@ -731,20 +726,6 @@ mod tests {
             })
             .collect();
         assert_eq!(ids.len(), 7);
-        for e in &all {
-            if let Event::Skeleton(s) = e {
-                if s.stage == Stage::Forward {
-                    eprintln!(
-                        "fwd {} {:?}",
-                        s.frame,
-                        s.nodes
-                            .iter()
-                            .map(|n| (n[0] * 1000.0).round() / 1000.0)
-                            .collect::<Vec<_>>()
-                    );
-                }
-            }
-        }
         for w in ids.windows(2) {
             let kept = w[1].iter().filter(|i| w[0].contains(i)).count();
             assert!(
