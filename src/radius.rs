@@ -55,6 +55,16 @@ pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
 /// branches have a median of 0.21, the scanned ones 0.67.)
 pub const MAX_OPENNESS: f64 = 0.45;
 
+/// On a surface more open than [`MAX_OPENNESS`], the rigid placement still
+/// replaces the registered one where it keeps the radii better by more
+/// than this fraction of the branch's mean radius (default 0.25): a branch
+/// the registration pulled off its part, out of the points, misfits even
+/// on half a shell. (Measured on the scans of five shapes × two seeds,
+/// `propagate_eval`: margins 0, 0.1, 0.25, 0.5, 1 and none gave seed-1
+/// mean recall 86.3, 87.0, 87.5, 87.0, 87.2 and 86.8%; 0.25 on both seeds
+/// 86.6 → 87.0%, topo_flips max 28.8 → 18.6%, clean unchanged.)
+pub const OPEN_MARGIN: f64 = 0.25;
+
 /// The placement of each branch of one skeleton that keeps its radii
 /// better: `registered` and `rigid` have the same graph and ids (the
 /// chain's skeleton warped by §5's registration, and moved rigidly only);
@@ -63,7 +73,9 @@ pub const MAX_OPENNESS: f64 = 0.45;
 /// registration moved them, at most its `max_move`), the mean
 /// `|depth − radius|` over its nodes with a known radius decides, and the
 /// rigid placement is taken only where it is lower and the surface closes
-/// round the branch at the rigid placement ([`MAX_OPENNESS`]). Returns
+/// round the branch at the rigid placement ([`MAX_OPENNESS`]), or lower by
+/// more than [`OPEN_MARGIN`] of the branch's radius where it does not.
+/// Returns
 /// `registered` with those branches replaced (unchanged when the two do
 /// not have the same ids).
 pub fn better_fitting(
@@ -108,7 +120,12 @@ pub fn better_fitting(
             .map(|&i| openness(&rigid.nodes[i], cloud))
             .sum::<f64>()
             / sampled.len() as f64;
-        if open <= MAX_OPENNESS {
+        let known: Vec<f64> = nodes
+            .iter()
+            .filter_map(|&i| radii.get(&rigid.ids[i]).copied())
+            .collect();
+        let mean_radius = known.iter().sum::<f64>() / known.len().max(1) as f64;
+        if open <= MAX_OPENNESS || m_rigid + OPEN_MARGIN * mean_radius < m_registered {
             for &i in &nodes {
                 out.nodes[i] = rigid.nodes[i];
             }
@@ -153,11 +170,17 @@ mod tests {
         assert!(openness(&on.nodes[10], &cloud) > MAX_OPENNESS);
         assert!(openness(&on.nodes[10], &tube()) < MAX_OPENNESS);
         // Behind the axis keeps the radius (0.104 from the nearest points)
-        // better than towards the shell (0.05), but that says nothing here.
+        // better than towards the shell (0.08), but by less than a quarter
+        // radius, which says nothing here.
         let behind = crate::test_shapes::line(20, -0.03);
-        let front = crate::test_shapes::line(20, 0.05);
+        let front = crate::test_shapes::line(20, 0.02);
         let r = radii(&on, &cloud);
         let kept = better_fitting(&behind, &front, &r, &cloud);
         assert_eq!(kept.nodes, front.nodes);
+        // A registration that left the part (beyond the shell) misfits by
+        // more: the rigid placement replaces it.
+        let out = crate::test_shapes::line(20, 0.3);
+        let kept = better_fitting(&behind, &out, &r, &cloud);
+        assert_eq!(kept.nodes, behind.nodes);
     }
 }
