@@ -46,7 +46,8 @@ fn main() {
         ..Default::default()
     };
     // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
-    // INITIAL_SAMPLES, INITIAL_SIMILARITY override the defaults.
+    // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS override the
+    // defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut p = p;
     if let Some(v) = env("INITIAL_TRACE") {
@@ -57,6 +58,9 @@ fn main() {
     }
     if let Some(v) = env("INITIAL_SIMILARITY") {
         p.similarity = v;
+    }
+    if let Some(v) = env("INITIAL_WARM_STEPS") {
+        p.warm_iterations = v as usize;
     }
     let mut events = Vec::new();
     let mut warm: Option<Vec<skelstream::Point>> = None;
