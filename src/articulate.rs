@@ -31,8 +31,9 @@ pub struct ArticulateParams {
     /// Largest move of a node a branch's motion may make (default 0.05);
     /// a branch whose alignment would move a node farther stays.
     pub max_move: f64,
-    /// The ICP of each branch (default 100 points, 6 iterations, the
-    /// closest 80% of matches kept).
+    /// The ICP of each branch (default 100 samples, which
+    /// [`crate::icp::strided`] makes 100–199 of the branch's points, 6
+    /// iterations, the closest 80% of matches kept).
     pub icp: IcpParams,
 }
 

@@ -350,9 +350,10 @@ impl Merger {
     /// `f`), each branch first follows its points from there
     /// ([`branches_followed`]); registration onto its initial
     /// skeleton, kept branch by branch where it does not move the branch
-    /// off its radii (`radii`, by id; [`better_fitting`]) more than the
-    /// rigid motion alone, then tracking onto its points (`backward`: with
-    /// the backward pass's rounds).
+    /// off its radii (`radii`, by id; [`better_fitting`]) more than its
+    /// placement before the registration (moved rigidly, then by its
+    /// points), then tracking onto its points (`backward`: with the
+    /// backward pass's rounds).
     fn step(
         &self,
         complete: &Skeleton,
