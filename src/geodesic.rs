@@ -452,6 +452,9 @@ pub struct Slab {
     pub half_width: f64,
     /// How far from `through` the section may reach.
     pub reach: f64,
+    /// Distance from `through` to the surface ([`PointTree::depth`]):
+    /// where the search for the slab's point nearest to it starts.
+    pub depth: f64,
     /// Rounds of refitting on the points near the last circle.
     pub trim_rounds: usize,
 }
@@ -479,6 +482,7 @@ pub fn section(
         normal: t,
         half_width,
         reach,
+        depth,
         trim_rounds,
     } = *slab;
     let (x, t) = (&x, &t);
@@ -495,7 +499,7 @@ pub fn section(
     if !reach.is_finite() || reach <= 0.0 {
         return None;
     }
-    let mut r = (1.5 * tree.depth(x) + g.spacing).min(reach);
+    let mut r = (1.5 * depth + g.spacing).min(reach);
     if r.is_nan() || r <= 0.0 {
         r = reach;
     }
@@ -766,6 +770,7 @@ mod tests {
             normal: crate::Vector::x(),
             half_width: 0.01,
             reach: 0.3,
+            depth: tree.depth(&Point::new(0.1, 0.02, 0.0)),
             trim_rounds: 2,
         };
         let s = section(&pts, &tree, &g, &slab).expect("a ring");

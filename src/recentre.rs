@@ -92,7 +92,8 @@ pub fn recentre(
             // A node off the axis of a half ring (a scan's) is near one
             // side: if the section runs out of the first reach, a second,
             // twice as far.
-            let first = p.reach * surface.depth(&x) + 3.0 * g.spacing;
+            let depth = surface.depth(&x);
+            let first = p.reach * depth + 3.0 * g.spacing;
             let tries = if p.retry { 2 } else { 1 };
             for reach in [first, 2.0 * first].into_iter().take(tries) {
                 let slab = crate::geodesic::Slab {
@@ -100,6 +101,7 @@ pub fn recentre(
                     normal: t,
                     half_width: half,
                     reach,
+                    depth,
                     trim_rounds: TRIM,
                 };
                 let Some(sec) = crate::geodesic::section(points, tree, g, &slab) else {
