@@ -82,10 +82,18 @@ pub fn branches_followed(
         }
     }
     let back = t.inverse();
+    // Junctions own no points: their depth is not needed.
     let depth: Vec<f64> = s
         .nodes
         .par_iter()
-        .map(|x| from.depth(&back.apply(x)))
+        .zip(&branch_of)
+        .map(|(x, &b)| {
+            if b == usize::MAX {
+                0.0
+            } else {
+                from.depth(&back.apply(x))
+            }
+        })
         .collect();
     let nodes = PointTree::new(&s.nodes);
     let slack = p.slack * diag;

@@ -57,7 +57,7 @@ pub const MAX_OPENNESS: f64 = 0.45;
 
 /// On a surface more open than [`MAX_OPENNESS`], the rigid placement still
 /// replaces the registered one where it keeps the radii better by more
-/// than this fraction of the branch's mean radius (default 0.25): a branch
+/// than this fraction of the branch's mean radius: a branch
 /// the registration pulled off its part, out of the points, misfits even
 /// on half a shell. (Measured on the scans of five shapes × two seeds,
 /// `propagate_eval`: margins 0, 0.1, 0.25, 0.5, 1 and none gave seed-1
@@ -67,7 +67,9 @@ pub const OPEN_MARGIN: f64 = 0.25;
 
 /// The placement of each branch of one skeleton that keeps its radii
 /// better: `registered` and `rigid` have the same graph and ids (the
-/// chain's skeleton warped by §5's registration, and moved rigidly only);
+/// chain's skeleton warped by §5's registration, and placed without it:
+/// moved rigidly, and branch by branch by
+/// [`crate::articulate::branches_followed`]);
 /// per branch (its chain and end nodes; junctions keep the registered
 /// place, and the link to a replaced branch stretches by what the
 /// registration moved them, at most its `max_move`), the mean
@@ -113,19 +115,23 @@ pub fn better_fitting(
         if m_rigid >= m_registered {
             continue;
         }
-        // Every third node tells how open the branch's surface is.
-        let sampled: Vec<usize> = nodes.iter().copied().step_by(3).collect();
-        let open = sampled
-            .iter()
-            .map(|&i| openness(&rigid.nodes[i], cloud))
-            .sum::<f64>()
-            / sampled.len() as f64;
         let known: Vec<f64> = nodes
             .iter()
             .filter_map(|&i| radii.get(&rigid.ids[i]).copied())
             .collect();
-        let mean_radius = known.iter().sum::<f64>() / known.len().max(1) as f64;
-        if open <= MAX_OPENNESS || m_rigid + OPEN_MARGIN * mean_radius < m_registered {
+        let mean_radius = known.iter().sum::<f64>() / known.len() as f64;
+        // A misfit by more than the margin decides on any surface; below
+        // it, every third node tells how open the branch's surface is.
+        let closed = || {
+            let sampled: Vec<usize> = nodes.iter().copied().step_by(3).collect();
+            sampled
+                .iter()
+                .map(|&i| openness(&rigid.nodes[i], cloud))
+                .sum::<f64>()
+                / sampled.len() as f64
+                <= MAX_OPENNESS
+        };
+        if m_rigid + OPEN_MARGIN * mean_radius < m_registered || closed() {
             for &i in &nodes {
                 out.nodes[i] = rigid.nodes[i];
             }
