@@ -62,22 +62,21 @@ fn main() {
     if let Some(v) = env("INITIAL_WARM_STEPS") {
         p.warm_iterations = v as usize;
     }
+    if let Some(v) = env("INITIAL_HYST") {
+        p.hysteresis = v;
+    }
     let mut events = Vec::new();
-    let mut warm: Option<Vec<skelstream::Point>> = None;
+    let mut warm: Option<skelstream::initial::Initial> = None;
     let mut total = 0.0;
     for w in &released {
         let Ok(c) = &w.center else { continue };
-        let start = warm.as_ref().and_then(|pts| {
-            c.to_prev.map(|(_, a)| {
-                pts.iter()
-                    .map(|q| a.transform.inverse().apply(q))
-                    .collect::<Vec<_>>()
-            })
-        });
+        let start = warm
+            .as_ref()
+            .zip(c.to_prev)
+            .map(|(last, (_, a))| last.warm_start(&a.transform));
         let s = Instant::now();
-        let out = initial_skeleton(w, start.as_deref(), &p, 1 ^ c.frame.index as u64);
+        let out = initial_skeleton(w, start.as_ref(), &p, 1 ^ c.frame.index as u64);
         total += s.elapsed().as_secs_f64();
-        warm = Some(out.samples.clone());
         let t = out.skeleton.topology();
         if c.frame.index % 10 == 0 {
             println!(
@@ -99,6 +98,7 @@ fn main() {
             false,
             &out.skeleton,
         )));
+        warm = Some(out);
     }
     let r = skelstream::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
     println!(

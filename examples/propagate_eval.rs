@@ -15,8 +15,9 @@
 //! steps of the registration's deformation, default 3).
 
 use clap::ValueEnum;
+use skelstream::config::Config;
 use skelstream::event::{Event, Stage};
-use skelstream::initial::{initial_skeleton, InitialParams};
+use skelstream::initial::{initial_skeleton, Initial};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
 use skelstream::merger::{Live, LiveFrame, Merger, MergerParams};
 use skelstream::register::RegisterParams;
@@ -96,7 +97,9 @@ fn main() {
         ..MergerParams::default()
     });
     let mut events: Vec<Event> = Vec::new();
-    let mut warm: Option<Vec<skelstream::Point>> = None;
+    let mut warm: Option<Initial> = None;
+    // What the pipeline gives its propagation.
+    let initial_params = Config::default().initial_params();
     let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);
     for w in &released {
         let Ok(c) = &w.center else { continue };
@@ -113,21 +116,19 @@ fn main() {
             nk += 1;
             events.extend(merger.key(s, k));
         }
-        let start = warm.as_ref().and_then(|pts| {
-            c.to_prev.map(|(_, a)| {
-                pts.iter()
-                    .map(|q| a.transform.inverse().apply(q))
-                    .collect::<Vec<_>>()
-            })
-        });
-        let init = initial_skeleton(w, start.as_deref(), &InitialParams::default(), 1 ^ s as u64);
-        warm = Some(init.samples.clone());
+        let start = warm
+            .as_ref()
+            .zip(c.to_prev)
+            .map(|(last, (_, a)): (&Initial, _)| last.warm_start(&a.transform));
+        let init = initial_skeleton(w, start.as_ref(), &initial_params, 1 ^ s as u64);
+        let skeleton = init.skeleton.clone();
+        warm = Some(init);
         let live = LiveFrame {
             index: s,
             key,
             points: c.frame.points.len(),
             warnings: vec![],
-            skeleton: init.skeleton,
+            skeleton,
             to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
             diag: c.diag,
             cloud: Arc::new(skelstream::track::Cloud::new(

@@ -89,7 +89,8 @@ pub struct Config {
     pub baseline: BaselineParams,
     /// Parameters of the L1-medial skeleton (key frames, `independent`).
     pub l1: L1Params,
-    /// Parameters of the spatio-temporal initial skeletons.
+    /// Parameters of the spatio-temporal initial skeletons (as
+    /// [`Config::initial_params`] applies them).
     pub initial: InitialParams,
     /// Also write the initial skeletons as `stage:"initial"` events
     /// (default false).
@@ -103,6 +104,27 @@ pub struct Config {
     pub forward_only: bool,
     /// Capacity of each channel between stages, in messages (default 4).
     pub channel_capacity: usize,
+}
+
+impl Config {
+    /// The initial extractor's parameters for this run's mode: `initial`
+    /// as it is, except that the propagation traces without hysteresis
+    /// (`hysteresis` 0). The merge (eq. 9) weighs each frame's own
+    /// evidence against the propagated skeleton, which carries the past
+    /// already; tracing biased towards the previous frame's branches
+    /// made the final skeletons slightly worse (`propagate_eval`, 5 shapes
+    /// × 2 seeds: clean recall 99.75 → 99.54% mean, scans' topo_flips max
+    /// 18.6 → 25.4%), while it makes `--mode initial`'s skeletons much
+    /// steadier.
+    pub fn initial_params(&self) -> InitialParams {
+        match self.mode {
+            Mode::Propagate => InitialParams {
+                hysteresis: 0.0,
+                ..self.initial
+            },
+            _ => self.initial,
+        }
+    }
 }
 
 impl Default for Config {

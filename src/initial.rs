@@ -10,6 +10,7 @@
 //! ```
 
 use crate::branch::{trace_branches, Directional, TraceParams};
+use crate::icp::Rigid;
 use crate::l1_median::{along_branch, principal, theta};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
@@ -50,6 +51,13 @@ pub struct InitialParams {
     pub trace: TraceParams,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
+    /// Tracing hysteresis: a warm-started sample that was on a traced
+    /// branch in the previous frame is traced with its w_i raised by this
+    /// much, so a branch near the threshold does not come and go from
+    /// frame to frame (default 0.2; 0.3 gives the same skeletons, 0.1
+    /// half the effect). Beyond the paper. The propagation traces without
+    /// it ([`crate::config::Config::initial_params`]).
+    pub hysteresis: f64,
 }
 
 impl Default for InitialParams {
@@ -68,6 +76,7 @@ impl Default for InitialParams {
                 ..TraceParams::default()
             },
             spacing: 0.012,
+            hysteresis: 0.2,
         }
     }
 }
@@ -80,6 +89,32 @@ pub struct Initial {
     pub skeleton: Skeleton,
     /// Contracted samples, in the frame's coordinates.
     pub samples: Vec<Point>,
+    /// Per sample: on a traced branch.
+    pub traced: Vec<bool>,
+}
+
+/// The warm start of a frame's extraction: the previous frame's contracted
+/// samples, moved into this frame's coordinates, and which of them were on
+/// a traced branch there.
+#[derive(Debug, Clone, Default)]
+pub struct Warm {
+    /// Samples, in this frame's coordinates.
+    pub samples: Vec<Point>,
+    /// Per sample: on a traced branch of the previous frame.
+    pub traced: Vec<bool>,
+}
+
+impl Initial {
+    /// This frame's samples as the next frame's warm start; `to_prev` is
+    /// the next frame's rigid alignment onto this one
+    /// ([`WindowFrame::to_prev`]), which is inverted.
+    pub fn warm_start(&self, to_prev: &Rigid) -> Warm {
+        let back = to_prev.inverse();
+        Warm {
+            samples: self.samples.iter().map(|p| back.apply(p)).collect(),
+            traced: self.traced.clone(),
+        }
+    }
 }
 
 /// ψ_t, the temporal distance factor of frame `t` for frame `s`.
@@ -102,11 +137,11 @@ struct Cloud {
 }
 
 /// The spatio-temporal initial skeleton of `w.center` (which must be a
-/// frame, not an error). `warm`: the previous frame's contracted samples,
-/// already moved into this frame's coordinates. Deterministic for a seed.
+/// frame, not an error). `warm`: the previous frame's extraction
+/// ([`Initial::warm_start`]). Deterministic for a seed.
 pub fn initial_skeleton(
     w: &Windowed,
-    warm: Option<&[Point]>,
+    warm: Option<&Warm>,
     p: &InitialParams,
     seed: u64,
 ) -> Initial {
@@ -119,8 +154,9 @@ pub fn initial_skeleton(
     }
     let h = p.h * diag;
     let clouds = clouds(center, w, p, diag);
-    let (mut x, iterations) = match warm.filter(|w| p.warm_start && !w.is_empty()) {
-        Some(w) => (w.to_vec(), p.warm_iterations),
+    let warm = warm.filter(|w| p.warm_start && !w.samples.is_empty());
+    let (mut x, iterations) = match warm {
+        Some(w) => (w.samples.clone(), p.warm_iterations),
         None => {
             let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
             let n = p.samples.min(center.frame.points.len());
@@ -133,7 +169,7 @@ pub fn initial_skeleton(
             )
         }
     };
-    let cold = warm.is_none() || !p.warm_start;
+    let cold = warm.is_none();
     let mut dir = vec![Vector::x(); x.len()];
     let mut wdir = vec![1.0 / 3.0; x.len()];
     for it in 0..iterations {
@@ -143,6 +179,13 @@ pub fn initial_skeleton(
         dir = step.2;
     }
     let radius = vec![0.5 * h; x.len()];
+    if let Some(warm) = warm {
+        for (w, &t) in wdir.iter_mut().zip(&warm.traced) {
+            if t {
+                *w += p.hysteresis;
+            }
+        }
+    }
     let d = Directional {
         samples: &x,
         sigma: &wdir,
@@ -163,6 +206,7 @@ pub fn initial_skeleton(
     Initial {
         skeleton,
         samples: x,
+        traced: keep,
     }
 }
 
@@ -294,5 +338,50 @@ mod tests {
         assert!(temporal_weight(1) > temporal_weight(2));
         assert_eq!(temporal_weight(-1), temporal_weight(1));
         assert!(similarity_weight(0.0, 0.01) > similarity_weight(0.02, 0.01));
+    }
+
+    /// The jitter (eval's metric, fraction of the diagonal) of the initial
+    /// skeletons of 20 frames of the synthetic quadruped, r = 2.
+    fn jitter_with(hysteresis: f64) -> f64 {
+        use crate::event::{Event, SkeletonEvent, Stage};
+        use crate::synth::{Shape, Synth, SynthOptions};
+        use crate::window::{Window, WindowParams};
+        let opts = SynthOptions {
+            frames: 20,
+            ..Default::default()
+        };
+        let synth = Synth::new(Shape::Quadruped, &opts);
+        let frames = (0..20).map(|t| crate::Frame::new(t, "synth", synth.frame_points(t)));
+        let p = InitialParams {
+            hysteresis,
+            ..Default::default()
+        };
+        let mut warm: Option<Initial> = None;
+        let mut events = Vec::new();
+        for w in Window::run(frames, WindowParams::default()) {
+            let c = w.center.as_ref().unwrap();
+            let start = warm
+                .as_ref()
+                .zip(c.to_prev)
+                .map(|(last, (_, a))| last.warm_start(&a.transform));
+            let out = initial_skeleton(&w, start.as_ref(), &p, c.frame.index as u64);
+            events.push(Event::Skeleton(SkeletonEvent::new(
+                &c.frame,
+                Stage::Initial,
+                false,
+                &out.skeleton,
+            )));
+            warm = Some(out);
+        }
+        crate::eval::evaluate(synth.ground_truth(), &events, Stage::Initial).jitter
+    }
+
+    #[test]
+    fn hysteresis_steadies_the_branches() {
+        let (with, without) = (jitter_with(0.2), jitter_with(0.0));
+        assert!(
+            with < 0.8 * without,
+            "jitter {with} with hysteresis, {without} without"
+        );
     }
 }

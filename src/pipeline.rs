@@ -321,7 +321,7 @@ fn lower_priority() {
 fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant)>) -> StageTime {
     let _span = tracing::info_span!("initial").entered();
     let mut time = StageTime::new("initial extractor");
-    let mut warm: Option<(usize, Vec<crate::Point>)> = None;
+    let mut warm: Option<(usize, Initial)> = None;
     for r in rx {
         let t = Instant::now();
         let live = match &r.windowed.center {
@@ -336,15 +336,15 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                     Mode::Initial | Mode::Propagate => {
                         // The previous frame's samples, moved into this frame.
                         let start = match (&warm, f.to_prev) {
-                            (Some((k, pts)), Some((prev, a))) if *k == prev => {
-                                let back = a.transform.inverse();
-                                Some(pts.iter().map(|p| back.apply(p)).collect::<Vec<_>>())
+                            (Some((k, last)), Some((prev, a))) if *k == prev => {
+                                Some(last.warm_start(&a.transform))
                             }
                             _ => None,
                         };
-                        let Initial { skeleton, samples } =
-                            initial_skeleton(&r.windowed, start.as_deref(), &config.initial, seed);
-                        warm = Some((f.frame.index, samples));
+                        let params = config.initial_params();
+                        let out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
+                        let skeleton = out.skeleton.clone();
+                        warm = Some((f.frame.index, out));
                         skeleton
                     }
                     _ => extract_one(&f.frame, config),

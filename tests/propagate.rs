@@ -6,47 +6,13 @@
 //! id_kept), not values copied from a run: every assertion can fail.
 
 mod common;
-use common::succeed;
-use std::ffi::OsString;
+use common::{run_and_eval, succeed, summary};
 use std::path::Path;
 
 /// `skelstream synth SHAPE DIR --frames N` (default points and seed).
 fn synth(shape: &str, dir: &Path, frames: usize) {
     let frames = frames.to_string();
     succeed(["synth", shape, dir.to_str().unwrap(), "--frames", &frames]);
-}
-
-/// Runs `skelstream run DIR/frames ARGS` and scores its `stage` events
-/// against `DIR/gt.json`; returns the metrics JSON of `eval --json`.
-fn run_and_eval(dir: &Path, args: &[&str], stage: &str) -> serde_json::Value {
-    let events = dir.join(format!(
-        "events{}.ndjson",
-        args.join("").replace(['-', ','], "")
-    ));
-    let mut run: Vec<OsString> = vec!["run".into(), dir.join("frames").into()];
-    run.extend(args.iter().map(OsString::from));
-    run.push("--quiet".into());
-    std::fs::write(&events, succeed(run).stdout).unwrap();
-    let json = dir.join("metrics.json");
-    succeed([
-        OsString::from("eval"),
-        dir.join("gt.json").into(),
-        events.into(),
-        "--stage".into(),
-        stage.into(),
-        "--json".into(),
-        json.clone().into(),
-    ]);
-    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
-}
-
-/// The metrics of `m` without its per-frame values, for messages.
-fn summary(m: &serde_json::Value) -> String {
-    let mut m = m.clone();
-    if let Some(o) = m.as_object_mut() {
-        o.remove("per_frame");
-    }
-    m.to_string()
 }
 
 fn metric(m: &serde_json::Value, name: &str) -> f64 {

@@ -2,6 +2,7 @@
 //! binary run on them.
 #![allow(dead_code)]
 
+use std::ffi::OsString;
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
@@ -156,4 +157,37 @@ pub fn finals(ev: &[serde_json::Value]) -> Vec<&serde_json::Value> {
     ev.iter()
         .filter(|e| e["type"] == "skeleton" && e["stage"] == "final")
         .collect()
+}
+
+/// Runs `skelstream run DIR/frames ARGS` and scores its `stage` events
+/// against `DIR/gt.json`; returns the metrics JSON of `eval --json`.
+pub fn run_and_eval(dir: &Path, args: &[&str], stage: &str) -> serde_json::Value {
+    let events = dir.join(format!(
+        "events{}.ndjson",
+        args.join("").replace(['-', ','], "")
+    ));
+    let mut run: Vec<OsString> = vec!["run".into(), dir.join("frames").into()];
+    run.extend(args.iter().map(OsString::from));
+    run.push("--quiet".into());
+    std::fs::write(&events, succeed(run).stdout).unwrap();
+    let json = dir.join("metrics.json");
+    succeed([
+        OsString::from("eval"),
+        dir.join("gt.json").into(),
+        events.into(),
+        "--stage".into(),
+        stage.into(),
+        "--json".into(),
+        json.clone().into(),
+    ]);
+    serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap()
+}
+
+/// The metrics of `m` without its per-frame values, for messages.
+pub fn summary(m: &serde_json::Value) -> String {
+    let mut m = m.clone();
+    if let Some(o) = m.as_object_mut() {
+        o.remove("per_frame");
+    }
+    m.to_string()
 }

@@ -1,0 +1,30 @@
+//! End-to-end tests of the spatio-temporal initial skeletons (`run --mode
+//! initial --emit-initial`) through the binary: synth → run → eval.
+
+mod common;
+use common::{run_and_eval, succeed, summary};
+
+/// The window's point (the paper's §4): contracting frame `s` with its
+/// aligned neighbours `s-2..s+2` gives steadier initial skeletons than the
+/// same extractor on each frame alone (`--window 0`), and no less of the
+/// shape. The floor: jitter at least 30% lower, recall no worse.
+#[test]
+fn the_window_steadies_initial_skeletons() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    succeed(["synth", "octopus", d.to_str().unwrap(), "--frames", "30"]);
+    let args = |r: &'static str| ["--mode", "initial", "--emit-initial", "--window", r];
+    let windowed = run_and_eval(d, &args("2"), "initial");
+    let alone = run_and_eval(d, &args("0"), "initial");
+    let (w, a) = (summary(&windowed), summary(&alone));
+    let jitter = |m: &serde_json::Value| m["jitter"].as_f64().unwrap();
+    let recall = |m: &serde_json::Value| m["recall"].as_f64().unwrap();
+    assert!(
+        jitter(&windowed) <= 0.7 * jitter(&alone),
+        "window 2: {w}\nwindow 0: {a}"
+    );
+    assert!(
+        recall(&windowed) >= recall(&alone) - 0.005,
+        "window 2: {w}\nwindow 0: {a}"
+    );
+}
