@@ -21,6 +21,11 @@ fn main() {
     let cold = a.iter().any(|x| x == "--cold");
     let opts = SynthOptions {
         frames,
+        // SEED: the synthetic sequence's (default 1).
+        seed: std::env::var("SEED")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(1),
         ..Default::default()
     }
     .scanned(scan);
