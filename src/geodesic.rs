@@ -187,9 +187,11 @@ impl SurfaceGraph {
 /// adjacency lists in index order (deterministic).
 #[derive(Debug, Clone)]
 pub struct NeighbourGraph {
-    offsets: Vec<usize>,
+    // Compact (u32 indices, f32 lengths, exact capacities): propagation
+    // keeps one graph a frame for a whole segment.
+    offsets: Vec<u32>,
     targets: Vec<u32>,
-    lengths: Vec<f64>,
+    lengths: Vec<f32>,
     /// Median distance of a point to its `k`-th nearest neighbour (input
     /// units): the sampling spacing.
     pub spacing: f64,
@@ -230,7 +232,7 @@ impl NeighbourGraph {
             }
         }
         let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0usize);
+        offsets.push(0u32);
         let mut targets: Vec<u32> = Vec::with_capacity(raw.len());
         for a in 0..n {
             let list = &mut raw[start[a]..start[a + 1]];
@@ -242,15 +244,18 @@ impl NeighbourGraph {
                     last = Some(b);
                 }
             }
-            offsets.push(targets.len());
+            offsets.push(targets.len() as u32);
         }
-        let lengths: Vec<f64> = (0..n)
-            .flat_map(|a| {
-                let targets = &targets;
-                (offsets[a]..offsets[a + 1])
-                    .map(move |e| (points[a] - points[targets[e] as usize]).norm())
-            })
-            .collect();
+        targets.shrink_to_fit();
+        let mut lengths = Vec::with_capacity(targets.len());
+        for a in 0..n {
+            let r = offsets[a] as usize..offsets[a + 1] as usize;
+            lengths.extend(
+                targets[r]
+                    .iter()
+                    .map(|&b| (points[a] - points[b as usize]).norm() as f32),
+            );
+        }
         NeighbourGraph {
             offsets,
             targets,
@@ -271,11 +276,11 @@ impl NeighbourGraph {
 
     /// Neighbours of point `i` with the distances to them, in index order.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
-        let r = self.offsets[i]..self.offsets[i + 1];
+        let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
         self.targets[r.clone()]
             .iter()
             .zip(&self.lengths[r])
-            .map(|(&j, &d)| (j as usize, d))
+            .map(|(&j, &d)| (j as usize, d as f64))
     }
 
     /// Connected component of every point (labels `0..count` in order of
