@@ -1,7 +1,7 @@
 //! The spatio-temporal initial extractor on a synthetic sequence, in
 //! process: per-frame time, chain count, recall; then the sequence's
 //! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]
-//! [--scan] [--cold]`
+//! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed.
 
 use clap::ValueEnum;
 use skelstream::event::{Event, SkeletonEvent, Stage};
@@ -51,8 +51,8 @@ fn main() {
         ..Default::default()
     };
     // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
-    // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS override the
-    // defaults.
+    // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS,
+    // INITIAL_HYST (hysteresis) override the defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut p = p;
     if let Some(v) = env("INITIAL_TRACE") {

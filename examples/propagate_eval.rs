@@ -15,7 +15,7 @@
 //! steps of the registration's deformation, default 3).
 
 use clap::ValueEnum;
-use skelstream::config::Config;
+use skelstream::config::{Config, Mode};
 use skelstream::event::{Event, Stage};
 use skelstream::initial::{initial_skeleton, Initial};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
@@ -99,7 +99,11 @@ fn main() {
     let mut events: Vec<Event> = Vec::new();
     let mut warm: Option<Initial> = None;
     // What the pipeline gives its propagation.
-    let initial_params = Config::default().initial_params();
+    let initial_params = Config {
+        mode: Mode::Propagate,
+        ..Config::default()
+    }
+    .initial_params();
     let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);
     for w in &released {
         let Ok(c) = &w.center else { continue };
@@ -121,7 +125,8 @@ fn main() {
             .zip(c.to_prev)
             .map(|(last, (_, a)): (&Initial, _)| last.warm_start(&a.transform));
         let init = initial_skeleton(w, start.as_ref(), &initial_params, 1 ^ s as u64);
-        let skeleton = init.skeleton.clone();
+        let mut init = init;
+        let skeleton = std::mem::take(&mut init.skeleton);
         warm = Some(init);
         let live = LiveFrame {
             index: s,

@@ -149,3 +149,18 @@ impl Default for Config {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_propagation_traces_without_hysteresis() {
+        let mut c = Config::default();
+        assert!(c.initial.hysteresis > 0.0);
+        assert_eq!(c.mode, Mode::Propagate);
+        assert_eq!(c.initial_params().hysteresis, 0.0);
+        c.mode = Mode::Initial;
+        assert_eq!(c.initial_params(), c.initial);
+    }
+}

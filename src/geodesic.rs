@@ -221,6 +221,10 @@ impl NeighbourGraph {
         for i in 0..n {
             start[i + 1] += start[i];
         }
+        // Indices are u32: up to 4·10⁹ links, 20 a point at most (10
+        // neighbours both ways), beyond the default ReadLimits (5·10⁷
+        // points a frame).
+        assert!(start[n] <= u32::MAX as usize, "neighbour graph too large");
         let mut fill = start.clone();
         let mut raw = vec![0u32; start[n]];
         for i in 0..n {

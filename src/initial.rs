@@ -51,12 +51,16 @@ pub struct InitialParams {
     pub trace: TraceParams,
     /// Node spacing of the output (default 0.012).
     pub spacing: f64,
-    /// Tracing hysteresis: a warm-started sample that was on a traced
+    /// Tracing hysteresis, in units of w_i (which is in 0..1 and compared
+    /// with `trace.sigma`): a warm-started sample that was on a traced
     /// branch in the previous frame is traced with its w_i raised by this
     /// much, so a branch near the threshold does not come and go from
-    /// frame to frame (default 0.2; 0.3 gives the same skeletons, 0.1
-    /// half the effect). Beyond the paper. The propagation traces without
-    /// it ([`crate::config::Config::initial_params`]).
+    /// frame to frame. The boost does not wear off: such a sample stays
+    /// a candidate while its w_i is at least `trace.sigma − hysteresis`,
+    /// and it comes earlier in the seed order. Default 0.2 (0.3 gives
+    /// nearly the same skeletons, 0.1 half the effect). Beyond the paper.
+    /// The propagation traces without it
+    /// ([`crate::config::Config::initial_params`]).
     pub hysteresis: f64,
 }
 
@@ -89,7 +93,8 @@ pub struct Initial {
     pub skeleton: Skeleton,
     /// Contracted samples, in the frame's coordinates.
     pub samples: Vec<Point>,
-    /// Per sample: on a traced branch.
+    /// Per sample (same length and order as `samples`): on a traced
+    /// branch (samples absorbed beside a branch are not).
     pub traced: Vec<bool>,
 }
 
@@ -100,7 +105,8 @@ pub struct Initial {
 pub struct Warm {
     /// Samples, in this frame's coordinates.
     pub samples: Vec<Point>,
-    /// Per sample: on a traced branch of the previous frame.
+    /// Per sample (same length and order as `samples`): on a traced
+    /// branch of the previous frame.
     pub traced: Vec<bool>,
 }
 
@@ -155,6 +161,7 @@ pub fn initial_skeleton(
     let h = p.h * diag;
     let clouds = clouds(center, w, p, diag);
     let warm = warm.filter(|w| p.warm_start && !w.samples.is_empty());
+    debug_assert!(warm.is_none_or(|w| w.traced.len() == w.samples.len()));
     let (mut x, iterations) = match warm {
         Some(w) => (w.samples.clone(), p.warm_iterations),
         None => {
@@ -341,7 +348,8 @@ mod tests {
     }
 
     /// The jitter (eval's metric, fraction of the diagonal) of the initial
-    /// skeletons of 20 frames of the synthetic quadruped, r = 2.
+    /// skeletons of 20 frames of the synthetic quadruped, r = 2
+    /// (measured: 1.32% with hysteresis 0.2, 1.92% without).
     fn jitter_with(hysteresis: f64) -> f64 {
         use crate::event::{Event, SkeletonEvent, Stage};
         use crate::synth::{Shape, Synth, SynthOptions};
@@ -371,6 +379,8 @@ mod tests {
                 false,
                 &out.skeleton,
             )));
+            assert_eq!(out.traced.len(), out.samples.len());
+            assert!(out.traced.iter().any(|&t| t), "frame {}", c.frame.index);
             warm = Some(out);
         }
         crate::eval::evaluate(synth.ground_truth(), &events, Stage::Initial).jitter

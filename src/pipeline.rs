@@ -342,8 +342,8 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                             _ => None,
                         };
                         let params = config.initial_params();
-                        let out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
-                        let skeleton = out.skeleton.clone();
+                        let mut out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
+                        let skeleton = std::mem::take(&mut out.skeleton);
                         warm = Some((f.frame.index, out));
                         skeleton
                     }
