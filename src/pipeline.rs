@@ -317,6 +317,26 @@ fn lower_priority() {
     }
 }
 
+/// Final events after which the merger stage trims the heap
+/// ([`return_free_memory`]): about once a segment at the default key
+/// interval, not once a frame where finals come frame by frame.
+const TRIM_AFTER_FINALS: usize = 16;
+
+/// Hands the heap's free pages back to the system (glibc's `malloc_trim`,
+/// which also releases free pages inside the heaps, not only at their
+/// top); elsewhere does nothing. Called after a segment closes: its
+/// frames' clouds (many small blocks) have just been freed, and without
+/// this the resident size after each segment crept up over a long stream.
+fn return_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns unused memory of the allocator to
+    // the system; it has no preconditions and its result (whether memory
+    // was released) is not needed.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 /// The live path: one skeleton per frame, as soon as the window releases it.
 fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant)>) -> StageTime {
     let _span = tracing::info_span!("initial").entered();
@@ -395,6 +415,8 @@ fn merge_stage(
     });
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
+    // Final events since the heap was last trimmed.
+    let mut finals = 0;
     let send = |events: Vec<Event>, arrived: &mut std::collections::HashMap<usize, Instant>| {
         events.into_iter().all(|event| {
             let frame = match &event {
@@ -445,8 +467,18 @@ fn merge_stage(
                 Err(_) => { keys_open = false; continue; }
             },
         };
+        finals += events
+            .iter()
+            .filter(|e| matches!(e, Event::Skeleton(s) if s.stage == Stage::Final))
+            .count();
         if !send(events, &mut arrived) {
             return time;
+        }
+        if finals >= TRIM_AFTER_FINALS {
+            let t = Instant::now();
+            return_free_memory();
+            tracing::debug!(us = t.elapsed().as_micros() as u64, "heap trimmed");
+            finals = 0;
         }
     }
     send(merger.finish(), &mut arrived);
