@@ -134,12 +134,15 @@ pub fn similarity_weight(d: f64, scale: f64) -> f64 {
     (-(d * d) / (2.0 * scale * scale)).exp() / (2.0 * std::f64::consts::PI).sqrt()
 }
 
-/// One input cloud in the centre frame's coordinates.
-struct Cloud {
+/// The window's input points in the centre frame's coordinates, all
+/// frames in one tree, each point with its frame's ψφ.
+struct Pooled {
     points: Vec<Point>,
     tree: PointTree,
-    inv_density: Vec<f64>,
-    weight: f64,
+    /// ψ_t φ_t of the point's frame.
+    weight: Vec<f64>,
+    /// ψ_t φ_t times the point's inverse density.
+    density_weight: Vec<f64>,
 }
 
 /// The spatio-temporal initial skeleton of `w.center` (which must be a
@@ -218,37 +221,32 @@ pub fn initial_skeleton(
 }
 
 /// The centre's coarse points and its neighbours' moved onto it, with ψφ.
-fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Vec<Cloud> {
+fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Pooled {
     let s = center.frame.index as i64;
-    let mut out = vec![Cloud {
-        points: center.coarse.clone(),
-        tree: PointTree::new(&center.coarse),
-        inv_density: center.coarse_inv_density.clone(),
-        weight: temporal_weight(0) * similarity_weight(0.0, p.similarity),
-    }];
-    out.extend(w.neighbours.iter().map(|n| {
-        let pts: Vec<Point> = n
-            .frame
-            .coarse
-            .iter()
-            .map(|q| n.to_center.apply(q))
-            .collect();
+    let mut points = center.coarse.clone();
+    let w0 = temporal_weight(0) * similarity_weight(0.0, p.similarity);
+    let mut weight = vec![w0; points.len()];
+    let mut density_weight: Vec<f64> = center.coarse_inv_density.iter().map(|d| d * w0).collect();
+    for n in &w.neighbours {
         let dt = n.frame.frame.index as i64 - s;
-        Cloud {
-            tree: PointTree::new(&pts),
-            points: pts,
-            inv_density: n.frame.coarse_inv_density.clone(),
-            weight: temporal_weight(dt) * similarity_weight(n.residual / diag, p.similarity),
-        }
-    }));
-    out
+        let wt = temporal_weight(dt) * similarity_weight(n.residual / diag, p.similarity);
+        points.extend(n.frame.coarse.iter().map(|q| n.to_center.apply(q)));
+        weight.extend(std::iter::repeat_n(wt, n.frame.coarse.len()));
+        density_weight.extend(n.frame.coarse_inv_density.iter().map(|d| d * wt));
+    }
+    Pooled {
+        tree: PointTree::new(&points),
+        points,
+        weight,
+        density_weight,
+    }
 }
 
 /// One fixed-point step of eq. (2) for every sample: new positions, w_i and
 /// principal directions (at the old positions).
 fn st_step(
     x: &[Point],
-    clouds: &[Cloud],
+    clouds: &Pooled,
     h: f64,
     p: &InitialParams,
     mean: bool,
@@ -287,7 +285,7 @@ fn among_samples(i: usize, x: &[Point], tree: &PointTree, h: f64) -> (f64, Vecto
         }
         let d = x[k] - xi;
         let th = theta(r2, h);
-        c += d * d.transpose() * th;
+        c.ger(th, &d, &d, 1.0);
         cw += th;
         if r2 >= eps2 {
             let b = th / r2;
@@ -304,8 +302,9 @@ fn among_samples(i: usize, x: &[Point], tree: &PointTree, h: f64) -> (f64, Vecto
 }
 
 /// The attraction term of eq. (2) at `x`, and the weighted scatter of the
-/// spatio-temporal neighbourhood (for σ̄_i), in one pass over the clouds.
-fn attract(x: &Point, clouds: &[Cloud], h: f64, mean: bool) -> (Option<Point>, Matrix3<f64>, f64) {
+/// spatio-temporal neighbourhood (for σ̄_i), in one pass over the window's
+/// points.
+fn attract(x: &Point, clouds: &Pooled, h: f64, mean: bool) -> (Option<Point>, Matrix3<f64>, f64) {
     let mut acc = Vector::zeros();
     let mut wsum = 0.0;
     let mut cov = Matrix3::zeros();
@@ -313,25 +312,27 @@ fn attract(x: &Point, clouds: &[Cloud], h: f64, mean: bool) -> (Option<Point>, M
     let eps = 1e-9 * h;
     // θ is below 4% beyond 0.9 h: the points there are left out.
     let reach = 0.9 * h;
-    for c in clouds {
-        c.tree.within(x, reach, |j, r2| {
-            let th = theta(r2, h);
-            let d = c.points[j] - x;
-            cov += d * d.transpose() * (th * c.weight);
-            cw += th * c.weight;
+    clouds.tree.within(x, reach, |j, r2| {
+        let th = theta(r2, h);
+        let q = clouds.points[j];
+        let d = q - x;
+        let tw = th * clouds.weight[j];
+        cov.ger(tw, &d, &d, 1.0);
+        cw += tw;
+        let base = th * clouds.density_weight[j];
+        let wj = if mean {
+            base
+        } else {
             let r = r2.sqrt();
-            let base = th * c.inv_density[j] * c.weight;
-            let wj = if mean {
-                base
-            } else if r > eps {
+            if r > eps {
                 base / r
             } else {
                 return;
-            };
-            acc += c.points[j].coords * wj;
-            wsum += wj;
-        });
-    }
+            }
+        };
+        acc += q.coords * wj;
+        wsum += wj;
+    });
     ((wsum > 0.0).then(|| Point::from(acc / wsum)), cov, cw)
 }
 

@@ -134,7 +134,7 @@ pub fn directionality(i: usize, samples: &[Point], tree: &PointTree, h: f64) -> 
         }
         let d = samples[k] - x;
         let w = theta(r2, h);
-        c += d * d.transpose() * w;
+        c.ger(w, &d, &d, 1.0);
         wsum += w;
     });
     principal(&c, wsum)
