@@ -187,8 +187,10 @@ struct RunArgs {
     /// memory on stderr at the end.
     #[arg(long)]
     stats: bool,
-    /// Largest vertex count a frame may declare.
-    #[arg(long, default_value_t = ReadLimits::default().max_points)]
+    /// Largest vertex count a frame may declare (at most 200,000,000:
+    /// the neighbour graphs index a frame's links with 32 bits).
+    #[arg(long, default_value_t = ReadLimits::default().max_points,
+          value_parser = clap::value_parser!(u64).range(1..=200_000_000))]
     max_points: u64,
     /// Fewest valid points a frame needs.
     #[arg(long, default_value_t = ReadLimits::default().min_points)]

@@ -222,8 +222,8 @@ impl NeighbourGraph {
             start[i + 1] += start[i];
         }
         // Indices are u32: up to 4·10⁹ links, 20 a point at most (10
-        // neighbours both ways), beyond the default ReadLimits (5·10⁷
-        // points a frame).
+        // neighbours both ways), so 2·10⁸ points: the CLI's largest
+        // `--max-points`.
         assert!(start[n] <= u32::MAX as usize, "neighbour graph too large");
         let mut fill = start.clone();
         let mut raw = vec![0u32; start[n]];
