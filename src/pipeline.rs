@@ -322,6 +322,14 @@ fn lower_priority() {
 /// interval, not once a frame where finals come frame by frame.
 const TRIM_AFTER_FINALS: usize = 16;
 
+/// How many of `events` are final skeletons.
+fn count_finals(events: &[Event]) -> usize {
+    events
+        .iter()
+        .filter(|e| matches!(e, Event::Skeleton(s) if s.stage == Stage::Final))
+        .count()
+}
+
 /// Hands the heap's free pages back to the system (glibc's `malloc_trim`,
 /// which also releases free pages inside the heaps, not only at their
 /// top); elsewhere does nothing. Called after a segment closes: its
@@ -451,6 +459,7 @@ fn merge_stage(
                             }
                         }
                     }
+                    finals += count_finals(&early);
                     if !send(early, &mut arrived) {
                         return time;
                     }
@@ -467,10 +476,7 @@ fn merge_stage(
                 Err(_) => { keys_open = false; continue; }
             },
         };
-        finals += events
-            .iter()
-            .filter(|e| matches!(e, Event::Skeleton(s) if s.stage == Stage::Final))
-            .count();
+        finals += count_finals(&events);
         if !send(events, &mut arrived) {
             return time;
         }
