@@ -278,7 +278,8 @@ impl NeighbourGraph {
         self.len() == 0
     }
 
-    /// Neighbours of point `i` with the distances to them, in index order.
+    /// Neighbours of point `i` with the distances to them (input units,
+    /// stored in single precision), in index order.
     pub fn neighbours(&self, i: usize) -> impl Iterator<Item = (usize, f64)> + '_ {
         let r = self.offsets[i] as usize..self.offsets[i + 1] as usize;
         self.targets[r.clone()]

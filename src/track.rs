@@ -72,8 +72,9 @@ impl Default for TrackParams {
 
 /// The frame's surface as a skeleton is tracked onto it: an evenly strided
 /// subsample of the frame's points with its k-d tree and neighbour graph.
-/// Built once per frame (about 0.75 MB for the 6667 points of a 20k-point frame: points, tree, graph) and kept while the
-/// frame's segment is open, for the forward and the backward pass.
+/// Built once per frame (about 0.75 MB for the 6667 points of a 20k-point
+/// frame: points, tree, graph) and kept while the frame's segment is
+/// open, for the forward and the backward pass.
 pub struct Cloud {
     /// Points (input units).
     pub points: Vec<Point>,
