@@ -124,8 +124,7 @@ fn main() {
             .as_ref()
             .zip(c.to_prev)
             .map(|(last, (_, a)): (&Initial, _)| last.warm_start(&a.transform));
-        let init = initial_skeleton(w, start.as_ref(), &initial_params, 1 ^ s as u64);
-        let mut init = init;
+        let mut init = initial_skeleton(w, start.as_ref(), &initial_params, 1 ^ s as u64);
         let skeleton = std::mem::take(&mut init.skeleton);
         warm = Some(init);
         let live = LiveFrame {

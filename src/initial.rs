@@ -162,7 +162,7 @@ pub fn initial_skeleton(
         return Initial::default();
     }
     let h = p.h * diag;
-    let clouds = clouds(center, w, p, diag);
+    let pool = pooled(center, w, p, diag);
     let warm = warm.filter(|w| p.warm_start && !w.samples.is_empty());
     debug_assert!(warm.is_none_or(|w| w.traced.len() == w.samples.len()));
     let (mut x, iterations) = match warm {
@@ -183,7 +183,7 @@ pub fn initial_skeleton(
     let mut dir = vec![Vector::x(); x.len()];
     let mut wdir = vec![1.0 / 3.0; x.len()];
     for it in 0..iterations {
-        let step = st_step(&x, &clouds, h, p, cold && it == 0);
+        let step = st_step(&x, &pool, h, p, cold && it == 0);
         x = step.0;
         wdir = step.1;
         dir = step.2;
@@ -221,7 +221,7 @@ pub fn initial_skeleton(
 }
 
 /// The centre's coarse points and its neighbours' moved onto it, with ψφ.
-fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Pooled {
+fn pooled(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Pooled {
     let s = center.frame.index as i64;
     let mut points = center.coarse.clone();
     let w0 = temporal_weight(0) * similarity_weight(0.0, p.similarity);
@@ -246,7 +246,7 @@ fn clouds(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> P
 /// principal directions (at the old positions).
 fn st_step(
     x: &[Point],
-    clouds: &Pooled,
+    pool: &Pooled,
     h: f64,
     p: &InitialParams,
     mean: bool,
@@ -256,7 +256,7 @@ fn st_step(
         .into_par_iter()
         .map(|i| {
             let (sigma, dir, rep) = among_samples(i, x, &tree, h);
-            let (a, cov, cw) = attract(&x[i], clouds, h, mean);
+            let (a, cov, cw) = attract(&x[i], pool, h, mean);
             let (sigma_bar, _) = principal(&cov, cw);
             let wi = p.omega[0] * sigma + p.omega[1] * sigma_bar;
             let r = along_branch(rep, wi, &dir);
@@ -304,7 +304,7 @@ fn among_samples(i: usize, x: &[Point], tree: &PointTree, h: f64) -> (f64, Vecto
 /// The attraction term of eq. (2) at `x`, and the weighted scatter of the
 /// spatio-temporal neighbourhood (for σ̄_i), in one pass over the window's
 /// points.
-fn attract(x: &Point, clouds: &Pooled, h: f64, mean: bool) -> (Option<Point>, Matrix3<f64>, f64) {
+fn attract(x: &Point, pool: &Pooled, h: f64, mean: bool) -> (Option<Point>, Matrix3<f64>, f64) {
     let mut acc = Vector::zeros();
     let mut wsum = 0.0;
     let mut cov = Matrix3::zeros();
@@ -312,14 +312,14 @@ fn attract(x: &Point, clouds: &Pooled, h: f64, mean: bool) -> (Option<Point>, Ma
     let eps = 1e-9 * h;
     // θ is below 4% beyond 0.9 h: the points there are left out.
     let reach = 0.9 * h;
-    clouds.tree.within(x, reach, |j, r2| {
+    pool.tree.within(x, reach, |j, r2| {
         let th = theta(r2, h);
-        let q = clouds.points[j];
+        let q = pool.points[j];
         let d = q - x;
-        let tw = th * clouds.weight[j];
+        let tw = th * pool.weight[j];
         cov.ger(tw, &d, &d, 1.0);
         cw += tw;
-        let base = th * clouds.density_weight[j];
+        let base = th * pool.density_weight[j];
         let wj = if mean {
             base
         } else {

@@ -350,6 +350,7 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
     let _span = tracing::info_span!("initial").entered();
     let mut time = StageTime::new("initial extractor");
     let mut warm: Option<(usize, Initial)> = None;
+    let params = config.initial_params();
     for r in rx {
         let t = Instant::now();
         let live = match &r.windowed.center {
@@ -369,7 +370,6 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
                             }
                             _ => None,
                         };
-                        let params = config.initial_params();
                         let mut out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
                         let skeleton = std::mem::take(&mut out.skeleton);
                         warm = Some((f.frame.index, out));
