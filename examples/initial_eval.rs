@@ -52,7 +52,8 @@ fn main() {
     };
     // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
     // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS,
-    // INITIAL_HYST (hysteresis) override the defaults.
+    // INITIAL_HYST (hysteresis), INITIAL_FLOW (displacement field scale)
+    // override the defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut p = p;
     if let Some(v) = env("INITIAL_TRACE") {
@@ -69,6 +70,9 @@ fn main() {
     }
     if let Some(v) = env("INITIAL_HYST") {
         p.hysteresis = v;
+    }
+    if let Some(v) = env("INITIAL_FLOW") {
+        p.flow = v;
     }
     let mut events = Vec::new();
     let mut warm: Option<skelstream::initial::Initial> = None;

@@ -109,17 +109,20 @@ pub struct Config {
 impl Config {
     /// The initial extractor's parameters for this run's mode: `initial`
     /// as it is, except that the propagation traces without hysteresis
-    /// (`hysteresis` 0). The merge (eq. 9) weighs each frame's own
-    /// evidence against the propagated skeleton, which carries the past
-    /// already; tracing biased towards the previous frame's branches
-    /// made the final skeletons slightly worse (`propagate_eval`, 5 shapes
-    /// × 2 seeds: clean recall 99.75 → 99.54% mean, scans' topo_flips max
-    /// 18.6 → 25.4%), while it makes `--mode initial`'s skeletons much
-    /// steadier.
+    /// and without the displacement field (`hysteresis` and `flow` 0).
+    /// The merge (eq. 9) weighs each frame's own evidence against the
+    /// propagated skeleton, which carries the past already; tracing
+    /// biased towards the previous frame's branches made the final
+    /// skeletons slightly worse (`propagate_eval`, 5 shapes × 2 seeds:
+    /// clean recall 99.75 → 99.54% mean, scans' topo_flips max 18.6 →
+    /// 25.4%), and so did the field (clean recall 99.78 → 99.53% mean, min
+    /// 99.6 → 98.3; it also costs the live path ~4 ms a frame), while both
+    /// make `--mode initial`'s skeletons much steadier.
     pub fn initial_params(&self) -> InitialParams {
         match self.mode {
             Mode::Propagate => InitialParams {
                 hysteresis: 0.0,
+                flow: 0.0,
                 ..self.initial
             },
             _ => self.initial,
@@ -155,11 +158,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_the_propagation_traces_without_hysteresis() {
+    fn only_the_propagation_traces_without_hysteresis_and_flow() {
         let mut c = Config::default();
-        assert!(c.initial.hysteresis > 0.0);
+        assert!(c.initial.hysteresis > 0.0 && c.initial.flow > 0.0);
         assert_eq!(c.mode, Mode::Propagate);
         assert_eq!(c.initial_params().hysteresis, 0.0);
+        assert_eq!(c.initial_params().flow, 0.0);
         c.mode = Mode::Initial;
         assert_eq!(c.initial_params(), c.initial);
     }

@@ -2,7 +2,11 @@
 //! contracted with the points of frames `s-r..s+r`, each rigidly aligned
 //! onto `s` and weighted by its temporal distance ψ_t and its similarity
 //! φ_t, with one uniform parameter set for every frame. The result holds
-//! the clearly formed branches only; it may be incomplete.
+//! the clearly formed branches only; it may be incomplete. Beyond the
+//! paper (both on for `--mode initial`, off in the propagation): the
+//! neighbours' aligned points are carried onto the centre frame's by a
+//! smooth displacement field ([`InitialParams::flow`]), and tracing has
+//! hysteresis ([`InitialParams::hysteresis`]).
 //!
 //! ```text
 //! x_i ← Σ_t ψ_t φ_t Σ_j p_tj α_ij / Σ_t ψ_t φ_t Σ_j α_ij + μ w_i Σ_i' (x_i − x_i') β_ii' / Σ_i' β_ii'
@@ -62,6 +66,13 @@ pub struct InitialParams {
     /// The propagation traces without it
     /// ([`crate::config::Config::initial_params`]).
     pub hysteresis: f64,
+    /// Scale of the displacement field that carries each neighbour
+    /// frame's aligned points onto the centre frame's ([`flowed`]), as a
+    /// fraction of the diagonal; 0 turns it off. Default 0.02 (0.03 and
+    /// 0.05 steady the skeletons about as much but lose more of the
+    /// walker's legs). Beyond the paper. The propagation runs without it
+    /// ([`crate::config::Config::initial_params`]).
+    pub flow: f64,
 }
 
 impl Default for InitialParams {
@@ -81,6 +92,7 @@ impl Default for InitialParams {
             },
             spacing: 0.012,
             hysteresis: 0.2,
+            flow: 0.02,
         }
     }
 }
@@ -230,7 +242,18 @@ fn pooled(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> P
     for n in &w.neighbours {
         let dt = n.frame.frame.index as i64 - s;
         let wt = temporal_weight(dt) * similarity_weight(n.residual / diag, p.similarity);
-        points.extend(n.frame.coarse.iter().map(|q| n.to_center.apply(q)));
+        let moved: Vec<Point> = n
+            .frame
+            .coarse
+            .iter()
+            .map(|q| n.to_center.apply(q))
+            .collect();
+        let moved = if p.flow > 0.0 {
+            flowed(&moved, &center.coarse, &center.coarse_tree, p.flow * diag)
+        } else {
+            moved
+        };
+        points.extend(moved);
         weight.extend(std::iter::repeat_n(wt, n.frame.coarse.len()));
         density_weight.extend(n.frame.coarse_inv_density.iter().map(|d| d * wt));
     }
@@ -240,6 +263,66 @@ fn pooled(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> P
         weight,
         density_weight,
     }
+}
+
+/// Anchors of the displacement field in [`flowed`].
+const FLOW_ANCHORS: usize = 128;
+
+/// `points` (a neighbour frame's, rigidly aligned onto the centre frame)
+/// moved by a smooth displacement field towards the centre frame's points
+/// `target` (`tree` over them), beyond the paper: each point's offset to
+/// its nearest target point, averaged with Gaussian weights of scale
+/// `radius` (input units) round [`FLOW_ANCHORS`] anchors strided over
+/// `points`; every point then moves by the inverse-distance blend of its
+/// four nearest anchors' displacements. What the rigid alignment leaves of
+/// a limb's own motion (the walker's swinging legs, which otherwise blur
+/// in the window and are traced less often than in the frame alone) is
+/// taken out; the spread of the points round a limb is kept (the offsets
+/// are averaged over a patch, not snapped point by point). Same length
+/// and order as `points`.
+fn flowed(points: &[Point], target: &[Point], tree: &PointTree, radius: f64) -> Vec<Point> {
+    if points.len() < 8 || target.is_empty() || radius <= 0.0 {
+        return points.to_vec();
+    }
+    let offsets: Vec<Vector> = points
+        .par_iter()
+        .map(|q| {
+            tree.nearest(q)
+                .map_or(Vector::zeros(), |(j, _)| target[j] - q)
+        })
+        .collect();
+    let anchors = crate::icp::strided(points, FLOW_ANCHORS);
+    let near = PointTree::new(points);
+    let r2 = radius * radius;
+    let field: Vec<Vector> = anchors
+        .par_iter()
+        .map(|a| {
+            let (mut sum, mut wsum) = (Vector::zeros(), 0.0);
+            near.within(a, 2.5 * radius, |k, d2| {
+                let w = (-0.5 * d2 / r2).exp();
+                sum += offsets[k] * w;
+                wsum += w;
+            });
+            if wsum > 0.0 {
+                sum / wsum
+            } else {
+                Vector::zeros()
+            }
+        })
+        .collect();
+    let anchor_tree = PointTree::new(&anchors);
+    points
+        .par_iter()
+        .map(|q| {
+            let (mut sum, mut wsum) = (Vector::zeros(), 0.0);
+            for (k, d) in anchor_tree.nearest_n(q, 4) {
+                let w = 1.0 / (d + 1e-3 * radius);
+                sum += field[k] * w;
+                wsum += w;
+            }
+            q + sum / wsum
+        })
+        .collect()
 }
 
 /// One fixed-point step of eq. (2) for every sample: new positions, w_i and
@@ -346,6 +429,42 @@ mod tests {
         assert!(temporal_weight(1) > temporal_weight(2));
         assert_eq!(temporal_weight(-1), temporal_weight(1));
         assert!(similarity_weight(0.0, 0.01) > similarity_weight(0.02, 0.01));
+    }
+
+    #[test]
+    fn the_flow_carries_a_part_that_moved_and_leaves_the_rest() {
+        // A tube along x (radius 0.05, length 1); the neighbour's copy has
+        // its far end (x > 0.6) moved 0.01 sideways, as a limb the rigid
+        // alignment did not follow.
+        let tube: Vec<Point> = (0..200)
+            .flat_map(|i| {
+                (0..16).map(move |k| {
+                    let a = k as f64 * std::f64::consts::TAU / 16.0;
+                    Point::new(i as f64 / 199.0, 0.05 * a.cos(), 0.05 * a.sin())
+                })
+            })
+            .collect();
+        let shift = Vector::new(0.0, 0.01, 0.0);
+        let moved: Vec<Point> = tube
+            .iter()
+            .map(|p| if p.x > 0.6 { p + shift } else { *p })
+            .collect();
+        let tree = PointTree::new(&tube);
+        let out = flowed(&moved, &tube, &tree, 0.02);
+        assert_eq!(out.len(), moved.len());
+        let (mut far, mut n) = (0.0, 0);
+        for (i, p) in out.iter().enumerate() {
+            let off = (p - tube[i]).norm();
+            if tube[i].x > 0.7 {
+                far += off;
+                n += 1;
+            } else if tube[i].x < 0.5 {
+                assert!(off < 1e-3, "a part that did not move stays: {off}");
+            }
+        }
+        // Nearest-point offsets round a ring average half the shift
+        // across it: one pass takes out about half.
+        assert!(far / n as f64 <= 0.7 * 0.01, "{}", far / n as f64);
     }
 
     /// The jitter (eval's metric, fraction of the diagonal) of the initial

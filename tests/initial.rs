@@ -8,25 +8,30 @@ use common::{run_and_eval, succeed, summary};
 /// aligned neighbours `s-2..s+2` gives steadier initial skeletons than the
 /// same extractor on each frame alone (`--window 0`), and no less of the
 /// shape. The floor: jitter at least 30% lower, recall no worse
-/// (here: within half a point). Measured: jitter 1.11 vs 2.20%, recall
-/// 63.6 vs 62.4%.
+/// (here: within half a point). On the walker the rigidly aligned window
+/// blurs the swinging legs unless the displacement field carries them
+/// (`InitialParams::flow`): without it its recall was 37.6 against 42.1%
+/// alone. Measured (30 frames): octopus jitter 1.22 vs 2.20%, recall 62.9
+/// vs 62.4%; walker 1.87 vs 3.25%, 42.7 vs 42.1%.
 #[test]
 fn the_window_steadies_initial_skeletons() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = dir.path();
-    succeed(["synth", "octopus", d.to_str().unwrap(), "--frames", "30"]);
-    let args = |r: &'static str| ["--mode", "initial", "--emit-initial", "--window", r];
-    let windowed = run_and_eval(d, &args("2"), "initial");
-    let alone = run_and_eval(d, &args("0"), "initial");
-    let (w, a) = (summary(&windowed), summary(&alone));
-    let jitter = |m: &serde_json::Value| m["jitter"].as_f64().unwrap();
-    let recall = |m: &serde_json::Value| m["recall"].as_f64().unwrap();
-    assert!(
-        jitter(&windowed) <= 0.7 * jitter(&alone),
-        "window 2: {w}\nwindow 0: {a}"
-    );
-    assert!(
-        recall(&windowed) >= recall(&alone) - 0.005,
-        "window 2: {w}\nwindow 0: {a}"
-    );
+    for shape in ["octopus", "walker"] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        succeed(["synth", shape, d.to_str().unwrap(), "--frames", "30"]);
+        let args = |r: &'static str| ["--mode", "initial", "--emit-initial", "--window", r];
+        let windowed = run_and_eval(d, &args("2"), "initial");
+        let alone = run_and_eval(d, &args("0"), "initial");
+        let (w, a) = (summary(&windowed), summary(&alone));
+        let jitter = |m: &serde_json::Value| m["jitter"].as_f64().unwrap();
+        let recall = |m: &serde_json::Value| m["recall"].as_f64().unwrap();
+        assert!(
+            jitter(&windowed) <= 0.7 * jitter(&alone),
+            "{shape} window 2: {w}\nwindow 0: {a}"
+        );
+        assert!(
+            recall(&windowed) >= recall(&alone) - 0.005,
+            "{shape} window 2: {w}\nwindow 0: {a}"
+        );
+    }
 }
