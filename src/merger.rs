@@ -88,7 +88,11 @@ pub struct MergerParams {
     /// pose to pose, up to 6.8% of the diagonal from the propagated
     /// curves, and 0.06 let one such key flip the topology of half a
     /// segment): the topology changes at a key frame only when the key
-    /// shows a part the propagation did not have.
+    /// shows a part the propagation did not have. The same distance tells
+    /// whether the forward pass reached a closing key frame with the key's
+    /// skeleton (same topology, curves within it), and so whether the
+    /// forward graph serves the whole segment's final skeletons or the
+    /// key's graph takes over in its second half.
     pub conform: f64,
     /// A branch only the backward pass knows is kept as far as its nodes
     /// stay within this fraction of the diagonal of the frame's points
@@ -415,7 +419,12 @@ impl Merger {
         let kf = self.segment[end].live.clone();
         let propagating = self.p.mode == Mode::Propagate;
         // Whether the forward pass reached the closing key frame with the
-        // key's topology (then its graph serves the whole segment).
+        // key's skeleton: its topology, and its curves within `conform` of
+        // the key's (then its graph serves the whole segment). Counts of
+        // ends and forks alone agree where a scan's forward pass has a
+        // stray branch in place of one the key shows (the grower's horn,
+        // 10–18% of the diagonal apart; clean forward passes that keep
+        // the key's topology are 2–5% apart).
         let mut agreed = true;
         if key.is_empty() {
             key = self.segment[end].forward.clone();
@@ -428,11 +437,12 @@ impl Merger {
                     key = same
                 }
                 None => {
-                    agreed = forward.topology() == key.topology();
+                    let apart = crate::register::hausdorff(forward, &key, 0.003 * diag);
+                    agreed = forward.topology() == key.topology() && apart <= self.p.conform * diag;
                     if !agreed {
                         tracing::debug!(
                             frame = k,
-                            apart = crate::register::hausdorff(forward, &key, 0.003 * diag) / diag,
+                            apart = apart / diag,
                             key = ?key.topology(),
                             forward = ?forward.topology(),
                             "key skeleton taken as it is"

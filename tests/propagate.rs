@@ -111,3 +111,37 @@ fn a_branch_that_grows_in_reaches_the_final_skeletons() {
         mean(&rf[40..59])
     );
 }
+
+/// The scan floor (single-view scan, 0.5% noise, 1% outliers:
+/// recall ≥ 90%, connected ≥ 95%) on the three shapes whose points show
+/// enough of their rigs (the walker's frames show 88.6% of its rig, the
+/// octopus's 81%), on seed 2, where the grower's forward pass reaches its
+/// closing key frame with the key's counts of ends and forks but a stray
+/// branch in place of the horn (89.1% before the closing key's graph took
+/// over when the curves disagree). Measured: quadruped 92.2%, grower
+/// 91.9%, handle 95.9%.
+#[test]
+fn scans_reach_the_recall_floor_where_the_points_show_the_rig() {
+    for shape in ["quadruped", "grower", "handle"] {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path().to_str().unwrap();
+        succeed([
+            "synth",
+            shape,
+            d,
+            "--frames",
+            "60",
+            "--scan",
+            "--noise",
+            "0.005",
+            "--outliers",
+            "0.01",
+            "--seed",
+            "2",
+        ]);
+        let m = run_and_eval(dir.path(), &[], "final");
+        let line = format!("{shape} scan: {}", summary(&m));
+        assert!(metric(&m, "recall") >= 0.90, "{line}");
+        assert!(metric(&m, "connected") >= 0.95, "{line}");
+    }
+}
