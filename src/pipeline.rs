@@ -303,8 +303,16 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
     time
 }
 
-/// Lowers the calling thread's scheduling priority (nice +10) where the
-/// system allows it; elsewhere does nothing.
+/// Lowers the calling thread's scheduling priority to the lowest (nice
+/// +19) where the system allows it; elsewhere does nothing. At +10 a key
+/// frame's extraction still took enough of a two-core machine to delay
+/// the live events of the frames after it by ~30 ms (`--mode initial`
+/// paced at 30 frames/s, tests/streaming.rs: the margin before frame s+4
+/// is read fell from ~40 to 2–13 ms at key frames, and below zero in
+/// some runs); at +19 it falls to 18–29 ms. The key skeleton arrives later
+/// (pipeline_bench: 270–330 ms a key instead of ~200) but within the
+/// rebase lag, and the pipeline runs no slower (23.2–24.0 frames/s
+/// against 22.2–23.0).
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     // SAFETY: `gettid` has no preconditions; `setpriority` on the calling
@@ -313,7 +321,7 @@ fn lower_priority() {
     // is ignored: a failure leaves the priority as it was.
     unsafe {
         let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        libc::setpriority(libc::PRIO_PROCESS, tid, 19);
     }
 }
 
