@@ -310,9 +310,9 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
 /// paced at 30 frames/s, tests/streaming.rs: the margin before frame s+4
 /// is read fell from ~40 to 2–13 ms at key frames, and below zero in
 /// some runs); at +19 it falls to 18–29 ms. The key skeleton arrives later
-/// (pipeline_bench: 270–330 ms a key instead of ~200) but within the
-/// rebase lag, and the pipeline runs no slower (23.2–24.0 frames/s
-/// against 22.2–23.0).
+/// (pipeline_bench: 270–330 ms a key instead of ~200, about the 8-frame
+/// rebase lag at 24 frames/s, after which the merger waits for it), and
+/// the pipeline runs no slower (23.2–24.0 frames/s against 22.2–23.0).
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     // SAFETY: `gettid` has no preconditions; `setpriority` on the calling
