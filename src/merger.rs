@@ -268,12 +268,7 @@ impl Merger {
         let forward = match &self.chain {
             Some((k, s)) => {
                 let t = motion_from(*k, f);
-                let onto = t.map_or_else(|| s.clone(), |t| moved(s, &t));
-                let from = self
-                    .chain_cloud
-                    .as_deref()
-                    .map(|c| (c, t.unwrap_or_default()));
-                self.step(&onto, f, from, false, &self.radii)
+                self.step_from(s, t, self.chain_cloud.as_deref(), f, false, &self.radii)
             }
             None => {
                 let mut s = f.skeleton.clone();
@@ -332,9 +327,7 @@ impl Merger {
             .filter(|e| e.live.index > *k && e.live.index < s)
         {
             let t = motion_from(chain.0, &e.live);
-            let onto = t.map_or_else(|| chain.1.clone(), |t| moved(&chain.1, &t));
-            let from = cloud.as_deref().map(|c| (c, t.unwrap_or_default()));
-            let f = self.step(&onto, &e.live, from, false, &self.radii);
+            let f = self.step_from(&chain.1, t, cloud.as_deref(), &e.live, false, &self.radii);
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);
             cloud = Some(e.live.cloud.clone());
@@ -358,6 +351,25 @@ impl Merger {
     /// placement before the registration (moved rigidly, then by its
     /// points), then tracking onto its points (`backward`: with the
     /// backward pass's rounds).
+    /// One propagation step from `prev`, a skeleton of the frame the
+    /// propagation comes from (the previous frame forward, the next one
+    /// backward), whose tracking cloud is `cloud`: `prev` moved by `t`,
+    /// that frame's rigid motion onto `f` (as it is where the motion is
+    /// unknown), then [`Self::step`] onto live frame `f`.
+    fn step_from(
+        &self,
+        prev: &Skeleton,
+        t: Option<Rigid>,
+        cloud: Option<&Cloud>,
+        f: &LiveFrame,
+        backward: bool,
+        radii: &HashMap<u64, f64>,
+    ) -> Skeleton {
+        let onto = t.map_or_else(|| prev.clone(), |t| moved(prev, &t));
+        let from = cloud.map(|c| (c, t.unwrap_or_default()));
+        self.step(&onto, f, from, backward, radii)
+    }
+
     fn step(
         &self,
         complete: &Skeleton,
@@ -473,9 +485,7 @@ impl Merger {
             let mut growing = true;
             for e in before.iter().rev() {
                 let t = motion_to_prev(&later, e.live.index);
-                let onto = t.map_or_else(|| back.clone(), |t| moved(&back, &t));
-                let from = Some((&*later.cloud, t.unwrap_or_default()));
-                back = self.step(&onto, &e.live, from, true, &key_radii);
+                back = self.step_from(&back, t, Some(&later.cloud), &e.live, true, &key_radii);
                 let support = self.p.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.
