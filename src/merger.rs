@@ -342,15 +342,6 @@ impl Merger {
         self.chain_cloud = cloud;
     }
 
-    /// One propagation step onto frame `f`: with `from` (the cloud of the
-    /// frame `complete` was on, and the rigid motion that moved it onto
-    /// `f`), each branch first follows its points from there
-    /// ([`branches_followed`]); registration onto its initial
-    /// skeleton, kept branch by branch where it does not move the branch
-    /// off its radii (`radii`, by id; [`better_fitting`]) more than its
-    /// placement before the registration (moved rigidly, then by its
-    /// points), then tracking onto its points (`backward`: with the
-    /// backward pass's rounds).
     /// One propagation step from `prev`, a skeleton of the frame the
     /// propagation comes from (the previous frame forward, the next one
     /// backward), whose tracking cloud is `cloud`: `prev` moved by `t`,
@@ -370,6 +361,15 @@ impl Merger {
         self.step(&onto, f, from, backward, radii)
     }
 
+    /// One propagation step onto frame `f`: with `from` (the cloud of the
+    /// frame `complete` was on, and the rigid motion that moved it onto
+    /// `f`), each branch first follows its points from there
+    /// ([`branches_followed`]); registration onto its initial
+    /// skeleton, kept branch by branch where it does not move the branch
+    /// off its radii (`radii`, by id; [`better_fitting`]) more than its
+    /// placement before the registration (moved rigidly, then by its
+    /// points), then tracking onto its points (`backward`: with the
+    /// backward pass's rounds).
     fn step(
         &self,
         complete: &Skeleton,
