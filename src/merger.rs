@@ -449,12 +449,13 @@ impl Merger {
                     key = same
                 }
                 None => {
-                    let apart = crate::register::hausdorff(forward, &key, 0.003 * diag);
-                    agreed = forward.topology() == key.topology() && apart <= self.p.conform * diag;
+                    let apart = || crate::register::hausdorff(forward, &key, 0.003 * diag);
+                    agreed =
+                        forward.topology() == key.topology() && apart() <= self.p.conform * diag;
                     if !agreed {
                         tracing::debug!(
                             frame = k,
-                            apart = apart / diag,
+                            apart = apart() / diag,
                             key = ?key.topology(),
                             forward = ?forward.topology(),
                             "key skeleton taken as it is"
