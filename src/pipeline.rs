@@ -108,8 +108,12 @@ struct KeyJob {
 /// Runs a stage with its parallel loops on `workers` threads of its own.
 /// The stages of the live path run side by side (pipelined); sharing one
 /// pool, their fine-grained parallel loops would queue behind each other
-/// and every frame would wait on the others' work. The initial extractor,
-/// the heaviest, gets two.
+/// and every frame would wait on the others' work. The initial extractor
+/// and the merger, the heaviest, get two each: on one worker the merger
+/// (forward and backward steps, about 30 ms of CPU a frame at 20k points)
+/// was the serial bottleneck and the two cores stood idle 20% of the time
+/// (`run` at 150 walker frames: 21.1 frames/s on one, 23.9–24.4 on two;
+/// the skeletons are the same).
 fn on_own_workers<T: Send>(workers: usize, stage: impl FnOnce() -> T + Send) -> T {
     match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
         Ok(pool) => pool.install(stage),
@@ -153,7 +157,7 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
                 on_own_workers(2, || live_stage(config, win_rx, live_tx))
             })?,
             spawn(scope, "merger", move || {
-                on_own_workers(1, || merge_stage(config, live_rx, keyed_rx, ev_tx))
+                on_own_workers(2, || merge_stage(config, live_rx, keyed_rx, ev_tx))
             })?,
         ];
         let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
