@@ -139,7 +139,7 @@ pub fn deform(skeleton: &Skeleton, fits: &[Fit], diag: f64, p: &DeformParams) ->
     let mut solver = crate::sparse::Cholesky::default();
     for _ in 0..p.relaxations.max(1) {
         for _ in 0..p.iterations.max(1) {
-            let mut jtj = SymmetricBuilder::new(12 * n);
+            let mut jtj = SymmetricBuilder::with_blocks(12 * n, 12);
             let mut jtr = vec![0.0; 12 * n];
             let mut add = |grad: &[(usize, f64)], res: f64, w: f64, jtr: &mut Vec<f64>| {
                 jtj.add_outer(grad, w);

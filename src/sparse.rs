@@ -7,19 +7,37 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 
-/// Accumulates a sparse symmetric matrix by its lower triangle, as a list
-/// of entries that faer sums where they repeat (no hashing per entry).
+/// Accumulates a sparse symmetric matrix by its lower triangle. The
+/// unknowns come in consecutive blocks (of one size, [`Self::with_blocks`]);
+/// entries inside a diagonal block are summed in place, the others kept as
+/// a list of entries that faer sums where they repeat (no hashing per
+/// entry). In embedded deformation a block is one node's 12 unknowns: its
+/// own terms and its share of every pair term land in its diagonal block,
+/// which as a list made two thirds of the entries.
 #[derive(Debug, Clone, Default)]
 pub struct SymmetricBuilder {
     n: usize,
+    block: usize,
+    /// Each diagonal block's lower triangle, row by row, and whether each
+    /// entry was touched (the pattern: an entry that sums to zero stays).
+    diagonal: Vec<(f64, bool)>,
     entries: Vec<Triplet<usize, usize, f64>>,
 }
 
 impl SymmetricBuilder {
-    /// An `n × n` zero matrix.
+    /// An `n × n` zero matrix (blocks of one unknown).
     pub fn new(n: usize) -> Self {
+        Self::with_blocks(n, 1)
+    }
+
+    /// An `n × n` zero matrix whose unknowns come in blocks of `block`
+    /// (the last block may be shorter).
+    pub fn with_blocks(n: usize, block: usize) -> Self {
+        let block = block.max(1);
         SymmetricBuilder {
             n,
+            block,
+            diagonal: vec![(0.0, false); n.div_ceil(block) * block * (block + 1) / 2],
             entries: Default::default(),
         }
     }
@@ -27,7 +45,34 @@ impl SymmetricBuilder {
     /// Adds `v` at `(r, c)` (and so at `(c, r)`).
     pub fn add(&mut self, r: usize, c: usize, v: f64) {
         let (r, c) = if r >= c { (r, c) } else { (c, r) };
-        self.entries.push(Triplet::new(r, c, v));
+        let b = self.block;
+        if r / b == c / b {
+            let (i, j) = (r % b, c % b);
+            let e = &mut self.diagonal[r / b * (b * (b + 1) / 2) + i * (i + 1) / 2 + j];
+            e.0 += v;
+            e.1 = true;
+        } else {
+            self.entries.push(Triplet::new(r, c, v));
+        }
+    }
+
+    /// Every entry: the diagonal blocks' touched ones, then the list.
+    fn triplets(&self) -> Vec<Triplet<usize, usize, f64>> {
+        let b = self.block;
+        let mut out = Vec::with_capacity(self.entries.len() + self.diagonal.len());
+        for k in 0..self.n.div_ceil(b) {
+            let base = k * (b * (b + 1) / 2);
+            for i in 0..b {
+                for j in 0..=i {
+                    let (v, touched) = self.diagonal[base + i * (i + 1) / 2 + j];
+                    if touched {
+                        out.push(Triplet::new(k * b + i, k * b + j, v));
+                    }
+                }
+            }
+        }
+        out.extend_from_slice(&self.entries);
+        out
     }
 
     /// Adds `w · gᵀg` for a residual whose gradient is `g` (sparse, as
@@ -65,7 +110,7 @@ impl Cholesky {
     /// not positive definite. The symbolic factorization is reused when
     /// `a` has the pattern of the previous call.
     pub fn solve(&mut self, a: &SymmetricBuilder, b: &[f64]) -> Option<Vec<f64>> {
-        let m = SparseColMat::<usize, f64>::try_new_from_triplets(a.n, a.n, &a.entries).ok()?;
+        let m = SparseColMat::<usize, f64>::try_new_from_triplets(a.n, a.n, &a.triplets()).ok()?;
         let pattern = m.symbolic();
         let same = self.symbolic.as_ref().is_some_and(|(cols, rows, _)| {
             cols.as_slice() == pattern.col_ptr() && rows.as_slice() == pattern.row_idx()
@@ -113,6 +158,34 @@ mod tests {
         for (got, want) in ax.iter().zip([1.0, 2.0, 3.0]) {
             assert!((got - want).abs() < 1e-12);
         }
+    }
+
+    #[test]
+    fn blocks_sum_in_place_to_the_same_matrix() {
+        // One matrix built entry by entry (repeats included) in blocks of 1,
+        // 3 and 4 (the last block of 4 is short): the same solution.
+        let n = 10;
+        let b: Vec<f64> = (0..n).map(|i| 1.0 + i as f64).collect();
+        let solve = |block: usize| {
+            let mut a = SymmetricBuilder::with_blocks(n, block);
+            for i in 0..n {
+                a.add(i, i, 2.0);
+                a.add(i, i, 2.0);
+                for j in 0..i {
+                    a.add(j, i, 1.0 / (1.0 + (i * j) as f64 + (i - j) as f64));
+                }
+            }
+            a.solve(&b).unwrap()
+        };
+        let one = solve(1);
+        for block in [3, 4] {
+            for (x, y) in solve(block).iter().zip(&one) {
+                assert!((x - y).abs() < 1e-12, "block {block}: {x} {y}");
+            }
+        }
+        // And it is that matrix's solution: row 0 of A x is b[0].
+        let row0: f64 = 4.0 * one[0] + (1..n).map(|i| one[i] / (1.0 + i as f64)).sum::<f64>();
+        assert!((row0 - b[0]).abs() < 1e-9, "{row0}");
     }
 
     /// A tridiagonal `n × n` matrix with `d` on the diagonal and -1 beside
