@@ -171,6 +171,26 @@ fn garbage_between_frames_of_a_stdin_stream() {
 }
 
 #[test]
+fn binary_junk_that_runs_into_the_next_frame() {
+    // A scanner's pipe: a frame, bytes of junk with no line break after
+    // them, and the next frame's `ply` straight after (as two binary frames
+    // follow each other): both frames are read, the junk reported.
+    let mut s = ply_binary(&tripod(1500, 0.0), false, false);
+    s.extend((0..3000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8 | 0x80));
+    s.extend(ply_binary(&tripod(1500, 1.0), false, false));
+    s.extend(ply_binary(&tripod(1500, 2.0), false, false));
+    let out = run(&["run", "-", "--mode", "independent"], &s);
+    let ev = events(&out);
+    assert_eq!(check_accounting(&ev), 3, "{ev:?}");
+    assert!(of_type(&ev, "error").is_empty(), "{ev:?}");
+    let sk = finals(&ev);
+    assert_eq!(sk.len(), 3);
+    let w = sk[1]["warnings"][0].as_str().unwrap();
+    assert!(w.contains("skipped 3000 bytes"), "{w}");
+    assert!(sk[2].get("warnings").is_none(), "{}", sk[2]);
+}
+
+#[test]
 fn nan_points_are_dropped_with_a_warning() {
     let mut pts = tripod(1500, 0.0);
     for p in pts.iter_mut().step_by(10) {

@@ -33,7 +33,13 @@ pub(crate) struct ByteReader {
     pending: Option<Vec<u8>>,
     offset: u64,
     line: u64,
+    /// The last bytes of the line last read (before its `\n`), also of a
+    /// line cut at [`MAX_LINE`]: where a start marker may begin mid-line.
+    tail: Vec<u8>,
 }
+
+/// Bytes of a line's end kept in [`ByteReader`]'s `tail`.
+const TAIL: usize = 8;
 
 impl ByteReader {
     /// Wraps `inner` with a 256 KiB buffer.
@@ -43,6 +49,7 @@ impl ByteReader {
             pending: None,
             offset: 0,
             line: 0,
+            tail: Vec::new(),
         }
     }
 
@@ -62,7 +69,10 @@ impl ByteReader {
     /// (the rest of the line is consumed and dropped).
     pub(crate) fn next_line(&mut self, buf: &mut Vec<u8>) -> io::Result<bool> {
         buf.clear();
+        self.tail.clear();
         if let Some(l) = self.pending.take() {
+            self.tail
+                .extend_from_slice(&l[l.len().saturating_sub(TAIL)..]);
             *buf = l;
             self.line += 1;
             return Ok(true);
@@ -85,6 +95,10 @@ impl ByteReader {
             };
             let room = MAX_LINE.saturating_sub(buf.len());
             buf.extend_from_slice(&body[..body.len().min(room)]);
+            self.tail
+                .extend_from_slice(&body[body.len().saturating_sub(TAIL)..]);
+            let extra = self.tail.len().saturating_sub(TAIL);
+            self.tail.drain(..extra);
             self.inner.consume(take);
             self.offset += take as u64;
             if done {
@@ -96,6 +110,9 @@ impl ByteReader {
         }
         if buf.last() == Some(&b'\r') {
             buf.pop();
+        }
+        if self.tail.last() == Some(&b'\r') {
+            self.tail.pop();
         }
         self.line += 1;
         Ok(true)
@@ -119,9 +136,12 @@ impl ByteReader {
         Ok(got)
     }
 
-    /// Skips whole lines until one for which `is_start` holds, which is left
-    /// unread (or to the end of input). Says what was skipped.
-    pub(crate) fn skip_until(&mut self, is_start: impl Fn(&[u8]) -> bool) -> io::Result<Skipped> {
+    /// Skips input until a line that is `magic`, which is left unread (or
+    /// to the end of input). A line that ends in `magic` after other bytes
+    /// counts too, as a start that follows binary garbage (or a binary
+    /// body) with no line break before it: the bytes before it are
+    /// skipped and `magic` is left unread. Says what was skipped.
+    pub(crate) fn skip_until(&mut self, magic: &[u8]) -> io::Result<Skipped> {
         let start = self.offset();
         let mut skipped = Skipped {
             at: start,
@@ -135,13 +155,18 @@ impl ByteReader {
                 skipped.at_end = true;
                 return Ok(skipped);
             }
-            if is_start(&buf) {
+            if buf == magic {
                 self.unread_line(std::mem::take(&mut buf));
                 skipped.bytes = at - start;
                 return Ok(skipped);
             }
             if skipped.first.is_none() && buf.iter().any(|b| !b.is_ascii_whitespace()) {
                 skipped.first = Some(buf.clone());
+            }
+            if self.tail.ends_with(magic) {
+                self.unread_line(magic.to_vec());
+                skipped.bytes = self.offset() - start;
+                return Ok(skipped);
             }
         }
     }
@@ -213,7 +238,7 @@ mod tests {
     #[test]
     fn skip_until_leaves_start_line() {
         let mut r = reader(b"junk\nmore\nply\nrest\n");
-        let s = r.skip_until(|l| l == b"ply").unwrap();
+        let s = r.skip_until(b"ply").unwrap();
         assert_eq!(
             (s.bytes, s.first.as_deref(), s.at_end),
             (10, Some(&b"junk"[..]), false)
@@ -221,6 +246,26 @@ mod tests {
         let mut b = Vec::new();
         r.next_line(&mut b).unwrap();
         assert_eq!(b, b"ply");
+    }
+
+    #[test]
+    fn skip_until_finds_a_start_that_follows_garbage_on_its_line() {
+        // Binary garbage (a long line with no break) runs into the marker.
+        let mut data = vec![0xffu8; MAX_LINE + 100];
+        data.extend_from_slice(b"ply\nrest\n");
+        let data: &'static [u8] = Box::leak(data.into_boxed_slice());
+        let mut r = reader(data);
+        let s = r.skip_until(b"ply").unwrap();
+        assert_eq!((s.bytes, s.at_end), ((MAX_LINE + 100) as u64, false));
+        assert!(s.is_garbage());
+        let mut b = Vec::new();
+        r.next_line(&mut b).unwrap();
+        assert_eq!(b, b"ply");
+        r.next_line(&mut b).unwrap();
+        assert_eq!(b, b"rest");
+        // Without the marker, skipping runs to the end.
+        let mut r = reader(b"junk\nno marker here\n");
+        assert!(r.skip_until(b"ply").unwrap().at_end);
     }
 
     #[test]

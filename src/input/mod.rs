@@ -351,7 +351,7 @@ impl FrameReader {
 /// Takes the next PLY frame of a stream: skips (and reports) bytes that
 /// are not a frame, then reads one. `None` when the stream is exhausted.
 fn next_ply(s: &mut Stream, max_points: u64) -> Option<RawFrame> {
-    let skipped = match s.reader.skip_until(ply::is_magic) {
+    let skipped = match s.reader.skip_until(ply::MAGIC) {
         Ok(k) => k,
         Err(e) => return Some(Err(format!("read error: {e}"))),
     };

@@ -13,8 +13,11 @@ use crate::Point;
 
 /// Whether a line is the PLY magic line that starts a frame.
 pub(crate) fn is_magic(line: &[u8]) -> bool {
-    line == b"ply"
+    line == MAGIC
 }
+
+/// The first line of a PLY file.
+pub(crate) const MAGIC: &[u8] = b"ply";
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Encoding {
