@@ -175,6 +175,10 @@ pub struct Merger {
     chain_cloud: Option<Arc<Cloud>>,
     /// The cloud of the key frame that opened the current segment.
     start_cloud: Option<Arc<Cloud>>,
+    /// Whether closings are handed over ([`Self::defer_closing`]).
+    defer: bool,
+    /// Closed segments not yet taken ([`Self::take_closings`]).
+    closings: Vec<Closing>,
 }
 
 impl Merger {
@@ -192,6 +196,8 @@ impl Merger {
             start_radii: HashMap::new(),
             chain_cloud: None,
             start_cloud: None,
+            defer: false,
+            closings: Vec::new(),
         }
     }
 
@@ -268,7 +274,15 @@ impl Merger {
         let forward = match &self.chain {
             Some((k, s)) => {
                 let t = motion_from(*k, f);
-                self.step_from(s, t, self.chain_cloud.as_deref(), f, false, &self.radii)
+                step_from(
+                    &self.p,
+                    s,
+                    t,
+                    self.chain_cloud.as_deref(),
+                    f,
+                    false,
+                    &self.radii,
+                )
             }
             None => {
                 let mut s = f.skeleton.clone();
@@ -327,7 +341,15 @@ impl Merger {
             .filter(|e| e.live.index > *k && e.live.index < s)
         {
             let t = motion_from(chain.0, &e.live);
-            let f = self.step_from(&chain.1, t, cloud.as_deref(), &e.live, false, &self.radii);
+            let f = step_from(
+                &self.p,
+                &chain.1,
+                t,
+                cloud.as_deref(),
+                &e.live,
+                false,
+                &self.radii,
+            );
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);
             cloud = Some(e.live.cloud.clone());
@@ -340,67 +362,6 @@ impl Merger {
         self.chain_from = Some(*k);
         self.chain = Some(chain);
         self.chain_cloud = cloud;
-    }
-
-    /// One propagation step from `prev`, a skeleton of the frame the
-    /// propagation comes from (the previous frame forward, the next one
-    /// backward), whose tracking cloud is `cloud`: `prev` moved by `t`,
-    /// that frame's rigid motion onto `f` (as it is where the motion is
-    /// unknown), then [`Self::step`] onto live frame `f`.
-    fn step_from(
-        &self,
-        prev: &Skeleton,
-        t: Option<Rigid>,
-        cloud: Option<&Cloud>,
-        f: &LiveFrame,
-        backward: bool,
-        radii: &HashMap<u64, f64>,
-    ) -> Skeleton {
-        let onto = t.map_or_else(|| prev.clone(), |t| moved(prev, &t));
-        let from = cloud.map(|c| (c, t.unwrap_or_default()));
-        self.step(&onto, f, from, backward, radii)
-    }
-
-    /// One propagation step onto frame `f`: with `from` (the cloud of the
-    /// frame `complete` was on, and the rigid motion that moved it onto
-    /// `f`), each branch first follows its points from there
-    /// ([`branches_followed`]); registration onto its initial
-    /// skeleton, kept branch by branch where it does not move the branch
-    /// off its radii (`radii`, by id; [`better_fitting`]) more than its
-    /// placement before the registration (moved rigidly, then by its
-    /// points), then tracking onto its points (`backward`: with the
-    /// backward pass's rounds).
-    fn step(
-        &self,
-        complete: &Skeleton,
-        f: &LiveFrame,
-        from: Option<(&Cloud, Rigid)>,
-        backward: bool,
-        radii: &HashMap<u64, f64>,
-    ) -> Skeleton {
-        let followed;
-        let complete = match (from, &self.p.articulate) {
-            (Some((c, t)), Some(ap)) => {
-                followed = branches_followed(complete, c, &t, &f.cloud, f.diag, ap);
-                &followed
-            }
-            _ => complete,
-        };
-        let mut registered = propagate(
-            complete,
-            &f.skeleton,
-            f.diag,
-            &self.p.register,
-            self.p.seed ^ f.index as u64,
-        );
-        if self.p.check_radii {
-            registered = better_fitting(complete, &registered, radii, &f.cloud);
-        }
-        let mut p = self.p.track;
-        if backward {
-            p.rounds = p.backward_rounds;
-        }
-        track(&registered, &f.cloud, f.diag, &p)
     }
 
     /// The key skeleton of frame `index` arrived; returns the events it
@@ -424,7 +385,10 @@ impl Merger {
         out
     }
 
-    /// Closes the segment at entry `end`, a key frame whose skeleton is in.
+    /// Closes the segment at entry `end`, a key frame whose skeleton is in:
+    /// the store moves on to the next segment at once; the segment's final
+    /// events come from [`Closing::run`], here or, with
+    /// [`Self::defer_closing`], wherever the caller runs it.
     fn close(&mut self, end: usize) -> Vec<Event> {
         let k = self.segment[end].live.index;
         let mut key = self.keys.remove(&k).expect("ready key");
@@ -472,9 +436,119 @@ impl Merger {
         } else {
             HashMap::new()
         };
-        let mut out = Vec::new();
         let before: Vec<Entry> = self.segment.drain(..end).collect();
-        if propagating && !self.p.forward_only && !before.is_empty() {
+        self.segment.remove(0);
+        self.start_radii = key_radii.clone();
+        self.start_cloud = Some(kf.cloud.clone());
+        let closing = Closing {
+            p: self.p,
+            start: self.start.replace((k, key.clone())),
+            before,
+            key,
+            kf,
+            agreed,
+            key_radii,
+        };
+        if self.defer {
+            self.closings.push(closing);
+            Vec::new()
+        } else {
+            closing.run()
+        }
+    }
+
+    /// From now on, a closing segment's backward pass is not run by the
+    /// call that closes it (`live`, `key`, `finish`, which then return
+    /// only what is ready at once) but handed over: [`Self::take_closings`].
+    /// What the pipeline does, so that the live forward pass does not wait
+    /// for a segment's backward pass.
+    pub fn defer_closing(&mut self) {
+        self.defer = true;
+    }
+
+    /// The segments closed since the last call, in order, for
+    /// [`Closing::run`] (only with [`Self::defer_closing`]).
+    pub fn take_closings(&mut self) -> Vec<Closing> {
+        std::mem::take(&mut self.closings)
+    }
+
+    /// End of the stream: whatever is still open becomes final with the
+    /// skeletons at hand.
+    pub fn finish(&mut self) -> Vec<Event> {
+        let mut out = self.close_ready();
+        for e in std::mem::take(&mut self.segment) {
+            let s = match self.p.mode {
+                Mode::Propagate => e.forward.clone(),
+                _ => self
+                    .keys
+                    .remove(&e.live.index)
+                    .unwrap_or_else(|| e.live.skeleton.clone()),
+            };
+            out.push(Self::event(&e.live, Stage::Final, &s));
+        }
+        out
+    }
+}
+
+/// A closed segment whose final skeletons are still to be computed: the
+/// backward pass from its closing key frame and its combination with the
+/// forward pass (§5.5), then the smoothing along each body point's path.
+/// Everything it needs is in it (the frames' live items and forward
+/// skeletons, both key skeletons), so it can run on another thread while
+/// the store propagates the next segment.
+pub struct Closing {
+    p: MergerParams,
+    /// The key frame that opened the segment, with its skeleton.
+    start: Option<(usize, Skeleton)>,
+    /// The segment's frames before its closing key frame.
+    before: Vec<Entry>,
+    /// The closing key skeleton (with its ids).
+    key: Skeleton,
+    /// The closing key frame's live item.
+    kf: LiveFrame,
+    /// Whether the forward pass reached the closing key frame with the
+    /// key's skeleton.
+    agreed: bool,
+    /// The closing key skeleton's radii, by id.
+    key_radii: HashMap<u64, f64>,
+}
+
+impl std::fmt::Debug for Closing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "Closing({} frames to {})",
+            self.before.len(),
+            self.kf.index
+        )
+    }
+}
+
+impl Closing {
+    /// Frames whose final events [`Self::run`] gives: the segment's, in
+    /// order, its closing key frame last.
+    pub fn frames(&self) -> Vec<usize> {
+        let mut v: Vec<usize> = self.before.iter().map(|e| e.live.index).collect();
+        v.push(self.kf.index);
+        v
+    }
+
+    /// The segment's final events, in frame order, its closing key frame
+    /// last.
+    pub fn run(self) -> Vec<Event> {
+        let Closing {
+            p,
+            start,
+            before,
+            key,
+            kf,
+            agreed,
+            key_radii,
+        } = self;
+        let k = kf.index;
+        let propagating = p.mode == Mode::Propagate;
+        let mut out = Vec::new();
+        if propagating && !p.forward_only && !before.is_empty() {
             // Backward from the key frame, then combine with forward.
             let mut finals = Vec::with_capacity(before.len());
             let mut back = key.clone();
@@ -486,11 +560,11 @@ impl Merger {
             let mut growing = true;
             for e in before.iter().rev() {
                 let t = motion_to_prev(&later, e.live.index);
-                back = self.step_from(&back, t, Some(&later.cloud), &e.live, true, &key_radii);
-                let support = self.p.support * e.live.diag;
+                back = step_from(&p, &back, t, Some(&later.cloud), &e.live, true, &key_radii);
+                let support = p.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.
-                let along = match self.start.as_ref().map(|(k1, _)| *k1) {
+                let along = match start.as_ref().map(|(k1, _)| *k1) {
                     Some(k1) if k > k1 => (e.live.index - k1) as f64 / (k - k1) as f64,
                     _ => 1.0,
                 };
@@ -515,18 +589,18 @@ impl Merger {
                     &e.live.cloud.tree,
                     e.live.diag,
                     adding.then_some(support),
-                    &self.p.register,
+                    &p.register,
                 );
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
                 later = e.live.clone();
             }
             let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
-            for _ in 0..self.p.time_smoothing {
-                finals = self.smoothed_segment(&before, &finals, &kf, &key);
+            for _ in 0..p.time_smoothing {
+                finals = smoothed_segment(start.as_ref(), &before, &finals, &kf, &key);
             }
             for (e, s) in before.iter().zip(&finals) {
-                out.push(Self::event(&e.live, Stage::Final, s));
+                out.push(Merger::event(&e.live, Stage::Final, s));
             }
         } else {
             for e in &before {
@@ -535,65 +609,101 @@ impl Merger {
                 } else {
                     &e.live.skeleton
                 };
-                out.push(Self::event(&e.live, Stage::Final, s));
+                out.push(Merger::event(&e.live, Stage::Final, s));
             }
         }
-        self.segment.remove(0);
-        out.push(Self::event(&kf, Stage::Final, &key));
-        self.start = Some((k, key));
-        self.start_radii = key_radii;
-        self.start_cloud = Some(kf.cloud.clone());
+        out.push(Merger::event(&kf, Stage::Final, &key));
         out
     }
+}
 
-    /// [`smoothed_in_time`] for every frame of a closing segment (`before`,
-    /// with its final skeletons `finals`), between the opening key
-    /// skeleton and the closing one (`key`, of live frame `kf`), which
-    /// stay as they are.
-    fn smoothed_segment(
-        &self,
-        before: &[Entry],
-        finals: &[Skeleton],
-        kf: &LiveFrame,
-        key: &Skeleton,
-    ) -> Vec<Skeleton> {
-        (0..finals.len())
-            .map(|i| {
-                let live = &before[i].live;
-                let prev = match i {
-                    0 => self
-                        .start
-                        .as_ref()
-                        .and_then(|(k1, s)| motion_from(*k1, live).map(|t| moved(s, &t))),
-                    _ => motion_from(before[i - 1].live.index, live)
-                        .map(|t| moved(&finals[i - 1], &t)),
-                };
-                let (next_live, next) = match before.get(i + 1) {
-                    Some(e) => (&e.live, &finals[i + 1]),
-                    None => (kf, key),
-                };
-                let next = motion_to_prev(next_live, live.index).map(|t| moved(next, &t));
-                smoothed_in_time(&finals[i], prev.as_ref(), next.as_ref())
-            })
-            .collect()
-    }
-
-    /// End of the stream: whatever is still open becomes final with the
-    /// skeletons at hand.
-    pub fn finish(&mut self) -> Vec<Event> {
-        let mut out = self.close_ready();
-        for e in std::mem::take(&mut self.segment) {
-            let s = match self.p.mode {
-                Mode::Propagate => e.forward.clone(),
-                _ => self
-                    .keys
-                    .remove(&e.live.index)
-                    .unwrap_or_else(|| e.live.skeleton.clone()),
+/// [`smoothed_in_time`] for every frame of a closing segment (`before`,
+/// with its final skeletons `finals`), between the opening key skeleton
+/// (`start`) and the closing one (`key`, of live frame `kf`), which stay
+/// as they are.
+fn smoothed_segment(
+    start: Option<&(usize, Skeleton)>,
+    before: &[Entry],
+    finals: &[Skeleton],
+    kf: &LiveFrame,
+    key: &Skeleton,
+) -> Vec<Skeleton> {
+    (0..finals.len())
+        .map(|i| {
+            let live = &before[i].live;
+            let prev = match i {
+                0 => start.and_then(|(k1, s)| motion_from(*k1, live).map(|t| moved(s, &t))),
+                _ => motion_from(before[i - 1].live.index, live).map(|t| moved(&finals[i - 1], &t)),
             };
-            out.push(Self::event(&e.live, Stage::Final, &s));
+            let (next_live, next) = match before.get(i + 1) {
+                Some(e) => (&e.live, &finals[i + 1]),
+                None => (kf, key),
+            };
+            let next = motion_to_prev(next_live, live.index).map(|t| moved(next, &t));
+            smoothed_in_time(&finals[i], prev.as_ref(), next.as_ref())
+        })
+        .collect()
+}
+
+/// One propagation step from `prev`, a skeleton of the frame the
+/// propagation comes from (the previous frame forward, the next one
+/// backward), whose tracking cloud is `cloud`: `prev` moved by `t`,
+/// that frame's rigid motion onto `f` (as it is where the motion is
+/// unknown), then [`step`] onto live frame `f`.
+fn step_from(
+    p: &MergerParams,
+    prev: &Skeleton,
+    t: Option<Rigid>,
+    cloud: Option<&Cloud>,
+    f: &LiveFrame,
+    backward: bool,
+    radii: &HashMap<u64, f64>,
+) -> Skeleton {
+    let onto = t.map_or_else(|| prev.clone(), |t| moved(prev, &t));
+    let from = cloud.map(|c| (c, t.unwrap_or_default()));
+    step(p, &onto, f, from, backward, radii)
+}
+
+/// One propagation step onto frame `f`: with `from` (the cloud of the
+/// frame `complete` was on, and the rigid motion that moved it onto
+/// `f`), each branch first follows its points from there
+/// ([`branches_followed`]); registration onto its initial
+/// skeleton, kept branch by branch where it does not move the branch
+/// off its radii (`radii`, by id; [`better_fitting`]) more than its
+/// placement before the registration (moved rigidly, then by its
+/// points), then tracking onto its points (`backward`: with the
+/// backward pass's rounds).
+fn step(
+    mp: &MergerParams,
+    complete: &Skeleton,
+    f: &LiveFrame,
+    from: Option<(&Cloud, Rigid)>,
+    backward: bool,
+    radii: &HashMap<u64, f64>,
+) -> Skeleton {
+    let followed;
+    let complete = match (from, &mp.articulate) {
+        (Some((c, t)), Some(ap)) => {
+            followed = branches_followed(complete, c, &t, &f.cloud, f.diag, ap);
+            &followed
         }
-        out
+        _ => complete,
+    };
+    let mut registered = propagate(
+        complete,
+        &f.skeleton,
+        f.diag,
+        &mp.register,
+        mp.seed ^ f.index as u64,
+    );
+    if mp.check_radii {
+        registered = better_fitting(complete, &registered, radii, &f.cloud);
     }
+    let mut p = mp.track;
+    if backward {
+        p.rounds = p.backward_rounds;
+    }
+    track(&registered, &f.cloud, f.diag, &p)
 }
 
 /// One step of a filter along every body point's path (beyond the paper):
@@ -701,6 +811,50 @@ mod tests {
                 _ => None,
             })
             .collect()
+    }
+
+    #[test]
+    fn a_deferred_closing_gives_the_same_finals_later() {
+        // The same frames and keys through an inline store and a deferring
+        // one: the deferring store's calls give no final of a closed
+        // segment; its closings, run afterwards in order, give the same
+        // final events as the inline store's.
+        let feed = |m: &mut Merger| {
+            let mut ev = Vec::new();
+            let mut run = Vec::new();
+            for (i, k) in [(0, true), (1, false), (2, false), (3, true), (4, false)] {
+                ev.extend(m.live(live(i, k)));
+                if k {
+                    ev.extend(m.key(i, line(15, 0.002 * i as f64)));
+                }
+                run.extend(m.take_closings());
+            }
+            ev.extend(m.finish());
+            run.extend(m.take_closings());
+            (ev, run)
+        };
+        let mut inline = Merger::new(params(Mode::Propagate));
+        let (ev, none) = feed(&mut inline);
+        assert!(none.is_empty());
+        let mut deferring = Merger::new(params(Mode::Propagate));
+        deferring.defer_closing();
+        let (live_ev, closings) = feed(&mut deferring);
+        // Key frame 0 closes a segment of its own, key frame 3 the frames
+        // after it up to itself; frame 4, left open by the stream's end,
+        // takes its forward skeleton at once.
+        assert_eq!(finals(&live_ev), vec![4]);
+        let frames: Vec<Vec<usize>> = closings.iter().map(Closing::frames).collect();
+        assert_eq!(frames, vec![vec![0], vec![1, 2, 3]]);
+        let later: Vec<Event> = closings.into_iter().flat_map(Closing::run).collect();
+        let key = |e: &Event| match e {
+            Event::Skeleton(s) => (s.frame, format!("{:?}", s.stage)),
+            _ => (usize::MAX, String::new()),
+        };
+        let mut want: Vec<&Event> = ev.iter().collect();
+        let mut got: Vec<&Event> = live_ev.iter().chain(&later).collect();
+        want.sort_by_key(|e| key(e));
+        got.sort_by_key(|e| key(e));
+        assert_eq!(got, want);
     }
 
     #[test]

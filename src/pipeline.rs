@@ -5,21 +5,26 @@
 //!
 //! ```text
 //! reader ─frames─▶ window ─windowed─▶ initial extractor ─live─▶ merger ─events─▶ writer
-//!                    └──key frames──▶ key extractor ──key skeletons──┘
+//!                    └──key frames──▶ key extractor ──key skeletons──┘  └─closed segments─▶ closer ─events─┘
 //! ```
 //! The window holds `2r + 1` frames and aligns each to the one before; the
 //! initial extractor runs the spatio-temporal median on every frame (the
 //! live path); the key extractor computes complete skeletons of key frames
 //! beside it, so the live path never waits for one; the merger keeps the
-//! open segment (skeleton-sized) and releases events; the writer prints
-//! them. Every input frame ends in exactly one `final` skeleton event or
+//! open segment (skeleton-sized), propagates forward and releases the live
+//! events; the closer runs each closed segment's backward pass and writes
+//! its final events, beside the forward pass of the next segment (on the
+//! merger, a segment's backward pass held up the live events of the ~15
+//! frames after its key frame: forward latency at 20 frames/s, walker of
+//! 20k points, 140 ms steady and up to 616 ms after each key frame; with
+//! the closer 157 ms mean, 317 ms at most); the writer prints them. Every input frame ends in exactly one `final` skeleton event or
 //! one `error` event; the writer ends the stream with a `summary` event.
 
 use crate::config::{Config, Mode};
 use crate::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
 use crate::initial::{initial_skeleton, Initial};
 use crate::input::{FrameError, FrameReader};
-use crate::merger::{Live, LiveFrame, Merger, MergerParams};
+use crate::merger::{Closing, Live, LiveFrame, Merger, MergerParams};
 use crate::output::{write_skeleton, SkeletonFormat};
 use crate::progress::Progress;
 use crate::skeleton::Skeleton;
@@ -144,6 +149,10 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
     let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
     let (live_tx, live_rx) = bounded::<(Live, Instant)>(cap);
     let (ev_tx, ev_rx) = bounded::<Outgoing>(cap);
+    // One closed segment waiting at most: a backward pass that cannot keep
+    // up slows the merger instead of piling up segments.
+    let (close_tx, close_rx) = bounded::<Handover>(1);
+    let closer_ev_tx = ev_tx.clone();
     let needs_keys = config.mode.uses_keys();
     std::thread::scope(|scope| {
         let key_tx = needs_keys.then_some(key_tx);
@@ -157,7 +166,12 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
                 on_own_workers(2, || live_stage(config, win_rx, live_tx))
             })?,
             spawn(scope, "merger", move || {
-                on_own_workers(2, || merge_stage(config, live_rx, keyed_rx, ev_tx))
+                on_own_workers(2, || {
+                    merge_stage(config, live_rx, keyed_rx, ev_tx, close_tx)
+                })
+            })?,
+            spawn(scope, "closer", move || {
+                on_own_workers(2, || close_stage(close_rx, closer_ev_tx))
             })?,
         ];
         let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
@@ -416,11 +430,19 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
 
 /// Feeds live frames and key skeletons to the segment store and passes its
 /// events on.
+/// A closed segment handed from the merger to the closer, with the
+/// arrival times of its frames (for the writer's latency figures).
+type Handover = (Closing, Vec<(usize, Instant)>);
+
+/// The live store: forward steps as frames come, key skeletons as they
+/// arrive; each closed segment goes to the closer ([`close_stage`]), so
+/// the forward pass goes on during its backward pass.
 fn merge_stage(
     config: &Config,
     live: Receiver<(Live, Instant)>,
     keys: Receiver<(usize, Skeleton)>,
     tx: Sender<Outgoing>,
+    closer: Sender<Handover>,
 ) -> StageTime {
     let _span = tracing::info_span!("merger").entered();
     let mut time = StageTime::new("merger");
@@ -433,6 +455,7 @@ fn merge_stage(
         seed: config.seed,
         ..MergerParams::default()
     });
+    merger.defer_closing();
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
     // Final events since the heap was last trimmed.
@@ -454,6 +477,18 @@ fn merge_stage(
             tx.send(Outgoing { event, arrived: at }).is_ok()
         })
     };
+    // Hands the segments closed so far to the closer.
+    let hand_over = |merger: &mut Merger,
+                     arrived: &mut std::collections::HashMap<usize, Instant>| {
+        merger.take_closings().into_iter().all(|c| {
+            let at = c
+                .frames()
+                .into_iter()
+                .filter_map(|f| arrived.remove(&f).map(|a| (f, a)))
+                .collect();
+            closer.send((c, at)).is_ok()
+        })
+    };
     while live_open || keys_open {
         let events = select! {
             recv(live) -> m => match m {
@@ -472,7 +507,7 @@ fn merge_stage(
                         }
                     }
                     finals += count_finals(&early);
-                    if !send(early, &mut arrived) {
+                    if !send(early, &mut arrived) || !hand_over(&mut merger, &mut arrived) {
                         return time;
                     }
                     let t = Instant::now();
@@ -489,7 +524,7 @@ fn merge_stage(
             },
         };
         finals += count_finals(&events);
-        if !send(events, &mut arrived) {
+        if !send(events, &mut arrived) || !hand_over(&mut merger, &mut arrived) {
             return time;
         }
         if finals >= TRIM_AFTER_FINALS {
@@ -500,6 +535,32 @@ fn merge_stage(
         }
     }
     send(merger.finish(), &mut arrived);
+    hand_over(&mut merger, &mut arrived);
+    time
+}
+
+/// Runs each closed segment's backward pass ([`Closing::run`]) and writes
+/// its final events, segment after segment, beside the live forward pass;
+/// then hands the segment's freed memory back ([`return_free_memory`]).
+fn close_stage(rx: Receiver<Handover>, tx: Sender<Outgoing>) -> StageTime {
+    let _span = tracing::info_span!("closer").entered();
+    let mut time = StageTime::new("closer");
+    for (closing, arrived) in rx {
+        let t = Instant::now();
+        let events = closing.run();
+        time.add(t);
+        for event in events {
+            let frame = match &event {
+                Event::Skeleton(s) => Some(s.frame),
+                _ => None,
+            };
+            let at = frame.and_then(|f| arrived.iter().find(|(g, _)| *g == f).map(|(_, a)| *a));
+            if tx.send(Outgoing { event, arrived: at }).is_err() {
+                return time;
+            }
+        }
+        return_free_memory();
+    }
     time
 }
 
