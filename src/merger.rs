@@ -539,7 +539,7 @@ impl Closing {
         let Closing {
             p,
             start,
-            before,
+            mut before,
             key,
             kf,
             agreed,
@@ -558,7 +558,15 @@ impl Closing {
             // the frames support it, and not again before the first frame
             // that does not: a branch appears once, it does not flicker.
             let mut growing = true;
-            for e in before.iter().rev() {
+            // A frame's cloud is done with once the pass has stepped from it
+            // to the frame before: dropped then, the segment's clouds (most
+            // of what it holds) leave memory as the pass goes, not after it.
+            let spent = Arc::new(Cloud::new(&[], &p.track));
+            for i in (0..before.len()).rev() {
+                if let Some(next) = before.get_mut(i + 1) {
+                    next.live.cloud = spent.clone();
+                }
+                let e = &before[i];
                 let t = motion_to_prev(&later, e.live.index);
                 back = step_from(&p, &back, t, Some(&later.cloud), &e.live, true, &key_radii);
                 let support = p.support * e.live.diag;
