@@ -67,7 +67,7 @@ pub struct InitialParams {
     /// ([`crate::config::Config::initial_params`]).
     pub hysteresis: f64,
     /// Scale of the displacement field that carries each neighbour
-    /// frame's aligned points onto the centre frame's ([`flowed`]), as a
+    /// frame's aligned points onto the centre frame's (`flowed`, private), as a
     /// fraction of the diagonal; 0 turns it off. Default 0.02 (0.03 and
     /// 0.05 steady the skeletons about as much but lose more of the
     /// walker's legs). Beyond the paper. The propagation runs without it
