@@ -106,6 +106,17 @@ pub struct Config {
     pub channel_capacity: usize,
 }
 
+/// Most contraction steps of a warm-started initial skeleton in the
+/// propagation ([`Config::initial_params`]). With 3 instead of 4,
+/// `propagate_eval S 60 30 [--scan]` over 5 shapes × 4 seeds: clean final
+/// recall 99.60 → 99.61% mean (min 98.3 → 98.4), scans 87.19 → 87.09%
+/// (single sequences move by up to ±3 points either way, as they do for
+/// any change of rounding); `skelstream run`, 150 walker frames of 20k
+/// points, four runs of each taken in turn: 24.9–27.1 → 26.8–28.5
+/// frames/s (26.1 → 27.6 mean; this machine's speed drifts by 15% from
+/// run to run).
+pub const PROPAGATION_WARM_ITERATIONS: usize = 3;
+
 impl Config {
     /// The initial extractor's parameters for this run's mode: `initial`
     /// as it is, except that the propagation traces without hysteresis
@@ -117,12 +128,19 @@ impl Config {
     /// clean recall 99.75 → 99.54% mean, scans' topo_flips max 18.6 →
     /// 25.4%), and so did the field (clean recall 99.78 → 99.53% mean, min
     /// 99.6 → 98.3; it also costs the live path ~4 ms a frame), while both
-    /// make `--mode initial`'s skeletons much steadier.
+    /// make `--mode initial`'s skeletons much steadier. And its warm-started
+    /// frames take at most [`PROPAGATION_WARM_ITERATIONS`] steps (3, not 4):
+    /// the initial extractor had become the live path's slowest stage, and
+    /// the fourth step does not show in the final skeletons.
     pub fn initial_params(&self) -> InitialParams {
         match self.mode {
             Mode::Propagate => InitialParams {
                 hysteresis: 0.0,
                 flow: 0.0,
+                warm_iterations: self
+                    .initial
+                    .warm_iterations
+                    .min(PROPAGATION_WARM_ITERATIONS),
                 ..self.initial
             },
             _ => self.initial,
@@ -158,12 +176,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn only_the_propagation_traces_without_hysteresis_and_flow() {
+    fn only_the_propagation_traces_without_hysteresis_and_flow_in_fewer_steps() {
         let mut c = Config::default();
         assert!(c.initial.hysteresis > 0.0 && c.initial.flow > 0.0);
         assert_eq!(c.mode, Mode::Propagate);
         assert_eq!(c.initial_params().hysteresis, 0.0);
         assert_eq!(c.initial_params().flow, 0.0);
+        assert!(c.initial.warm_iterations > PROPAGATION_WARM_ITERATIONS);
+        assert_eq!(
+            c.initial_params().warm_iterations,
+            PROPAGATION_WARM_ITERATIONS
+        );
         c.mode = Mode::Initial;
         assert_eq!(c.initial_params(), c.initial);
     }
