@@ -149,9 +149,10 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
     let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
     let (live_tx, live_rx) = bounded::<(Live, Instant)>(cap);
     let (ev_tx, ev_rx) = bounded::<Outgoing>(cap);
-    // One closed segment waiting at most: a backward pass that cannot keep
-    // up slows the merger instead of piling up segments.
-    let (close_tx, close_rx) = bounded::<Handover>(1);
+    // No closed segment waits: the merger hands one over only when the
+    // closer is free, so a backward pass that cannot keep up slows the
+    // merger instead of holding a second segment in memory.
+    let (close_tx, close_rx) = bounded::<Handover>(0);
     let closer_ev_tx = ev_tx.clone();
     let needs_keys = config.mode.uses_keys();
     std::thread::scope(|scope| {
