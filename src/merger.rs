@@ -11,7 +11,10 @@
 //!   segment closes: the key skeleton inherits the ids of the forward
 //!   skeleton it replaces, is propagated backward through the segment, and
 //!   each frame's `final` skeleton is the combination of its forward and
-//!   backward skeletons ([`crate::register::combine`]). A fixed number of
+//!   backward skeletons ([`crate::register::combine`]); that backward
+//!   pass is a [`Closing`], which the store runs itself or, with
+//!   [`Merger::defer_closing`] (the pipeline), hands to another thread
+//!   while it propagates the next segment. A fixed number of
 //!   frames after each key frame the forward chain is rebuilt from its key
 //!   skeleton, so drift does not carry over from segment to segment.
 //!

@@ -17,8 +17,9 @@
 //! merger, a segment's backward pass held up the live events of the ~15
 //! frames after its key frame: forward latency at 20 frames/s, walker of
 //! 20k points, 140 ms steady and up to 616 ms after each key frame; with
-//! the closer 157 ms mean, 317 ms at most); the writer prints them. Every input frame ends in exactly one `final` skeleton event or
-//! one `error` event; the writer ends the stream with a `summary` event.
+//! the closer 157 ms mean, 317 ms at most); the writer prints them. Every
+//! input frame ends in exactly one `final` skeleton event or one `error`
+//! event; the writer ends the stream with a `summary` event.
 
 use crate::config::{Config, Mode};
 use crate::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
@@ -429,14 +430,13 @@ fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant
     time
 }
 
-/// Feeds live frames and key skeletons to the segment store and passes its
-/// events on.
 /// A closed segment handed from the merger to the closer, with the
 /// arrival times of its frames (for the writer's latency figures).
 type Handover = (Closing, Vec<(usize, Instant)>);
 
-/// The live store: forward steps as frames come, key skeletons as they
-/// arrive; each closed segment goes to the closer ([`close_stage`]), so
+/// Feeds live frames and key skeletons to the segment store and passes its
+/// live events on (forward steps as frames come, key skeletons as they
+/// arrive); each closed segment goes to the closer ([`close_stage`]), so
 /// the forward pass goes on during its backward pass.
 fn merge_stage(
     config: &Config,
