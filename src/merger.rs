@@ -428,7 +428,17 @@ impl Merger {
                             "key skeleton taken as it is"
                         );
                     }
-                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id)
+                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id);
+                    if !agreed {
+                        if let Some(completed) = completed_key(&key, forward, &kf, &self.p) {
+                            tracing::debug!(
+                                frame = k,
+                                "key skeleton completed by the forward pass"
+                            );
+                            key = completed;
+                            agreed = true;
+                        }
+                    }
                 }
             }
         } else {
@@ -715,6 +725,77 @@ fn step(
         p.rounds = p.backward_rounds;
     }
     track(&registered, &f.cloud, f.diag, &p)
+}
+
+/// The closing key skeleton `key` (with the ids it inherited from the
+/// forward pass) completed by the part of `forward` (the forward pass's
+/// skeleton of the same frame `kf`) it lacks, where that part is one the
+/// key extraction missed inside the body: the forward pass has more
+/// endpoints, every curve of the key lies within `p.conform` of the
+/// forward pass's, and the forward pass's nodes farther than `p.support`
+/// from the key's curves lie where the frame's surface closes round them
+/// (mean [`crate::radius::openness`] at most
+/// [`crate::radius::MAX_OPENNESS`]). Then the result has the forward
+/// pass's graph and ids, with the key's positions where the two share ids
+/// ([`combine`] weighted wholly towards the key), and the forward graph
+/// serves the whole segment. `None` otherwise, also on a single-view scan,
+/// whose half shells are open: there a part the key lacks is often one the
+/// frame hides, and the forward pass's version of it one that drifted.
+///
+/// What it mends: a clean octopus (seed 3) whose key skeleton of frame 30
+/// lacked the head; the finals took that key's graph for frames 16–44
+/// (recall 96.4%) and the next key's from 45: two changes of topology in
+/// 60 frames, 3.4%. With this, 0%; no other of 40 propagate_eval sequences
+/// changed.
+fn completed_key(
+    key: &Skeleton,
+    forward: &Skeleton,
+    kf: &LiveFrame,
+    p: &MergerParams,
+) -> Option<Skeleton> {
+    if forward.topology().endpoints <= key.topology().endpoints {
+        return None;
+    }
+    let step = 0.003 * kf.diag;
+    let (on_key, on_forward) = (key.sample(step), forward.sample(step));
+    let near_forward = crate::neighbors::PointTree::new(&on_forward);
+    let inside_forward = on_key.iter().all(|x| {
+        near_forward
+            .nearest(x)
+            .is_some_and(|(_, d)| d <= p.conform * kf.diag)
+    });
+    if !inside_forward {
+        return None;
+    }
+    let near_key = crate::neighbors::PointTree::new(&on_key);
+    let extra: Vec<&Point> = forward
+        .nodes
+        .iter()
+        .filter(|x| {
+            near_key
+                .nearest(x)
+                .is_none_or(|(_, d)| d > p.support * kf.diag)
+        })
+        .collect();
+    if extra.is_empty() {
+        return None;
+    }
+    let open = extra
+        .iter()
+        .map(|x| crate::radius::openness(x, &kf.cloud))
+        .sum::<f64>()
+        / extra.len() as f64;
+    (open <= crate::radius::MAX_OPENNESS).then(|| {
+        combine(
+            forward,
+            key,
+            1.0,
+            &kf.cloud.tree,
+            kf.diag,
+            None,
+            &p.register,
+        )
+    })
 }
 
 /// One step of a filter along every body point's path (beyond the paper):

@@ -11,8 +11,21 @@ use std::path::Path;
 
 /// `skelstream synth SHAPE DIR --frames N` (default points and seed).
 fn synth(shape: &str, dir: &Path, frames: usize) {
-    let frames = frames.to_string();
-    succeed(["synth", shape, dir.to_str().unwrap(), "--frames", &frames]);
+    synth_seeded(shape, dir, frames, 1);
+}
+
+/// `skelstream synth SHAPE DIR --frames N --seed S`.
+fn synth_seeded(shape: &str, dir: &Path, frames: usize, seed: u64) {
+    let (frames, seed) = (frames.to_string(), seed.to_string());
+    succeed([
+        "synth",
+        shape,
+        dir.to_str().unwrap(),
+        "--frames",
+        &frames,
+        "--seed",
+        &seed,
+    ]);
 }
 
 fn metric(m: &serde_json::Value, name: &str) -> f64 {
@@ -24,8 +37,13 @@ fn metric(m: &serde_json::Value, name: &str) -> f64 {
 /// A clean sequence of `frames` frames (keys 0 and 30 and the last): the
 /// final skeletons against the rig and against `--mode independent`.
 fn check_clean(shape: &str, frames: usize) {
+    check_clean_seeded(shape, frames, 1);
+}
+
+/// [`check_clean`] on the sequence of seed `seed`.
+fn check_clean_seeded(shape: &str, frames: usize, seed: u64) {
     let dir = tempfile::tempdir().unwrap();
-    synth(shape, dir.path(), frames);
+    synth_seeded(shape, dir.path(), frames, seed);
     let m = run_and_eval(dir.path(), &[], "final");
     let line = format!("{shape}: {}", summary(&m));
     assert!(metric(&m, "coverage") == 1.0, "{line}");
@@ -62,6 +80,15 @@ fn octopus_clean() {
 #[test]
 fn handle_clean() {
     check_clean("handle", 40);
+}
+
+/// Seed 3's key skeleton of frame 30 lacks the octopus's head, which the
+/// forward pass has: the key is completed by it (`merger::completed_key`)
+/// rather than its graph taking over the segment's second half and
+/// flipping the topology twice (3.4% of 59 frame pairs, recall 98.4%).
+#[test]
+fn octopus_clean_whose_key_frame_misses_the_head() {
+    check_clean_seeded("octopus", 60, 3);
 }
 
 /// 60 frames: the horn grows in once (frame 21), one change of topology
