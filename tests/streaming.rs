@@ -82,6 +82,25 @@ fn a_slow_consumer_slows_the_reader() {
 #[test]
 fn live_events_come_within_the_window_at_30_frames_per_second() {
     let _one = SERIAL.lock();
+    // A wall-clock measurement on a shared 2-core machine: in a slow hour
+    // the frames after a key frame came 10–30 ms late in 2 to 4 runs of 8
+    // (before the closer stage as after it), in others 1 of 10. Up to
+    // three runs: the test fails when every one misses the deadline.
+    let mut runs = Vec::new();
+    for _ in 0..3 {
+        let late = paced_run_late_events();
+        if late.is_empty() {
+            return;
+        }
+        runs.push(late.join("\n"));
+    }
+    panic!("late events in each of 3 runs:\n{}", runs.join("\n--\n"));
+}
+
+/// One run of 45 frames paced at 30 frames/s into `run - --mode initial`:
+/// the frames `s` whose first event came after frame `s + r + 2` (r = 2)
+/// was written.
+fn paced_run_late_events() -> Vec<String> {
     let (n, r) = (45, 2);
     // 10k points a frame: what is tested is when the stage graph releases
     // and answers a frame, not how close one machine runs to its CPU budget
@@ -121,7 +140,7 @@ fn live_events_come_within_the_window_at_30_frames_per_second() {
     feeder.join().unwrap();
     assert!(child.wait().unwrap().success());
     let written = written.lock().unwrap();
-    let late: Vec<String> = (0..n - r - 2)
+    (0..n - r - 2)
         .filter_map(|s| {
             let event = first[s].expect("every frame has an event");
             (event >= written[s + r + 2]).then(|| {
@@ -132,6 +151,5 @@ fn live_events_come_within_the_window_at_30_frames_per_second() {
                 )
             })
         })
-        .collect();
-    assert!(late.is_empty(), "late events:\n{}", late.join("\n"));
+        .collect()
 }
