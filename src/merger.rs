@@ -668,11 +668,17 @@ fn smoothed_segment(
 
 /// One propagation step from `prev`, a skeleton of the frame the
 /// propagation comes from (the previous frame forward, the next one
-/// backward), whose tracking cloud is `cloud`: `prev` moved by `t`,
-/// that frame's rigid motion onto `f` (as it is where the motion is
-/// unknown), then [`step`] onto live frame `f`.
+/// backward), whose tracking cloud is `cloud`, onto live frame `f`:
+/// `prev` moved by `t`, that frame's rigid motion onto `f` (as it is where
+/// the motion is unknown); with `cloud`, each branch then follows its
+/// points from there ([`branches_followed`]); registration onto `f`'s
+/// initial skeleton, kept branch by branch where it does not move the
+/// branch off its radii (`radii`, by id; [`better_fitting`]) more than its
+/// placement before the registration (moved rigidly, then by its points),
+/// then tracking onto its points (`backward`: with the backward pass's
+/// rounds).
 fn step_from(
-    p: &MergerParams,
+    mp: &MergerParams,
     prev: &Skeleton,
     t: Option<Rigid>,
     cloud: Option<&Cloud>,
@@ -681,44 +687,21 @@ fn step_from(
     radii: &HashMap<u64, f64>,
 ) -> Skeleton {
     let onto = t.map_or_else(|| prev.clone(), |t| moved(prev, &t));
-    let from = cloud.map(|c| (c, t.unwrap_or_default()));
-    step(p, &onto, f, from, backward, radii)
-}
-
-/// One propagation step onto frame `f`: with `from` (the cloud of the
-/// frame `complete` was on, and the rigid motion that moved it onto
-/// `f`), each branch first follows its points from there
-/// ([`branches_followed`]); registration onto its initial
-/// skeleton, kept branch by branch where it does not move the branch
-/// off its radii (`radii`, by id; [`better_fitting`]) more than its
-/// placement before the registration (moved rigidly, then by its
-/// points), then tracking onto its points (`backward`: with the
-/// backward pass's rounds).
-fn step(
-    mp: &MergerParams,
-    complete: &Skeleton,
-    f: &LiveFrame,
-    from: Option<(&Cloud, Rigid)>,
-    backward: bool,
-    radii: &HashMap<u64, f64>,
-) -> Skeleton {
-    let followed;
-    let complete = match (from, &mp.articulate) {
-        (Some((c, t)), Some(ap)) => {
-            followed = branches_followed(complete, c, &t, &f.cloud, f.diag, ap);
-            &followed
+    let followed = match (cloud, &mp.articulate) {
+        (Some(c), Some(ap)) => {
+            branches_followed(&onto, c, &t.unwrap_or_default(), &f.cloud, f.diag, ap)
         }
-        _ => complete,
+        _ => onto,
     };
     let mut registered = propagate(
-        complete,
+        &followed,
         &f.skeleton,
         f.diag,
         &mp.register,
         mp.seed ^ f.index as u64,
     );
     if mp.check_radii {
-        registered = better_fitting(complete, &registered, radii, &f.cloud);
+        registered = better_fitting(&followed, &registered, radii, &f.cloud);
     }
     let mut p = mp.track;
     if backward {
@@ -757,17 +740,10 @@ fn completed_key(
         return None;
     }
     let step = 0.003 * kf.diag;
-    let (on_key, on_forward) = (key.sample(step), forward.sample(step));
-    let near_forward = crate::neighbors::PointTree::new(&on_forward);
-    let inside_forward = on_key.iter().all(|x| {
-        near_forward
-            .nearest(x)
-            .is_some_and(|(_, d)| d <= p.conform * kf.diag)
-    });
-    if !inside_forward {
+    if crate::register::farthest_from(key, forward, step) > p.conform * kf.diag {
         return None;
     }
-    let near_key = crate::neighbors::PointTree::new(&on_key);
+    let near_key = crate::neighbors::PointTree::new(&key.sample(step));
     let extra: Vec<&Point> = forward
         .nodes
         .iter()

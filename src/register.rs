@@ -262,13 +262,22 @@ pub fn conformed(forward: &Skeleton, key: &Skeleton, tolerance: f64) -> Option<S
 /// samples of the other. Infinite when one is empty and the other not.
 pub fn hausdorff(a: &Skeleton, b: &Skeleton, step: f64) -> f64 {
     let (sa, sb) = (a.sample(step), b.sample(step));
-    let (ta, tb) = (PointTree::new(&sa), PointTree::new(&sb));
-    let farthest = |pts: &[Point], tree: &PointTree| {
-        pts.iter()
-            .map(|p| tree.nearest(p).map_or(f64::INFINITY, |(_, d)| d))
-            .fold(0.0, f64::max)
-    };
-    farthest(&sa, &tb).max(farthest(&sb, &ta))
+    farthest(&sa, &PointTree::new(&sb)).max(farthest(&sb, &PointTree::new(&sa)))
+}
+
+/// The directed Hausdorff distance from the curves of `a` to those of `b`
+/// (input units), both sampled every `step`: how far the sample of `a`
+/// farthest from `b`'s samples lies. 0 when `a` is empty; infinite when
+/// only `b` is.
+pub fn farthest_from(a: &Skeleton, b: &Skeleton, step: f64) -> f64 {
+    farthest(&a.sample(step), &PointTree::new(&b.sample(step)))
+}
+
+/// The largest distance from one of `pts` to the points of `tree`.
+fn farthest(pts: &[Point], tree: &PointTree) -> f64 {
+    pts.iter()
+        .map(|p| tree.nearest(p).map_or(f64::INFINITY, |(_, d)| d))
+        .fold(0.0, f64::max)
 }
 
 /// Gives `fresh` the ids of `old` where its nodes lie within `radius` of a

@@ -47,8 +47,8 @@ impl SymmetricBuilder {
         let (r, c) = if r >= c { (r, c) } else { (c, r) };
         let b = self.block;
         if r / b == c / b {
-            let (i, j) = (r % b, c % b);
-            let e = &mut self.diagonal[r / b * (b * (b + 1) / 2) + i * (i + 1) / 2 + j];
+            let at = self.slot(r / b, r % b, c % b);
+            let e = &mut self.diagonal[at];
             e.0 += v;
             e.1 = true;
         } else {
@@ -56,15 +56,20 @@ impl SymmetricBuilder {
         }
     }
 
+    /// Where entry `(i, j)`, `i >= j`, of diagonal block `k` is kept.
+    fn slot(&self, k: usize, i: usize, j: usize) -> usize {
+        let b = self.block;
+        k * (b * (b + 1) / 2) + i * (i + 1) / 2 + j
+    }
+
     /// Every entry: the diagonal blocks' touched ones, then the list.
     fn triplets(&self) -> Vec<Triplet<usize, usize, f64>> {
         let b = self.block;
         let mut out = Vec::with_capacity(self.entries.len() + self.diagonal.len());
         for k in 0..self.n.div_ceil(b) {
-            let base = k * (b * (b + 1) / 2);
             for i in 0..b {
                 for j in 0..=i {
-                    let (v, touched) = self.diagonal[base + i * (i + 1) / 2 + j];
+                    let (v, touched) = self.diagonal[self.slot(k, i, j)];
                     if touched {
                         out.push(Triplet::new(k * b + i, k * b + j, v));
                     }
