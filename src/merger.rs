@@ -430,7 +430,14 @@ impl Merger {
                     }
                     inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id);
                     if !agreed {
-                        if let Some(completed) = completed_key(&key, forward, &kf, &self.p) {
+                        if let Some(extended) = extended_key(&key, forward, &kf, &self.p) {
+                            tracing::debug!(
+                                frame = k,
+                                "key skeleton drawn as the forward pass and the part it lacks"
+                            );
+                            key = extended;
+                            agreed = true;
+                        } else if let Some(completed) = completed_key(&key, forward, &kf, &self.p) {
                             tracing::debug!(
                                 frame = k,
                                 "key skeleton completed by the forward pass"
@@ -772,6 +779,49 @@ fn completed_key(
             &p.register,
         )
     })
+}
+
+/// The closing key skeleton `key` (with the ids it inherited from the
+/// forward pass) drawn as `forward` (the forward pass's skeleton of the
+/// same frame `kf`) and the part of the key it lacks, when the key shows a
+/// part the forward pass could not know (a branch that grew in) and joins
+/// the rest as the forward pass does, up to where its forks fall: the key
+/// has more endpoints, every curve of the forward pass lies within
+/// `p.conform` of the key's, and [`combine`] (weighted wholly towards the
+/// key, adding what the key frame's points support within `p.support`)
+/// adds the key's extra endpoints. Then the result has the forward pass's
+/// graph and ids, the new part attached to it, and the forward graph
+/// serves the whole segment. `None` otherwise.
+///
+/// What it mends: the grower (clean, seed 4), whose horn the finals got at
+/// frame 31 on the forward graph (a fork of its own where it joins the
+/// neck) and lost the fork again at 45, where the closing key's graph took
+/// over (its horn joined at the fork of the front legs): two changes of
+/// topology where the body has one.
+fn extended_key(
+    key: &Skeleton,
+    forward: &Skeleton,
+    kf: &LiveFrame,
+    p: &MergerParams,
+) -> Option<Skeleton> {
+    let ends = key.topology().endpoints;
+    if ends <= forward.topology().endpoints {
+        return None;
+    }
+    let step = 0.003 * kf.diag;
+    if crate::register::farthest_from(forward, key, step) > p.conform * kf.diag {
+        return None;
+    }
+    let extended = combine(
+        forward,
+        key,
+        1.0,
+        &kf.cloud.tree,
+        kf.diag,
+        Some(p.support * kf.diag),
+        &p.register,
+    );
+    (extended.topology().endpoints == ends).then_some(extended)
 }
 
 /// One step of a filter along every body point's path (beyond the paper):

@@ -98,6 +98,17 @@ fn grower_clean() {
     check_clean("grower", 60);
 }
 
+/// Seed 4: the closing key skeleton of frame 59 joins the horn at the fork
+/// of the front legs, the forward pass (without the horn) forks at the
+/// neck; the finals once got the horn at frame 31 on the forward graph and
+/// changed their forks again at 45, where the key's graph took over
+/// (topo_flips 3.4%). The key is now drawn as the forward pass and the
+/// horn, and serves the whole segment.
+#[test]
+fn grower_clean_whose_closing_key_forks_elsewhere() {
+    check_clean_seeded("grower", 60, 4);
+}
+
 /// The horn of `grower` grows in from frame 21 of 60. With only the first
 /// and the last frames as key frames, the forward pass cannot know it; the
 /// backward pass from the last key frame brings it into the final
