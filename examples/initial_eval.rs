@@ -1,7 +1,8 @@
 //! The spatio-temporal initial extractor on a synthetic sequence, in
 //! process: per-frame time, chain count, recall; then the sequence's
 //! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]
-//! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed.
+//! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed, `PER_FRAME`
+//! prints every frame's scores.
 
 use clap::ValueEnum;
 use skelstream::event::{Event, SkeletonEvent, Stage};
@@ -115,5 +116,18 @@ fn main() {
         prep * 1e3 / frames as f64,
         total * 1e3 / frames as f64
     );
+    // PER_FRAME: each frame's jitter, recall, endpoints and components.
+    if std::env::var_os("PER_FRAME").is_some() {
+        for f in &r.per_frame {
+            println!(
+                "frame {:3} jitter {:6.2}% recall {:5.1}% endpoints {:2} components {:2}",
+                f.frame,
+                f.jitter.unwrap_or(0.0) * 100.0,
+                f.recall * 100.0,
+                f.endpoints,
+                f.components
+            );
+        }
+    }
     println!("{}", r.summary_line());
 }
