@@ -53,7 +53,8 @@ fn main() {
     };
     // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
     // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS,
-    // INITIAL_HYST (hysteresis), INITIAL_FLOW (displacement field scale)
+    // INITIAL_HYST (hysteresis), INITIAL_MINLEN (fewest samples a branch),
+    // INITIAL_FLOW (displacement field scale)
     // override the defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut p = p;
@@ -71,6 +72,9 @@ fn main() {
     }
     if let Some(v) = env("INITIAL_HYST") {
         p.hysteresis = v;
+    }
+    if let Some(v) = env("INITIAL_MINLEN") {
+        p.trace.min_len = v as usize;
     }
     if let Some(v) = env("INITIAL_FLOW") {
         p.flow = v;
