@@ -12,7 +12,10 @@
 //! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
 //! default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
-//! steps of the registration's deformation, default 3).
+//! steps of the registration's deformation, default 3), `DATA=DIR` (the
+//! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
+//! character in `../shared/data`, instead of a synthetic sequence),
+//! `EVENTS=FILE` (write every event there).
 
 use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
@@ -48,17 +51,41 @@ fn main() {
     }
     .scanned(scan);
     let synth = Synth::new(shape, &opts);
-    // As written to PLY files (float32), which is what `skelstream run`
-    // reads from `synth`'s output.
-    let f32_points = |t: usize| -> Vec<skelstream::Point> {
-        synth
-            .frame_points(t)
-            .iter()
-            .map(|p| p.cast::<f32>().cast::<f64>())
-            .collect()
+    // DATA=DIR: the frames of DIR/frames and the rig of DIR/gt.json (the
+    // real character in ../shared/data) instead of a synthetic sequence;
+    // SHAPE and FRAMES are then ignored.
+    let data = std::env::var("DATA").ok();
+    let (points, truth): (Vec<Vec<skelstream::Point>>, skelstream::gt::GroundTruth) = match &data {
+        Some(dir) => {
+            let reader =
+                skelstream::input::FrameReader::new(&[format!("{dir}/frames")], Default::default());
+            let points = reader.map(|f| f.expect("readable frame").points).collect();
+            let gt =
+                skelstream::gt::GroundTruth::load(std::path::Path::new(&format!("{dir}/gt.json")))
+                    .expect("gt.json");
+            (points, gt)
+        }
+        // As written to PLY files (float32), which is what `skelstream run`
+        // reads from `synth`'s output.
+        None => (
+            (0..frames)
+                .map(|t| {
+                    synth
+                        .frame_points(t)
+                        .iter()
+                        .map(|p| p.cast::<f32>().cast::<f64>())
+                        .collect()
+                })
+                .collect(),
+            synth.ground_truth().clone(),
+        ),
     };
+    let frames = points.len();
     let released = Window::run(
-        (0..frames).map(|t| Frame::new(t, "synth", f32_points(t))),
+        points
+            .iter()
+            .enumerate()
+            .map(|(t, p)| Frame::new(t, "synth", p.clone())),
         WindowParams::default(),
     );
     let mut merger = Merger::new(MergerParams {
@@ -112,7 +139,7 @@ fn main() {
         if key {
             let t = Instant::now();
             let k = if std::env::var("KEY_GT").is_ok_and(|v| v == "1") {
-                truth_skeleton(synth.ground_truth(), s)
+                truth_skeleton(&truth, s)
             } else {
                 l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64)
             };
@@ -145,6 +172,13 @@ fn main() {
         t_live += t.elapsed().as_secs_f64();
     }
     events.extend(merger.finish());
+    // EVENTS=FILE: every event, as `skelstream run` writes them.
+    if let Ok(path) = std::env::var("EVENTS") {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+        for e in &events {
+            skelstream::event::write_event(&mut out, e).unwrap();
+        }
+    }
     if let Some(dir) = a.iter().find_map(|x| x.strip_prefix("--render=")) {
         std::fs::create_dir_all(dir).unwrap();
         for e in &events {
@@ -163,11 +197,9 @@ fn main() {
                         },
                         s.frame
                     ));
-                    let gt = synth.ground_truth();
-                    let truth = gt.segments(s.frame);
                     skelstream::render::render(
-                        &synth.frame_points(s.frame),
-                        &truth,
+                        &points[s.frame],
+                        &truth.segments(s.frame),
                         Some(&s.skeleton()),
                         &path,
                         400,
@@ -177,7 +209,7 @@ fn main() {
             }
         }
     }
-    let gt = synth.ground_truth();
+    let gt = &truth;
     let fwd = skelstream::eval::evaluate(gt, &events, Stage::Forward);
     for f in fwd
         .per_frame
@@ -203,7 +235,7 @@ fn main() {
         "{}",
         skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
     );
-    if scan || a.iter().any(|x| x == "--bones") {
+    if data.is_none() && (scan || a.iter().any(|x| x == "--bones")) {
         println!("{}", observed_line(&synth, &events));
     }
 }

@@ -571,6 +571,9 @@ impl Closing {
         if propagating && !p.forward_only && !before.is_empty() {
             // Backward from the key frame, then combine with forward.
             let mut finals = Vec::with_capacity(before.len());
+            // Per frame (backward order until reversed below): whether its
+            // final skeleton is drawn on the forward pass's graph.
+            let mut on_forward = Vec::with_capacity(before.len());
             let mut back = key.clone();
             let mut later = kf.clone();
             // A part only the backward pass has (a branch that grew in) is
@@ -621,11 +624,19 @@ impl Closing {
                 );
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
+                on_forward.push(forward_graph);
                 later = e.live.clone();
             }
             let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
+            on_forward.reverse();
             for _ in 0..p.time_smoothing {
-                finals = smoothed_segment(start.as_ref(), &before, &finals, &kf, &key);
+                finals = smoothed_segment(
+                    start.as_ref(),
+                    &before,
+                    &finals,
+                    &on_forward,
+                    (&kf, &key, agreed),
+                );
             }
             for (e, s) in before.iter().zip(&finals) {
                 out.push(Merger::event(&e.live, Stage::Final, s));
@@ -647,27 +658,41 @@ impl Closing {
 
 /// [`smoothed_in_time`] for every frame of a closing segment (`before`,
 /// with its final skeletons `finals`), between the opening key skeleton
-/// (`start`) and the closing one (`key`, of live frame `kf`), which stay
-/// as they are.
+/// (`start`) and the closing one (`key` of live frame `kf`, and whether
+/// the forward pass `agreed` with it), which stay as they are. A frame's
+/// neighbour counts only when it is drawn on the same graph (`on_forward`,
+/// per frame: on the forward pass's graph, which descends from the opening
+/// key; otherwise on the backward pass's, which descends from the closing
+/// key, as every frame's does when the forward pass agreed with it): across
+/// the change from one graph to the other an id may name another body
+/// point, and averaging the two pulled nodes into zigzags (the real
+/// character in `../shared/data`, frame 15: 43% of the chain nodes turning
+/// by more than 45°, 13% without the smoothing).
 fn smoothed_segment(
     start: Option<&(usize, Skeleton)>,
     before: &[Entry],
     finals: &[Skeleton],
-    kf: &LiveFrame,
-    key: &Skeleton,
+    on_forward: &[bool],
+    (kf, key, agreed): (&LiveFrame, &Skeleton, bool),
 ) -> Vec<Skeleton> {
     (0..finals.len())
         .map(|i| {
             let live = &before[i].live;
             let prev = match i {
-                0 => start.and_then(|(k1, s)| motion_from(*k1, live).map(|t| moved(s, &t))),
-                _ => motion_from(before[i - 1].live.index, live).map(|t| moved(&finals[i - 1], &t)),
+                0 => start
+                    .filter(|_| on_forward[0])
+                    .and_then(|(k1, s)| motion_from(*k1, live).map(|t| moved(s, &t))),
+                _ => motion_from(before[i - 1].live.index, live)
+                    .filter(|_| on_forward[i - 1] == on_forward[i])
+                    .map(|t| moved(&finals[i - 1], &t)),
             };
-            let (next_live, next) = match before.get(i + 1) {
-                Some(e) => (&e.live, &finals[i + 1]),
-                None => (kf, key),
+            let (next_live, next, same) = match before.get(i + 1) {
+                Some(e) => (&e.live, &finals[i + 1], on_forward[i + 1] == on_forward[i]),
+                None => (kf, key, agreed || !on_forward[i]),
             };
-            let next = motion_to_prev(next_live, live.index).map(|t| moved(next, &t));
+            let next = motion_to_prev(next_live, live.index)
+                .filter(|_| same)
+                .map(|t| moved(next, &t));
             smoothed_in_time(&finals[i], prev.as_ref(), next.as_ref())
         })
         .collect()
@@ -929,6 +954,48 @@ mod tests {
                 _ => None,
             })
             .collect()
+    }
+
+    #[test]
+    fn smoothing_in_time_does_not_reach_across_a_change_of_graph() {
+        // Frames 1 and 2 on the forward pass's graph, 3 on the backward
+        // pass's, whose ids name other points (here 0.1 away): frame 2 is
+        // smoothed with frame 1 alone, frame 3 with the closing key alone.
+        let entry = |i: usize, y: f64| {
+            let Live::Frame(live) = live(i, false) else {
+                unreachable!()
+            };
+            Entry {
+                live,
+                forward: line(5, y),
+            }
+        };
+        let before = [entry(1, 0.0), entry(2, 0.0), entry(3, 0.1)];
+        let finals: Vec<Skeleton> = before.iter().map(|e| e.forward.clone()).collect();
+        let Live::Frame(kf) = live(4, true) else {
+            unreachable!()
+        };
+        let start = (0, line(5, 0.0));
+        let key = line(5, 0.1);
+        let out = smoothed_segment(
+            Some(&start),
+            &before,
+            &finals,
+            &[true, true, false],
+            (&kf, &key, false),
+        );
+        let ys = |s: &Skeleton| s.nodes.iter().map(|p| p.y).collect::<Vec<_>>();
+        assert_eq!(ys(&out[1]), vec![0.0; 5]);
+        assert_eq!(ys(&out[2]), vec![0.1; 5]);
+        // Agreed, every frame on one graph: frame 2 is pulled towards 3.
+        let out = smoothed_segment(
+            Some(&start),
+            &before,
+            &finals,
+            &[true, true, true],
+            (&kf, &key, true),
+        );
+        assert!(out[1].nodes.iter().all(|p| (p.y - 0.025).abs() < 1e-12));
     }
 
     #[test]
