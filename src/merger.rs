@@ -581,6 +581,11 @@ impl Closing {
             // the frames support it, and not again before the first frame
             // that does not: a branch appears once, it does not flicker.
             let mut growing = true;
+            // The ids of what was added to the later frame's final: an
+            // earlier frame keeps only those (the part shrinks back in
+            // time, as a branch that grows in does; it does not come and
+            // go).
+            let mut added_later: Option<std::collections::HashSet<u64>> = None;
             // A frame's cloud is done with once the pass has stepped from it
             // to the frame before: dropped then, the segment's clouds (most
             // of what it holds) leave memory as the pass goes, not after it.
@@ -613,7 +618,7 @@ impl Closing {
                 // added: a part only the forward pass has is one the key
                 // frame does not show.
                 let adding = forward_graph && growing;
-                let combined = combine(
+                let mut combined = combine(
                     base,
                     other,
                     weight,
@@ -622,6 +627,12 @@ impl Closing {
                     adding.then_some(support),
                     &p.register,
                 );
+                if adding {
+                    if let Some(later) = &added_later {
+                        combined = grown_no_further(&combined, base, later);
+                    }
+                    added_later = Some(added_ids(&combined, base));
+                }
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
                 on_forward.push(forward_graph);
@@ -653,6 +664,55 @@ impl Closing {
         }
         out.push(Merger::event(&kf, Stage::Final, &key));
         out
+    }
+}
+
+/// The ids of `combined` that `base` (the skeleton it was combined on)
+/// does not have: what [`combine`] added.
+fn added_ids(combined: &Skeleton, base: &Skeleton) -> std::collections::HashSet<u64> {
+    let known: std::collections::HashSet<u64> = base.ids.iter().copied().collect();
+    combined
+        .ids
+        .iter()
+        .copied()
+        .filter(|id| !known.contains(id))
+        .collect()
+}
+
+/// `combined` (`base` with parts [`combine`] added) without the added
+/// nodes whose ids are not in `later` (what was added to the next frame's
+/// final skeleton), and without added nodes that are then cut off from
+/// `base`'s: going back in time from the closing key frame, an added part
+/// only shrinks. (Before, on the real character's scan, the number of
+/// added branches went 3, 0, 2, 1, 1, 2, 4, 3, 2 … over frames 14 back to
+/// 2: topo_flips 34.5%.)
+fn grown_no_further(
+    combined: &Skeleton,
+    base: &Skeleton,
+    later: &std::collections::HashSet<u64>,
+) -> Skeleton {
+    let known: std::collections::HashSet<u64> = base.ids.iter().copied().collect();
+    let allowed: Vec<bool> = combined
+        .ids
+        .iter()
+        .map(|id| known.contains(id) || later.contains(id))
+        .collect();
+    // Reached from base's nodes through allowed nodes.
+    let adj = combined.adjacency();
+    let mut keep: Vec<bool> = combined.ids.iter().map(|id| known.contains(id)).collect();
+    let mut stack: Vec<usize> = (0..combined.len()).filter(|&i| keep[i]).collect();
+    while let Some(i) = stack.pop() {
+        for &j in &adj[i] {
+            if allowed[j] && !keep[j] {
+                keep[j] = true;
+                stack.push(j);
+            }
+        }
+    }
+    if keep.iter().all(|&k| k) {
+        combined.clone()
+    } else {
+        crate::graph::keep_nodes(combined, &keep)
     }
 }
 
@@ -996,6 +1056,46 @@ mod tests {
             (&kf, &key, true),
         );
         assert!(out[1].nodes.iter().all(|p| (p.y - 0.025).abs() < 1e-12));
+    }
+
+    #[test]
+    fn an_added_part_only_shrinks_back_in_time() {
+        // Base: a line of 5 (ids 0..5); added: a branch 100-101-102 at
+        // node 2 and one 200-201 at node 4.
+        let base = line(5, 0.0);
+        let mut combined = base.clone();
+        let at = |x: f64, y: f64| Point::new(x, y, 0.0);
+        for (id, p, parent) in [
+            (100, at(0.5, 0.1), 2),
+            (101, at(0.5, 0.2), 5),
+            (102, at(0.5, 0.3), 6),
+            (200, at(1.0, 0.1), 4),
+            (201, at(1.0, 0.2), 8),
+        ] {
+            combined.edges.push([parent, combined.nodes.len()]);
+            combined.nodes.push(p);
+            combined.ids.push(id);
+        }
+        let ids = |s: &Skeleton| {
+            let mut v = s.ids.clone();
+            v.sort_unstable();
+            v
+        };
+        // The later frame had 100 and 101: 102 and the other branch go.
+        let later = [100, 101].into_iter().collect();
+        let out = grown_no_further(&combined, &base, &later);
+        assert_eq!(ids(&out), vec![0, 1, 2, 3, 4, 100, 101]);
+        assert_eq!(out.topology().components, 1);
+        // 101 and 102 without 100 are cut off from the base: they go too.
+        let later = [101, 102].into_iter().collect();
+        assert_eq!(
+            ids(&grown_no_further(&combined, &base, &later)),
+            vec![0, 1, 2, 3, 4]
+        );
+        assert_eq!(
+            added_ids(&combined, &base),
+            [100, 101, 102, 200, 201].into_iter().collect()
+        );
     }
 
     #[test]

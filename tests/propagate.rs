@@ -183,3 +183,32 @@ fn scans_reach_the_recall_floor_where_the_points_show_the_rig() {
         assert!(metric(&m, "connected") >= 0.95, "{line}");
     }
 }
+
+/// On a scan (0.5% noise, 1% outliers) the closing key often shows parts the forward pass lacks, and
+/// the backward pass adds them to the first half of the segment for as
+/// far back as the points support them. Added anew frame by frame, their
+/// count came and went (walker, seed 2: topo_flips 22.0%); now a part only
+/// shrinks back in time from the closing key frame (measured 5.1%).
+#[test]
+fn scan_finals_do_not_flicker_between_topologies() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path().to_str().unwrap();
+    succeed([
+        "synth",
+        "walker",
+        d,
+        "--frames",
+        "60",
+        "--scan",
+        "--noise",
+        "0.005",
+        "--outliers",
+        "0.01",
+        "--seed",
+        "2",
+    ]);
+    let m = run_and_eval(dir.path(), &[], "final");
+    let line = format!("walker scan: {}", summary(&m));
+    assert!(metric(&m, "topo_flips") <= 0.10, "{line}");
+    assert!(metric(&m, "connected") >= 0.95, "{line}");
+}
