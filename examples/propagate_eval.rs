@@ -9,7 +9,8 @@
 //! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
 //! `CHECK_RADII=0` (the registration unchecked by the key's radii),
 //! `ARTICULATE=0` (no branch follows its own points between frames),
-//! `TIME_SMOOTHING` (passes, default 1), `CONFORM` (the merger's conform,
+//! `TIME_SMOOTHING` (passes, default 1), `FINAL_SMOOTHING` (Laplacian steps
+//! on each final skeleton, default 2), `CONFORM` (the merger's conform,
 //! default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
 //! steps of the registration's deformation, default 3), `DATA=DIR` (the
@@ -117,6 +118,10 @@ fn main() {
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.04),
+        final_smoothing: std::env::var("FINAL_SMOOTHING")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(MergerParams::default().final_smoothing),
         time_smoothing: std::env::var("TIME_SMOOTHING")
             .ok()
             .and_then(|v| v.parse().ok())
