@@ -9,9 +9,9 @@
 //! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
 //! `CHECK_RADII=0` (the registration unchecked by the key's radii),
 //! `ARTICULATE=0` (no branch follows its own points between frames),
-//! `TIME_SMOOTHING` (passes, default 1), `FINAL_SMOOTHING` (Laplacian steps
-//! on each final skeleton, default 2), `CONFORM` (the merger's conform,
-//! default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
+//! `TIME_SMOOTHING` (passes, default 1), `OUTPUT_SMOOTHING` (Laplacian
+//! steps on each forward and final skeleton written, default 2), `CONFORM`
+//! (the merger's conform, default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
 //! steps of the registration's deformation, default 3), `DATA=DIR` (the
 //! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
@@ -118,10 +118,10 @@ fn main() {
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(0.04),
-        final_smoothing: std::env::var("FINAL_SMOOTHING")
+        output_smoothing: std::env::var("OUTPUT_SMOOTHING")
             .ok()
             .and_then(|v| v.parse().ok())
-            .unwrap_or(MergerParams::default().final_smoothing),
+            .unwrap_or(MergerParams::default().output_smoothing),
         time_smoothing: std::env::var("TIME_SMOOTHING")
             .ok()
             .and_then(|v| v.parse().ok())

@@ -124,16 +124,19 @@ pub struct MergerParams {
     /// them).
     pub time_smoothing: usize,
     /// Laplacian steps (λ = 0.5, chain nodes only:
-    /// [`crate::graph::smooth`]) on each final skeleton once the forward
-    /// and backward ones are combined, after the merge's own (default 2).
-    /// Where the two were drawn on different graphs, or on a scan's noisy
-    /// sections, the merged chains kink from node to node: on the real
-    /// character (`../shared/data/wuson_walk`) 6.7% of the final chain
-    /// nodes turned by more than 45°, 3.7% with these steps; on the
-    /// walker's scan 6.5 → 3.4%, a clean walker's 0.5 → 0.2%. Recall
-    /// over 40 synthetic sequences: clean 99.69 → 99.62%, scans 86.93 →
-    /// 86.61% mean (a straightened curl of the octopus leaves its bones).
-    pub final_smoothing: usize,
+    /// [`crate::graph::smooth`]) on every skeleton the propagation
+    /// writes: each forward event (the chain itself goes on unsmoothed),
+    /// and each final skeleton once the forward and backward ones are
+    /// combined, after the merge's own steps (default 2). Where the two
+    /// were drawn on different graphs, or on a scan's noisy sections, the
+    /// chains kinked from node to node: on the real character
+    /// (`../shared/data/wuson_walk`) 6.7% of the final chain nodes turned
+    /// by more than 45°, 3.7% with these steps; on the walker's scan finals
+    /// 6.5 → 3.4%, forward 8.3 → 4.7%; a clean walker's finals 0.5 → 0.2%.
+    /// Final recall over 40 synthetic sequences: clean 99.69 → 99.63%,
+    /// scans 86.93 → 86.61% mean (a straightened curl of the octopus
+    /// leaves its bones).
+    pub output_smoothing: usize,
 }
 
 impl Default for MergerParams {
@@ -154,7 +157,7 @@ impl Default for MergerParams {
             seed: 1,
             rebase_lag: 8,
             time_smoothing: 1,
-            final_smoothing: 2,
+            output_smoothing: 2,
         }
     }
 }
@@ -265,7 +268,11 @@ impl Merger {
             Mode::Propagate => self.forward_step(&f),
             _ => f.skeleton.clone(),
         };
-        out.push(Self::event(&f, Stage::Forward, &forward));
+        let shown = match self.p.mode {
+            Mode::Propagate => crate::graph::smooth(&forward, 0.5, self.p.output_smoothing),
+            _ => forward.clone(),
+        };
+        out.push(Self::event(&f, Stage::Forward, &shown));
         self.segment.push(Entry { live: f, forward });
         out.extend(self.close_ready());
         out
@@ -645,7 +652,7 @@ impl Closing {
                     }
                     added_later = Some(added_ids(&combined, base));
                 }
-                let combined = crate::graph::smooth(&combined, 0.5, p.final_smoothing);
+                let combined = crate::graph::smooth(&combined, 0.5, p.output_smoothing);
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
                 on_forward.push(forward_graph);
