@@ -16,7 +16,8 @@
 //! steps of the registration's deformation, default 3), `DATA=DIR` (the
 //! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
 //! character in `../shared/data`, instead of a synthetic sequence),
-//! `EVENTS=FILE` (write every event there).
+//! `EVENTS=FILE` (write every event there). Last, how kinked the forward
+//! and final skeletons are ([`sharp_turns`]).
 
 use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
@@ -240,9 +241,43 @@ fn main() {
         "{}",
         skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
     );
+    println!(
+        "sharp turns (chain nodes turning by more than 45 degrees): forward {:.2}%, final {:.2}%",
+        sharp_turns(&events, Stage::Forward) * 100.0,
+        sharp_turns(&events, Stage::Final) * 100.0
+    );
     if data.is_none() && (scan || a.iter().any(|x| x == "--bones")) {
         println!("{}", observed_line(&synth, &events));
     }
+}
+
+/// How kinked the skeletons of `stage` are: per frame, the fraction of
+/// chain nodes (degree 2) whose two edges turn by more than 45°; the mean
+/// over the frames. (Clean synthetic finals: about 0.2–2%; kinks from node
+/// to node show as 5–10%.)
+fn sharp_turns(events: &[Event], stage: Stage) -> f64 {
+    let per_frame: Vec<f64> = events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Skeleton(s) if s.stage == stage => Some(s.skeleton()),
+            _ => None,
+        })
+        .map(|s| {
+            let adj = s.adjacency();
+            let (mut chain, mut sharp) = (0usize, 0usize);
+            for (i, nb) in adj.iter().enumerate() {
+                if let [a, b] = nb[..] {
+                    let (u, v) = (s.nodes[i] - s.nodes[a], s.nodes[b] - s.nodes[i]);
+                    if u.norm() > 0.0 && v.norm() > 0.0 {
+                        chain += 1;
+                        sharp += usize::from(u.angle(&v) > std::f64::consts::FRAC_PI_4);
+                    }
+                }
+            }
+            sharp as f64 / chain.max(1) as f64
+        })
+        .collect();
+    per_frame.iter().sum::<f64>() / per_frame.len().max(1) as f64
 }
 
 /// The rig of frame `t` as a skeleton (active bones, resampled every 1%
