@@ -1,7 +1,7 @@
-//! Registration-based propagation on a synthetic sequence, in process and
-//! in order (every key skeleton available at once): per-frame metrics of
-//! the forward skeletons, then the sequence's forward and final metrics,
-//! and the time per propagation step.
+//! Registration-based propagation on a synthetic sequence (or real frames,
+//! `DATA` below), in process and in order (every key skeleton available at
+//! once): per-frame metrics of the forward skeletons, then the sequence's
+//! forward and final metrics, and the time per propagation step.
 //! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]
 //! [--scan] [--forward-only] [--render=DIR]` (`RENDER_FRAMES=1,5`: which
 //! frames' forward and final skeletons to draw) (KEY_EVERY 0: keys at the

@@ -124,17 +124,19 @@ pub struct MergerParams {
     /// them).
     pub time_smoothing: usize,
     /// Laplacian steps (λ = 0.5, chain nodes only:
-    /// [`crate::graph::smooth`]) on every skeleton the propagation
-    /// writes: each forward event (the chain itself goes on unsmoothed),
-    /// and each final skeleton once the forward and backward ones are
-    /// combined, after the merge's own steps (default 2). Where the two
+    /// [`crate::graph::smooth`]) on every propagated skeleton written:
+    /// each forward event (the chain itself goes on unsmoothed), and each
+    /// final one (after the combine of the forward and backward ones and
+    /// the merge's own steps; also forward-only finals and those the end
+    /// of the stream leaves open), default 2. Key frames' skeletons are
+    /// written as extracted (or as the user gave them). Where the two
     /// were drawn on different graphs, or on a scan's noisy sections, the
     /// chains kinked from node to node: on the real character
     /// (`../shared/data/wuson_walk`) 6.7% of the final chain nodes turned
     /// by more than 45°, 3.7% with these steps; on the walker's scan finals
     /// 6.5 → 3.4%, forward 8.3 → 4.7%; a clean walker's finals 0.5 → 0.2%.
     /// Final recall over 40 synthetic sequences: clean 99.69 → 99.63%,
-    /// scans 86.93 → 86.61% mean (a straightened curl of the octopus
+    /// scans 86.93 → 86.63% mean (a straightened curl of the octopus
     /// leaves its bones).
     pub output_smoothing: usize,
 }
@@ -158,6 +160,18 @@ impl Default for MergerParams {
             rebase_lag: 8,
             time_smoothing: 1,
             output_smoothing: 2,
+        }
+    }
+}
+
+impl MergerParams {
+    /// How the propagation writes skeleton `s` (a forward or final one,
+    /// not a key skeleton): with [`Self::output_smoothing`]'s Laplacian
+    /// steps in `Mode::Propagate`, as it is otherwise.
+    fn shown(&self, s: &Skeleton) -> Skeleton {
+        match self.mode {
+            Mode::Propagate => crate::graph::smooth(s, 0.5, self.output_smoothing),
+            _ => s.clone(),
         }
     }
 }
@@ -268,11 +282,7 @@ impl Merger {
             Mode::Propagate => self.forward_step(&f),
             _ => f.skeleton.clone(),
         };
-        let shown = match self.p.mode {
-            Mode::Propagate => crate::graph::smooth(&forward, 0.5, self.p.output_smoothing),
-            _ => forward.clone(),
-        };
-        out.push(Self::event(&f, Stage::Forward, &shown));
+        out.push(Self::event(&f, Stage::Forward, &self.p.shown(&forward)));
         self.segment.push(Entry { live: f, forward });
         out.extend(self.close_ready());
         out
@@ -517,7 +527,7 @@ impl Merger {
         let mut out = self.close_ready();
         for e in std::mem::take(&mut self.segment) {
             let s = match self.p.mode {
-                Mode::Propagate => e.forward.clone(),
+                Mode::Propagate => self.p.shown(&e.forward),
                 _ => self
                     .keys
                     .remove(&e.live.index)
@@ -545,8 +555,9 @@ pub struct Closing {
     key: Skeleton,
     /// The closing key frame's live item.
     kf: LiveFrame,
-    /// Whether the forward pass reached the closing key frame with the
-    /// key's skeleton.
+    /// Whether the forward pass's graph serves the whole segment: it
+    /// reached the closing key frame with the key's skeleton, or the key
+    /// was drawn on it ([`extended_key`], [`completed_key`]).
     agreed: bool,
     /// The closing key skeleton's radii, by id.
     key_radii: HashMap<u64, f64>,
@@ -637,7 +648,13 @@ impl Closing {
                 // added: a part only the forward pass has is one the key
                 // frame does not show.
                 let adding = forward_graph && growing;
-                let mut combined = combine(
+                // Of what only the backward pass has, what the later frame
+                // had added: pieces it did not have are not candidates.
+                let other = match (&added_later, adding) {
+                    (Some(later), true) => &grown_no_further(other, base, later),
+                    _ => other,
+                };
+                let combined = combine(
                     base,
                     other,
                     weight,
@@ -647,12 +664,9 @@ impl Closing {
                     &p.register,
                 );
                 if adding {
-                    if let Some(later) = &added_later {
-                        combined = grown_no_further(&combined, base, later);
-                    }
                     added_later = Some(added_ids(&combined, base));
                 }
-                let combined = crate::graph::smooth(&combined, 0.5, p.output_smoothing);
+                let combined = p.shown(&combined);
                 growing &= !forward_graph || combined.len() > base.len();
                 finals.push(combined);
                 on_forward.push(forward_graph);
@@ -675,11 +689,11 @@ impl Closing {
         } else {
             for e in &before {
                 let s = if propagating {
-                    &e.forward
+                    p.shown(&e.forward)
                 } else {
-                    &e.live.skeleton
+                    e.live.skeleton.clone()
                 };
-                out.push(Merger::event(&e.live, Stage::Final, s));
+                out.push(Merger::event(&e.live, Stage::Final, &s));
             }
         }
         out.push(Merger::event(&kf, Stage::Final, &key));
@@ -699,28 +713,30 @@ fn added_ids(combined: &Skeleton, base: &Skeleton) -> std::collections::HashSet<
         .collect()
 }
 
-/// `combined` (`base` with parts [`combine`] added) without the added
-/// nodes whose ids are not in `later` (what was added to the next frame's
-/// final skeleton), and without added nodes that are then cut off from
-/// `base`'s: going back in time from the closing key frame, an added part
-/// only shrinks. (Before, on the real character's scan, the number of
+/// `s` (a skeleton sharing ids with `base`: the backward pass's, whose
+/// parts [`combine`] may add to `base`) without the nodes whose ids are
+/// neither `base`'s nor in `later` (what was added to the next frame's
+/// final skeleton), and without those then cut off from `base`'s ids:
+/// what is left for `combine` to add is what the later frame had, so
+/// going back in time from the closing key frame an added part only
+/// shrinks. (Before, on the real character's scan, the number of
 /// added branches went 3, 0, 2, 1, 1, 2, 4, 3, 2 … over frames 14 back to
 /// 2: topo_flips 34.5%.)
 fn grown_no_further(
-    combined: &Skeleton,
+    s: &Skeleton,
     base: &Skeleton,
     later: &std::collections::HashSet<u64>,
 ) -> Skeleton {
     let known: std::collections::HashSet<u64> = base.ids.iter().copied().collect();
-    let allowed: Vec<bool> = combined
+    let allowed: Vec<bool> = s
         .ids
         .iter()
         .map(|id| known.contains(id) || later.contains(id))
         .collect();
-    // Reached from base's nodes through allowed nodes.
-    let adj = combined.adjacency();
-    let mut keep: Vec<bool> = combined.ids.iter().map(|id| known.contains(id)).collect();
-    let mut stack: Vec<usize> = (0..combined.len()).filter(|&i| keep[i]).collect();
+    // Reached from nodes with base's ids through allowed nodes.
+    let adj = s.adjacency();
+    let mut keep: Vec<bool> = s.ids.iter().map(|id| known.contains(id)).collect();
+    let mut stack: Vec<usize> = (0..s.len()).filter(|&i| keep[i]).collect();
     while let Some(i) = stack.pop() {
         for &j in &adj[i] {
             if allowed[j] && !keep[j] {
@@ -730,24 +746,28 @@ fn grown_no_further(
         }
     }
     if keep.iter().all(|&k| k) {
-        combined.clone()
+        s.clone()
     } else {
-        crate::graph::keep_nodes(combined, &keep)
+        crate::graph::keep_nodes(s, &keep)
     }
 }
 
 /// [`smoothed_in_time`] for every frame of a closing segment (`before`,
 /// with its final skeletons `finals`), between the opening key skeleton
 /// (`start`) and the closing one (`key` of live frame `kf`, and whether
-/// the forward pass `agreed` with it), which stay as they are. A frame's
-/// neighbour counts only when it is drawn on the same graph (`on_forward`,
-/// per frame: on the forward pass's graph, which descends from the opening
-/// key; otherwise on the backward pass's, which descends from the closing
-/// key, as every frame's does when the forward pass agreed with it): across
-/// the change from one graph to the other an id may name another body
-/// point, and averaging the two pulled nodes into zigzags (the real
-/// character in `../shared/data`, frame 15: 43% of the chain nodes turning
-/// by more than 45°, 13% without the smoothing).
+/// the forward pass's graph serves the whole segment, `agreed`), which
+/// stay as they are. A frame's neighbour counts only when it is drawn on
+/// the same graph. `on_forward`, per frame: on the forward pass's graph,
+/// which descends from the opening key (as the closing key does too when
+/// `agreed`), or else on the backward pass's, which descends from the
+/// closing key. Across the change from one graph to the other an id may
+/// name another body point, and averaging the two pulled nodes into
+/// zigzags (the real character in `../shared/data`, frame 15: 43% of the
+/// chain nodes turning by more than 45°; 14% now, 13% with no smoothing
+/// in time at all). (A segment shorter than the merger's `rebase_lag`
+/// has forward skeletons that still descend from the key before the
+/// opening one; its first frame is then smoothed with an opening key of
+/// another graph, as before this rule.)
 fn smoothed_segment(
     start: Option<&(usize, Skeleton)>,
     before: &[Entry],
@@ -894,7 +914,8 @@ fn completed_key(
 /// has more endpoints, every curve of the forward pass lies within
 /// `p.conform` of the key's, and [`combine`] (weighted wholly towards the
 /// key, adding what the key frame's points support within `p.support`)
-/// adds the key's extra endpoints. Then the result has the forward pass's
+/// adds the key's extra endpoints (`conform` and `support` are fractions
+/// of the frame's diagonal `kf.diag`). Then the result has the forward pass's
 /// graph and ids, the new part attached to it, and the forward graph
 /// serves the whole segment. `None` otherwise.
 ///

@@ -3,7 +3,10 @@
 //!
 //! The thresholds are the issue's targets (precision ≤ 0.8% where the
 //! issue says 1%, recall, jitter, connected, topo_flips, id_drift,
-//! id_kept), not values copied from a run: every assertion can fail.
+//! id_kept), not values copied from a run: every assertion can fail. One
+//! bound is not an issue's target but a regression bound with margin:
+//! the scans' topo_flips in `scan_finals_do_not_flicker_between_topologies`
+//! (10%, against 22% before and 6.8% measured).
 
 mod common;
 use common::{run_and_eval, succeed, summary};
@@ -23,6 +26,26 @@ fn synth_seeded(shape: &str, dir: &Path, frames: usize, seed: u64) {
         dir.to_str().unwrap(),
         "--frames",
         &frames,
+        "--seed",
+        &seed,
+    ]);
+}
+
+/// 60 frames of a single-view scan of `shape` with 0.5% noise and 1%
+/// outliers (the issue's scan variant), seed `seed`.
+fn synth_scan(shape: &str, dir: &Path, seed: u64) {
+    let seed = seed.to_string();
+    succeed([
+        "synth",
+        shape,
+        dir.to_str().unwrap(),
+        "--frames",
+        "60",
+        "--scan",
+        "--noise",
+        "0.005",
+        "--outliers",
+        "0.01",
         "--seed",
         &seed,
     ]);
@@ -162,21 +185,7 @@ fn a_branch_that_grows_in_reaches_the_final_skeletons() {
 fn scans_reach_the_recall_floor_where_the_points_show_the_rig() {
     for shape in ["quadruped", "grower", "handle"] {
         let dir = tempfile::tempdir().unwrap();
-        let d = dir.path().to_str().unwrap();
-        succeed([
-            "synth",
-            shape,
-            d,
-            "--frames",
-            "60",
-            "--scan",
-            "--noise",
-            "0.005",
-            "--outliers",
-            "0.01",
-            "--seed",
-            "2",
-        ]);
+        synth_scan(shape, dir.path(), 2);
         let m = run_and_eval(dir.path(), &[], "final");
         let line = format!("{shape} scan: {}", summary(&m));
         assert!(metric(&m, "recall") >= 0.90, "{line}");
@@ -184,29 +193,15 @@ fn scans_reach_the_recall_floor_where_the_points_show_the_rig() {
     }
 }
 
-/// On a scan (0.5% noise, 1% outliers) the closing key often shows parts the forward pass lacks, and
-/// the backward pass adds them to the first half of the segment for as
-/// far back as the points support them. Added anew frame by frame, their
+/// On a scan (0.5% noise, 1% outliers) the closing key often shows parts
+/// the forward pass lacks, and the backward pass adds them to the first
+/// half of the segment for as far back as the points support them. Added anew frame by frame, their
 /// count came and went (walker, seed 2: topo_flips 22.0%); now a part only
-/// shrinks back in time from the closing key frame (measured 5.1%).
+/// shrinks back in time from the closing key frame (measured 6.8%).
 #[test]
 fn scan_finals_do_not_flicker_between_topologies() {
     let dir = tempfile::tempdir().unwrap();
-    let d = dir.path().to_str().unwrap();
-    succeed([
-        "synth",
-        "walker",
-        d,
-        "--frames",
-        "60",
-        "--scan",
-        "--noise",
-        "0.005",
-        "--outliers",
-        "0.01",
-        "--seed",
-        "2",
-    ]);
+    synth_scan("walker", dir.path(), 2);
     let m = run_and_eval(dir.path(), &[], "final");
     let line = format!("walker scan: {}", summary(&m));
     assert!(metric(&m, "topo_flips") <= 0.10, "{line}");
