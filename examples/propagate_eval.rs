@@ -90,10 +90,11 @@ fn main() {
             .map(|(t, p)| Frame::new(t, "synth", p.clone())),
         WindowParams::default(),
     );
+    let defaults = MergerParams::default();
     let mut merger = Merger::new(MergerParams {
         forward_only: a.iter().any(|x| x == "--forward-only"),
         check_radii: std::env::var("CHECK_RADII").map_or(true, |v| v != "0"),
-        articulate: MergerParams::default()
+        articulate: defaults
             .articulate
             .filter(|_| std::env::var("ARTICULATE").map_or(true, |v| v != "0")),
         register: {
@@ -101,33 +102,18 @@ fn main() {
             let d = RegisterParams::default();
             RegisterParams {
                 deform: skelstream::deform::DeformParams {
-                    relaxations: std::env::var("REG_RELAX")
-                        .ok()
-                        .and_then(|v| v.parse().ok())
-                        .unwrap_or(d.deform.relaxations),
+                    relaxations: env_or("REG_RELAX", d.deform.relaxations),
                     ..d.deform
                 },
                 ..d
             }
         },
         track: track_params(),
-        conform: std::env::var("CONFORM")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(MergerParams::default().conform),
-        support: std::env::var("SUPPORT")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(0.04),
-        output_smoothing: std::env::var("OUTPUT_SMOOTHING")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(MergerParams::default().output_smoothing),
-        time_smoothing: std::env::var("TIME_SMOOTHING")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1),
-        ..MergerParams::default()
+        conform: env_or("CONFORM", defaults.conform),
+        support: env_or("SUPPORT", defaults.support),
+        output_smoothing: env_or("OUTPUT_SMOOTHING", defaults.output_smoothing),
+        time_smoothing: env_or("TIME_SMOOTHING", defaults.time_smoothing),
+        ..defaults
     });
     let mut events: Vec<Event> = Vec::new();
     let mut warm: Option<Initial> = None;
@@ -354,34 +340,32 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
     )
 }
 
-/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`, `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`,
-/// `TRACK_STRIDE` and `TRACK_ED_SPACING` if set.
+/// Environment variable `name` parsed, or `default` when unset or not a
+/// value of its type.
+fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`,
+/// `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`, `TRACK_STRIDE`,
+/// `TRACK_RETRY` and `TRACK_ED_SPACING` if set.
 fn track_params() -> skelstream::track::TrackParams {
     let d = skelstream::track::TrackParams::default();
-    let get = |k: &str, v: usize| {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(v)
-    };
-    let getf = |k: &str, v: f64| {
-        std::env::var(k)
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(v)
-    };
     skelstream::track::TrackParams {
-        points: get("TRACK_POINTS", d.points),
-        rounds: get("TRACK_ROUNDS", d.rounds),
-        neighbours: get("TRACK_K", d.neighbours),
-        backward_rounds: get("TRACK_BACK_ROUNDS", d.backward_rounds),
+        points: env_or("TRACK_POINTS", d.points),
+        rounds: env_or("TRACK_ROUNDS", d.rounds),
+        neighbours: env_or("TRACK_K", d.neighbours),
+        backward_rounds: env_or("TRACK_BACK_ROUNDS", d.backward_rounds),
         sections: skelstream::recentre::RecentreParams {
-            reach: getf("TRACK_REACH", d.sections.reach),
-            stride: get("TRACK_STRIDE", d.sections.stride),
-            retry: get("TRACK_RETRY", d.sections.retry as usize) == 1,
+            reach: env_or("TRACK_REACH", d.sections.reach),
+            stride: env_or("TRACK_STRIDE", d.sections.stride),
+            retry: env_or("TRACK_RETRY", d.sections.retry as usize) == 1,
         },
         fill: skelstream::deform::DeformParams {
-            node_spacing: getf("TRACK_ED_SPACING", d.fill.node_spacing),
+            node_spacing: env_or("TRACK_ED_SPACING", d.fill.node_spacing),
             ..d.fill
         },
         ..d
