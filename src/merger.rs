@@ -651,7 +651,7 @@ impl Closing {
                 // Of what only the backward pass has, what the later frame
                 // had added: pieces it did not have are not candidates.
                 let other = match (&added_later, adding) {
-                    (Some(later), true) => &grown_no_further(other, base, later),
+                    (Some(had), true) => &grown_no_further(other, base, had),
                     _ => other,
                 };
                 let combined = combine(
