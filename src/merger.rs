@@ -445,7 +445,7 @@ impl Merger {
                     key = same
                 }
                 None => {
-                    let apart = || crate::register::hausdorff(forward, &key, 0.003 * diag);
+                    let apart = || crate::register::hausdorff(forward, &key, CURVE_STEP * diag);
                     agreed =
                         forward.topology() == key.topology() && apart() <= self.p.conform * diag;
                     if !agreed {
@@ -745,11 +745,7 @@ fn grown_no_further(
             }
         }
     }
-    if keep.iter().all(|&k| k) {
-        s.clone()
-    } else {
-        crate::graph::keep_nodes(s, &keep)
-    }
+    crate::graph::keep_nodes(s, &keep)
 }
 
 /// [`smoothed_in_time`] for every frame of a closing segment (`before`,
@@ -842,6 +838,17 @@ fn step_from(
     track(&registered, &f.cloud, f.diag, &p)
 }
 
+/// Spacing at which skeleton curves are sampled to compare them, a
+/// fraction of the diagonal.
+const CURVE_STEP: f64 = 0.003;
+
+/// Whether every curve of `a` lies within `p.conform` of `b`'s (the
+/// directed Hausdorff distance, [`crate::register::farthest_from`], with
+/// both sampled every [`CURVE_STEP`]; `diag` the frame's diagonal).
+fn curves_within(a: &Skeleton, b: &Skeleton, diag: f64, p: &MergerParams) -> bool {
+    crate::register::farthest_from(a, b, CURVE_STEP * diag) <= p.conform * diag
+}
+
 /// The closing key skeleton `key` (with the ids it inherited from the
 /// forward pass) completed by the part of `forward` (the forward pass's
 /// skeleton of the same frame `kf`) it lacks, where that part is one the
@@ -871,11 +878,10 @@ fn completed_key(
     if forward.topology().endpoints <= key.topology().endpoints {
         return None;
     }
-    let step = 0.003 * kf.diag;
-    if crate::register::farthest_from(key, forward, step) > p.conform * kf.diag {
+    if !curves_within(key, forward, kf.diag, p) {
         return None;
     }
-    let near_key = crate::neighbors::PointTree::new(&key.sample(step));
+    let near_key = crate::neighbors::PointTree::new(&key.sample(CURVE_STEP * kf.diag));
     let extra: Vec<&Point> = forward
         .nodes
         .iter()
@@ -934,8 +940,7 @@ fn extended_key(
     if ends <= forward.topology().endpoints {
         return None;
     }
-    let step = 0.003 * kf.diag;
-    if crate::register::farthest_from(forward, key, step) > p.conform * kf.diag {
+    if !curves_within(forward, key, kf.diag, p) {
         return None;
     }
     let extended = combine(
