@@ -6,7 +6,8 @@
 //! distance, depths, distance to the rest of the skeleton).
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
-//! [--points=N]` (`SEED`: the sequence's seed, default 1)
+//! [--points=N]` (`SEED`: the sequence's seed, default 1; `MIN_CENTRED`:
+//! [`L1Params::min_centred`])
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
@@ -37,7 +38,14 @@ fn main() {
         .scanned(scan),
     );
     let pts = synth.frame_points(t);
-    let p = L1Params::default();
+    // MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
+    let p = L1Params {
+        min_centred: std::env::var("MIN_CENTRED")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(L1Params::default().min_centred),
+        ..L1Params::default()
+    };
     let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
         println!("{stage:>9}: {:?}", g.topology());
         let path = out.replace(".png", &format!("_{stage}.png"));

@@ -123,6 +123,11 @@ fn main() {
         ..Config::default()
     }
     .initial_params();
+    // MIN_CENTRED: the key skeletons' L1Params::min_centred.
+    let key_params = L1Params {
+        min_centred: env_or("MIN_CENTRED", L1Params::default().min_centred),
+        ..L1Params::default()
+    };
     let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);
     for w in &released {
         let Ok(c) = &w.center else { continue };
@@ -133,7 +138,7 @@ fn main() {
             let k = if std::env::var("KEY_GT").is_ok_and(|v| v == "1") {
                 truth_skeleton(&truth, s)
             } else {
-                l1_medial_skeleton(&c.frame.points, &L1Params::default(), 1 ^ s as u64)
+                l1_medial_skeleton(&c.frame.points, &key_params, 1 ^ s as u64)
             };
             t_key += t.elapsed().as_secs_f64();
             nk += 1;
@@ -232,6 +237,11 @@ fn main() {
         sharp_turns(&events, Stage::Forward) * 100.0,
         sharp_turns(&events, Stage::Final) * 100.0
     );
+    println!(
+        "endpoints beyond the rig's leaves, mean per frame: forward {:.2}, final {:.2}",
+        extra_ends(gt, &events, Stage::Forward),
+        extra_ends(gt, &events, Stage::Final)
+    );
     if data.is_none() && (scan || a.iter().any(|x| x == "--bones")) {
         println!("{}", observed_line(&synth, &events));
     }
@@ -264,6 +274,23 @@ fn sharp_turns(events: &[Event], stage: Stage) -> f64 {
         })
         .collect();
     per_frame.iter().sum::<f64>() / per_frame.len().max(1) as f64
+}
+
+/// Spurious ends of the skeletons of `stage` (the last event of a frame):
+/// per frame, its endpoints beyond the rig's leaves
+/// ([`skelstream::gt::GroundTruth::leaf_count`]; none when fewer); the
+/// mean over the frames.
+fn extra_ends(gt: &skelstream::gt::GroundTruth, events: &[Event], stage: Stage) -> f64 {
+    let mut per_frame = std::collections::BTreeMap::new();
+    for e in events {
+        if let Event::Skeleton(s) = e {
+            if s.stage == stage && s.frame < gt.frames.len() {
+                let ends = s.skeleton().topology().endpoints;
+                per_frame.insert(s.frame, ends.saturating_sub(gt.leaf_count(s.frame)));
+            }
+        }
+    }
+    per_frame.values().sum::<usize>() as f64 / per_frame.len().max(1) as f64
 }
 
 /// The rig of frame `t` as a skeleton (active bones, resampled every 1%

@@ -65,6 +65,15 @@ pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) 
     prune_spurs_at_most(s, prune, true)
 }
 
+/// Removes endpoint branches (chains from an endpoint to a junction, node
+/// indices of `s` in either direction) for which `prune(branch, length)`
+/// holds (length in input units): one round, at most the shortest such
+/// branch of each junction, ids of the kept nodes kept; see
+/// [`prune_spurs`].
+pub fn prune_spurs_if(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
+    prune_spurs_at_most(s, prune, true)
+}
+
 /// Removes the endpoint branches (endpoint to junction) for which
 /// `prune(branch, length)` holds, one round; see [`prune_spurs`].
 fn prune_spurs_where(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {

@@ -46,7 +46,10 @@
 //! 5. **Centring** ([`crate::recentre`]): every chain node moves to the centre
 //!    of a circle fitted to the surface's planar cross-section through it
 //!    (a slab perpendicular to the chain, the connected piece round the
-//!    node), which also centres a scan's half rings; a limb's axis is
+//!    node), which also centres a scan's half rings; short branches that
+//!    no section closes round and that end inside the body (a scan's half
+//!    shells and rims) are pruned (`uncentred_spurs_pruned`,
+//!    [`L1Params::min_centred`]); a limb's axis is
 //!    carried on into the junction it meets (`limbs_extended`: through
 //!    the hip joint up to the pelvis's height, then in); a limb whose
 //!    branch runs on past its root to a fork behind it (an arm hanging
@@ -138,6 +141,20 @@ pub struct L1Params {
     /// Rounds of moving the chain nodes to the centres of the surface's
     /// cross-sections (default 3).
     pub recentre: usize,
+    /// A short endpoint branch (at most [`SPUR_MAX_LENGTH`]) whose chain
+    /// nodes were centred on a section of their own less often than this
+    /// fraction in the last centring round is pruned, unless its tip lies
+    /// on the surface (within [`SPUR_TIP_DEPTH`]): a branch no section
+    /// closes round, ending inside a thick part — on a single-view scan,
+    /// the level sets of a torso's or mantle's half shell and its rims
+    /// (default 0.2; 0 keeps them). Beyond the paper. Measured
+    /// (`keyframe_eval --scan`, seeds 1–2, four poses): endpoints beyond
+    /// the rig's leaves, mean per frame, walker 2.4 → 1.6, quadruped 2.2 →
+    /// 1.5, octopus 4.5 → 2.4, grower 2.1 → 0.1, handle 3.6 → 2.8;
+    /// precision better on all five (octopus 2.19 → 2.03%), recall 0–0.5
+    /// points lower (what the branches happened to pass near); clean
+    /// frames unchanged.
+    pub min_centred: f64,
     /// Junctions joined by a branch shorter than this many times their
     /// depth are merged (default 1.5; 0 turns junction placement off).
     pub junction_merge: f64,
@@ -166,6 +183,7 @@ impl Default for L1Params {
             link: 1.5,
             min_piece: 0.005,
             recentre: 3,
+            min_centred: 0.2,
             junction_merge: 1.5,
         }
     }
@@ -824,8 +842,10 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
 /// 2. bumps and parallel spurs pruned ([`crate::graph::prune_bumps`]);
 /// 3. resampled to even spacing and smoothed;
 /// 4. chain nodes moved to the centres of the surface's cross-sections
-///    ([`recentred`]), `p.recentre` rounds with light smoothing, and the
-///    limbs' axes carried on into their junctions ([`limbs_extended`]);
+///    ([`recentred`]), `p.recentre` rounds with light smoothing, the short
+///    branches no section closes round pruned ([`uncentred_spurs_pruned`]),
+///    and the limbs' axes carried on into their junctions
+///    ([`limbs_extended`]);
 /// 5. pruned again on the final geometry, and every tip drawn back from
 ///    the surface to the centre of its end cap ([`tips_trimmed`]).
 fn finish_level_sets(
@@ -854,6 +874,10 @@ fn finish_level_sets(
             crate::recentre::recentre(&s, &surface.cross_sections(), &Default::default());
         s = crate::graph::smooth(&s, 0.5, 2);
     }
+    if p.recentre > 0 && p.min_centred > 0.0 {
+        let depth = |x: &Point| surface.depth(x);
+        (s, centred) = uncentred_spurs_pruned(&s, &centred, &depth, diag, p.min_centred);
+    }
     s = limbs_extended(&s, &centred, surface);
     s = limbs_rerooted(&s, surface);
     observe("centred", &s);
@@ -862,6 +886,61 @@ fn finish_level_sets(
     s.ids = (0..s.len() as u64).collect();
     observe("final", &s);
     s
+}
+
+/// How near the surface the tip of an endpoint branch lies where it ends a
+/// limb, as a fraction of the diagonal ([`L1Params::min_centred`]): the
+/// tips of the synthetic scans' limbs lie 0.1–0.6% deep, those of the
+/// branches inside a half shell 1–1.1%.
+pub const SPUR_TIP_DEPTH: f64 = 0.004;
+
+/// The longest endpoint branch [`L1Params::min_centred`] prunes, as a
+/// fraction of the diagonal: the branches inside the synthetic scans'
+/// half shells are 0.11–0.15 long; a limb seen in pieces, whose sections
+/// fail where the pieces are bridged, is longer (an octopus's arm: 0.2
+/// and more, and pruning those cost 3 points of recall on a frame).
+pub const SPUR_MAX_LENGTH: f64 = 0.15;
+
+/// `s` without the endpoint branches that no cross-section closes round:
+/// at most [`SPUR_MAX_LENGTH`] × `diag` long, fewer than `min_centred` of
+/// their chain nodes centred (`centred`, per node of `s`), and their tip
+/// deeper than [`SPUR_TIP_DEPTH`] × `diag` (`depth`: distance to the
+/// surface, input units). Pruned the shortest of each junction a round,
+/// until none is left (two branches at one fork do not both go: once one
+/// has, the other may be a limb's end again). Returns the pruned skeleton
+/// and `centred` for its nodes.
+fn uncentred_spurs_pruned(
+    s: &Skeleton,
+    centred: &[bool],
+    depth: &dyn Fn(&Point) -> f64,
+    diag: f64,
+    min_centred: f64,
+) -> (Skeleton, Vec<bool>) {
+    let mut s = s.clone();
+    // Ids index `centred` while the branches go.
+    let index = (0..s.len() as u64).collect();
+    let ids = std::mem::replace(&mut s.ids, index);
+    loop {
+        let deg = s.degrees();
+        let flag = |k: usize| centred[s.ids[k] as usize];
+        let next = crate::graph::prune_spurs_if(&s, |b, len| {
+            if len > SPUR_MAX_LENGTH * diag {
+                return false;
+            }
+            let chain: Vec<usize> = b.iter().copied().filter(|&i| deg[i] == 2).collect();
+            let hits = chain.iter().filter(|&&i| flag(i)).count();
+            let tip = if deg[b[0]] == 1 { b[0] } else { b[b.len() - 1] };
+            (hits as f64) < min_centred * chain.len() as f64
+                && depth(&s.nodes[tip]) > SPUR_TIP_DEPTH * diag
+        });
+        if next.len() == s.len() {
+            break;
+        }
+        s = next;
+    }
+    let kept: Vec<bool> = s.ids.iter().map(|&k| centred[k as usize]).collect();
+    s.ids = s.ids.iter().map(|&k| ids[k as usize]).collect();
+    (s, kept)
 }
 
 /// [`crate::graph::prune_bumps`] until nothing more goes.
@@ -1243,6 +1322,53 @@ mod tests {
     use super::*;
 
     use crate::test_shapes::cylinder;
+
+    /// A trunk along z with two side branches from its middle, 0.1 long:
+    /// one whose nodes found no section and whose tip lies 0.05 deep
+    /// (inside a body) goes; one as uncentred whose tip is on the surface
+    /// (a limb's end) stays, as does the trunk; the flags follow the kept
+    /// nodes, and the ids are the kept nodes' own.
+    #[test]
+    fn uncentred_branches_ending_inside_the_body_are_pruned() {
+        let mut nodes: Vec<Point> = (0..21)
+            .map(|k| Point::new(0.0, 0.0, k as f64 * 0.05))
+            .collect();
+        let mut edges: Vec<[usize; 2]> = (0..20).map(|k| [k, k + 1]).collect();
+        for dir in [1.0, -1.0] {
+            let mut prev = 10;
+            for k in 1..=10 {
+                nodes.push(Point::new(dir * 0.01 * k as f64, 0.0, 0.5));
+                edges.push([prev, nodes.len() - 1]);
+                prev = nodes.len() - 1;
+            }
+        }
+        let mut s = Skeleton::new(nodes, edges);
+        s.ids = (100..100 + s.len() as u64).collect();
+        let centred: Vec<bool> = (0..s.len()).map(|i| i < 21).collect();
+        let deep_tip = s.nodes[30];
+        let depth = |x: &Point| {
+            if (x - deep_tip).norm() < 1e-9 {
+                0.05
+            } else {
+                0.0
+            }
+        };
+        let (out, flags) = uncentred_spurs_pruned(&s, &centred, &depth, 1.0, 0.2);
+        assert_eq!(out.len(), 31, "the deep branch's 10 nodes go");
+        assert_eq!(out.topology().endpoints, 3);
+        assert!(
+            out.nodes.iter().all(|p| p.x <= 1e-12),
+            "the +x branch is gone"
+        );
+        assert_eq!(flags.iter().filter(|&&c| c).count(), 21);
+        assert!(out.ids.iter().all(|id| !(121..=130).contains(id)));
+        // With every node centred, nothing goes.
+        let all = vec![true; s.len()];
+        assert_eq!(
+            uncentred_spurs_pruned(&s, &all, &depth, 1.0, 0.2).0.len(),
+            s.len()
+        );
+    }
 
     #[test]
     fn cylinder_is_one_chain_on_the_axis() {

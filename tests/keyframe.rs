@@ -137,9 +137,11 @@ fn loops_at_5k_points() {
 }
 
 /// Single-view scan with 0.5% noise and 1% outliers: connected, recall
-/// floor per shape.
-fn check_scan(shape: Shape, min_recall: f64) {
+/// floor per shape. Returns the endpoints beyond the rig's leaves, summed
+/// over the poses.
+fn check_scan(shape: Shape, min_recall: f64) -> usize {
     let synth = synth(shape, 20_000, true);
+    let mut extra = 0;
     for t in POSES {
         let s = skeleton(&synth.frame_points(t));
         let (precision, recall) = score(&synth, t, &s);
@@ -152,21 +154,29 @@ fn check_scan(shape: Shape, min_recall: f64) {
         );
         assert!(recall >= min_recall, "{what}");
         assert_eq!(topo.components, 1, "{what}");
+        extra += topo
+            .endpoints
+            .saturating_sub(synth.ground_truth().leaf_count(t));
     }
+    extra
 }
 
-/// Reached (poses 13, 41): walker 79-87%, quadruped 93%, octopus 80-83%,
-/// grower 96%, handle 98-100%. Below the 85% for the walker (an
-/// arm behind the body is not seen: in poses 27 and 41 only 87% and 96%
-/// of the bone samples have scan points within their tube radius + 2%)
-/// and the octopus (arms seen in pieces).
+/// Reached (poses 13, 41): walker 85-89%, quadruped 93-94%, octopus
+/// 79-85%, grower 96%, handle 98-100%. Below the 85% for the
+/// walker (an arm behind the body is not seen: in poses 27 and 41 only 87%
+/// and 96% of the bone samples have scan points within their tube radius
+/// plus 2%) and the octopus (arms seen in pieces). Endpoints beyond the
+/// rigs' leaves, all shapes and both poses: 26 (35 without
+/// [`L1Params::min_centred`], which prunes the short branches a half
+/// shell gives inside the body).
 #[test]
 fn scans_are_connected_and_recalled() {
-    check_scan(Shape::Walker, 0.75);
-    check_scan(Shape::Quadruped, 0.9);
-    check_scan(Shape::Octopus, 0.77);
-    check_scan(Shape::Grower, 0.92);
-    check_scan(Shape::Handle, 0.94);
+    let extra = check_scan(Shape::Walker, 0.75)
+        + check_scan(Shape::Quadruped, 0.9)
+        + check_scan(Shape::Octopus, 0.77)
+        + check_scan(Shape::Grower, 0.92)
+        + check_scan(Shape::Handle, 0.94);
+    assert!(extra <= 30, "{extra} endpoints beyond the rigs' leaves");
 }
 
 /// Largest distance from a node of `a` to the nearest node of `b`.
