@@ -28,8 +28,8 @@ fn main() {
         },
         ..L1Params::default()
     };
-    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE, L1_JUNCTION_MERGE
-    // override defaults.
+    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE, L1_JUNCTION_MERGE,
+    // L1_MIN_CENTRED override defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut params = params;
     if let Some(v) = env("L1_BAND") {
@@ -43,6 +43,9 @@ fn main() {
     }
     if let Some(v) = env("L1_JUNCTION_MERGE") {
         params.junction_merge = v;
+    }
+    if let Some(v) = env("L1_MIN_CENTRED") {
+        params.min_centred = v;
     }
     let only: Option<&String> = args
         .iter()

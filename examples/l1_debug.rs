@@ -6,7 +6,7 @@
 //! distance, depths, distance to the rest of the skeleton).
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
-//! [--points=N]` (`SEED`: the sequence's seed, default 1; `MIN_CENTRED`:
+//! [--points=N]` (`SEED`: the sequence's seed, default 1; `L1_MIN_CENTRED`:
 //! [`L1Params::min_centred`])
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
@@ -38,9 +38,9 @@ fn main() {
         .scanned(scan),
     );
     let pts = synth.frame_points(t);
-    // MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
+    // L1_MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
     let p = L1Params {
-        min_centred: std::env::var("MIN_CENTRED")
+        min_centred: std::env::var("L1_MIN_CENTRED")
             .ok()
             .and_then(|v| v.parse().ok())
             .unwrap_or(L1Params::default().min_centred),

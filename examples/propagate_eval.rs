@@ -16,8 +16,12 @@
 //! steps of the registration's deformation, default 3), `DATA=DIR` (the
 //! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
 //! character in `../shared/data`, instead of a synthetic sequence),
-//! `EVENTS=FILE` (write every event there). Last, how kinked the forward
-//! and final skeletons are ([`sharp_turns`]).
+//! `EVENTS=FILE` (write every event there), `L1_MIN_CENTRED` (the key
+//! skeletons' `L1Params::min_centred`; 0 keeps the short branches no
+//! section closes round). Last, how kinked the forward and final
+//! skeletons are ([`sharp_turns`]) and how many endpoints they have beyond
+//! the rig's leaves ([`extra_ends`]); on a scan, how much of the rig the
+//! frames show ([`observed_line`]).
 
 use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
@@ -123,9 +127,9 @@ fn main() {
         ..Config::default()
     }
     .initial_params();
-    // MIN_CENTRED: the key skeletons' L1Params::min_centred.
+    // L1_MIN_CENTRED: the key skeletons' L1Params::min_centred.
     let key_params = L1Params {
-        min_centred: env_or("MIN_CENTRED", L1Params::default().min_centred),
+        min_centred: env_or("L1_MIN_CENTRED", L1Params::default().min_centred),
         ..L1Params::default()
     };
     let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);

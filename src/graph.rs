@@ -68,9 +68,9 @@ pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) 
 /// Removes endpoint branches (chains from an endpoint to a junction, node
 /// indices of `s` in either direction) for which `prune(branch, length)`
 /// holds (length in input units): one round, at most the shortest such
-/// branch of each junction, ids of the kept nodes kept; see
-/// [`prune_spurs`].
-pub fn prune_spurs_if(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
+/// branch of each junction; junctions stay, the kept nodes keep their
+/// order and ids (indices compacted); see [`prune_spurs`].
+pub(crate) fn prune_spurs_if(s: &Skeleton, prune: impl Fn(&[usize], f64) -> bool) -> Skeleton {
     prune_spurs_at_most(s, prune, true)
 }
 

@@ -147,7 +147,8 @@ pub struct L1Params {
     /// on the surface (within [`SPUR_TIP_DEPTH`]): a branch no section
     /// closes round, ending inside a thick part — on a single-view scan,
     /// the level sets of a torso's or mantle's half shell and its rims
-    /// (default 0.2; 0 keeps them). Beyond the paper. Measured
+    /// (default 0.2; 0 keeps them, as does `recentre` 0, which centres
+    /// nothing). Beyond the paper. Measured
     /// (`keyframe_eval --scan`, seeds 1–2, four poses): endpoints beyond
     /// the rig's leaves, mean per frame, walker 2.4 → 1.6, quadruped 2.2 →
     /// 1.5, octopus 4.5 → 2.4, grower 2.1 → 0.1, handle 3.6 → 2.8;
@@ -889,26 +890,34 @@ fn finish_level_sets(
 }
 
 /// How near the surface the tip of an endpoint branch lies where it ends a
-/// limb, as a fraction of the diagonal ([`L1Params::min_centred`]): the
-/// tips of the synthetic scans' limbs lie 0.1–0.6% deep, those of the
-/// branches inside a half shell 1–1.1%.
+/// limb, as a fraction of the diagonal ([`L1Params::min_centred`]; the
+/// distance to the nearest points, so a tip off the surface or in a hole
+/// counts as deep too). On a walker scan frame its limbs' tips lay
+/// 0.1–0.6% deep, the branches inside its half shells ended 1–1.1% deep;
+/// over the synthetic scans (`keyframe_eval --scan`, seeds 1–2) 0.8% left
+/// more stray ends (octopus 2.4 → 3.1 a frame, grower 0.1 → 0.9) for no
+/// more than 0.2 points of recall.
 pub const SPUR_TIP_DEPTH: f64 = 0.004;
 
 /// The longest endpoint branch [`L1Params::min_centred`] prunes, as a
 /// fraction of the diagonal: the branches inside the synthetic scans'
 /// half shells are 0.11–0.15 long; a limb seen in pieces, whose sections
 /// fail where the pieces are bridged, is longer (an octopus's arm: 0.2
-/// and more, and pruning those cost 3 points of recall on a frame).
+/// and more). Of 0.1, 0.15, 0.2 and no limit (`keyframe_eval --scan`,
+/// seeds 1–2), 0.15 removed most of the stray ends for the least recall
+/// (no limit: octopus 80.7 → 79.5%, one frame 3 points lower).
 pub const SPUR_MAX_LENGTH: f64 = 0.15;
 
 /// `s` without the endpoint branches that no cross-section closes round:
 /// at most [`SPUR_MAX_LENGTH`] × `diag` long, fewer than `min_centred` of
-/// their chain nodes centred (`centred`, per node of `s`), and their tip
-/// deeper than [`SPUR_TIP_DEPTH`] × `diag` (`depth`: distance to the
-/// surface, input units). Pruned the shortest of each junction a round,
-/// until none is left (two branches at one fork do not both go: once one
-/// has, the other may be a limb's end again). Returns the pruned skeleton
-/// and `centred` for its nodes.
+/// their chain nodes centred (`centred`: one flag per node of `s`), and
+/// their tip deeper than [`SPUR_TIP_DEPTH`] × `diag` (`depth`: distance to
+/// the surface, input units). A branch without chain nodes stays; only
+/// nodes that were chain nodes in `s` count (a junction that a pruning
+/// turns into one was never cut). Pruned at most one branch per junction
+/// a round (the shortest), until none is left: once a fork's stray branch
+/// has gone, the rest may be one limb again. Returns the pruned skeleton
+/// (the kept nodes in order, with their ids) and `centred` for its nodes.
 fn uncentred_spurs_pruned(
     s: &Skeleton,
     centred: &[bool],
@@ -916,19 +925,26 @@ fn uncentred_spurs_pruned(
     diag: f64,
     min_centred: f64,
 ) -> (Skeleton, Vec<bool>) {
+    debug_assert_eq!(centred.len(), s.len());
+    let chain_node: Vec<bool> = s.degrees().iter().map(|&d| d == 2).collect();
     let mut s = s.clone();
-    // Ids index `centred` while the branches go.
+    // While branches go, a node's id is its index in the input: what
+    // `centred` and `chain_node` are looked up by.
     let index = (0..s.len() as u64).collect();
     let ids = std::mem::replace(&mut s.ids, index);
     loop {
         let deg = s.degrees();
-        let flag = |k: usize| centred[s.ids[k] as usize];
+        let original = |k: usize| s.ids[k] as usize;
         let next = crate::graph::prune_spurs_if(&s, |b, len| {
             if len > SPUR_MAX_LENGTH * diag {
                 return false;
             }
-            let chain: Vec<usize> = b.iter().copied().filter(|&i| deg[i] == 2).collect();
-            let hits = chain.iter().filter(|&&i| flag(i)).count();
+            let chain: Vec<usize> = b
+                .iter()
+                .copied()
+                .filter(|&i| deg[i] == 2 && chain_node[original(i)])
+                .collect();
+            let hits = chain.iter().filter(|&&i| centred[original(i)]).count();
             let tip = if deg[b[0]] == 1 { b[0] } else { b[b.len() - 1] };
             (hits as f64) < min_centred * chain.len() as f64
                 && depth(&s.nodes[tip]) > SPUR_TIP_DEPTH * diag
@@ -1323,49 +1339,70 @@ mod tests {
 
     use crate::test_shapes::cylinder;
 
-    /// A trunk along z with two side branches from its middle, 0.1 long:
-    /// one whose nodes found no section and whose tip lies 0.05 deep
-    /// (inside a body) goes; one as uncentred whose tip is on the surface
-    /// (a limb's end) stays, as does the trunk; the flags follow the kept
-    /// nodes, and the ids are the kept nodes' own.
-    #[test]
-    fn uncentred_branches_ending_inside_the_body_are_pruned() {
+    /// A trunk along z (21 nodes 0.05 apart, ids 100–120, centred) with
+    /// branches 0.01 a node from its middle node 10 (diagonal 1), each
+    /// added as `(direction, nodes, centred nodes, tip depth)`; returns the
+    /// skeleton and its flags.
+    fn trunk_with(branches: &[([f64; 3], usize, usize, f64)]) -> (Skeleton, Vec<bool>, Vec<f64>) {
         let mut nodes: Vec<Point> = (0..21)
             .map(|k| Point::new(0.0, 0.0, k as f64 * 0.05))
             .collect();
         let mut edges: Vec<[usize; 2]> = (0..20).map(|k| [k, k + 1]).collect();
-        for dir in [1.0, -1.0] {
+        let mut centred = vec![true; 21];
+        let mut depth = vec![0.0; 21];
+        for &(d, n, hits, tip_depth) in branches {
             let mut prev = 10;
-            for k in 1..=10 {
-                nodes.push(Point::new(dir * 0.01 * k as f64, 0.0, 0.5));
+            for k in 1..=n {
+                let step = 0.01 * k as f64;
+                nodes.push(Point::new(d[0] * step, d[1] * step, 0.5 + d[2] * step));
                 edges.push([prev, nodes.len() - 1]);
                 prev = nodes.len() - 1;
+                centred.push(k <= hits);
+                depth.push(if k == n { tip_depth } else { 0.0 });
             }
         }
         let mut s = Skeleton::new(nodes, edges);
         s.ids = (100..100 + s.len() as u64).collect();
-        let centred: Vec<bool> = (0..s.len()).map(|i| i < 21).collect();
-        let deep_tip = s.nodes[30];
-        let depth = |x: &Point| {
-            if (x - deep_tip).norm() < 1e-9 {
-                0.05
-            } else {
-                0.0
-            }
+        (s, centred, depth)
+    }
+
+    /// Of four branches from one junction, 10 nodes (0.1) long unless said:
+    /// uncentred with a deep tip (inside a body) goes; uncentred with its
+    /// tip on the surface (a limb's end) stays; 2 of 9 chain nodes centred
+    /// stays, 1 of 9 goes (the 0.2 fraction); uncentred and deep but 0.2
+    /// long stays ([`SPUR_MAX_LENGTH`]). The kept nodes keep their ids and
+    /// flags; several rounds run at the one junction.
+    #[test]
+    fn uncentred_branches_ending_inside_the_body_are_pruned() {
+        let (s, centred, depth) = trunk_with(&[
+            ([1.0, 0.0, 0.0], 10, 0, 0.05),  // ids 121-130: goes
+            ([-1.0, 0.0, 0.0], 10, 0, 0.0),  // 131-140: stays
+            ([0.0, 1.0, 0.0], 10, 2, 0.05),  // 141-150: stays
+            ([0.0, -1.0, 0.0], 10, 1, 0.05), // 151-160: goes
+            ([0.7, 0.7, 0.0], 20, 0, 0.05),  // 161-180: stays (too long)
+        ]);
+        let at = |x: &Point| {
+            s.nodes
+                .iter()
+                .position(|p| (p - x).norm() < 1e-12)
+                .map_or(0.0, |i| depth[i])
         };
-        let (out, flags) = uncentred_spurs_pruned(&s, &centred, &depth, 1.0, 0.2);
-        assert_eq!(out.len(), 31, "the deep branch's 10 nodes go");
-        assert_eq!(out.topology().endpoints, 3);
-        assert!(
-            out.nodes.iter().all(|p| p.x <= 1e-12),
-            "the +x branch is gone"
-        );
-        assert_eq!(flags.iter().filter(|&&c| c).count(), 21);
-        assert!(out.ids.iter().all(|id| !(121..=130).contains(id)));
-        // With every node centred, nothing goes.
+        let (out, flags) = uncentred_spurs_pruned(&s, &centred, &at, 1.0, 0.2);
+        let kept: Vec<u64> = (100..121).chain(131..151).chain(161..181).collect();
+        assert_eq!(out.ids, kept);
+        for (k, &id) in out.ids.iter().enumerate() {
+            assert_eq!(flags[k], centred[(id - 100) as usize], "flag of id {id}");
+            assert_eq!(out.nodes[k], s.nodes[(id - 100) as usize]);
+        }
+        assert_eq!(out.topology().endpoints, 5);
+        // With every node centred, or with the rule off, nothing goes.
         let all = vec![true; s.len()];
         assert_eq!(
-            uncentred_spurs_pruned(&s, &all, &depth, 1.0, 0.2).0.len(),
+            uncentred_spurs_pruned(&s, &all, &at, 1.0, 0.2).0.len(),
+            s.len()
+        );
+        assert_eq!(
+            uncentred_spurs_pruned(&s, &centred, &at, 1.0, 0.0).0.len(),
             s.len()
         );
     }

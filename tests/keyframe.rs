@@ -162,21 +162,29 @@ fn check_scan(shape: Shape, min_recall: f64) -> usize {
 }
 
 /// Reached (poses 13, 41): walker 85-89%, quadruped 93-94%, octopus
-/// 79-85%, grower 96%, handle 98-100%. Below the 85% for the
+/// 79-85%, grower 96%, handle 97.6-100%. Below the 85% for the
 /// walker (an arm behind the body is not seen: in poses 27 and 41 only 87%
 /// and 96% of the bone samples have scan points within their tube radius
 /// plus 2%) and the octopus (arms seen in pieces). Endpoints beyond the
-/// rigs' leaves, all shapes and both poses: 26 (35 without
-/// [`L1Params::min_centred`], which prunes the short branches a half
-/// shell gives inside the body).
+/// rigs' leaves, both poses: walker 3, quadruped 1, octopus 11, grower 0,
+/// handle 11, 26 in all (35 without [`L1Params::min_centred`], which
+/// prunes the short branches a half shell gives inside the body: octopus
+/// 18, grower 1, handle 12).
 #[test]
 fn scans_are_connected_and_recalled() {
-    let extra = check_scan(Shape::Walker, 0.75)
-        + check_scan(Shape::Quadruped, 0.9)
-        + check_scan(Shape::Octopus, 0.77)
-        + check_scan(Shape::Grower, 0.92)
-        + check_scan(Shape::Handle, 0.94);
-    assert!(extra <= 30, "{extra} endpoints beyond the rigs' leaves");
+    let extra = [
+        (Shape::Walker, 0.75),
+        (Shape::Quadruped, 0.9),
+        (Shape::Octopus, 0.77),
+        (Shape::Grower, 0.92),
+        (Shape::Handle, 0.94),
+    ]
+    .map(|(shape, recall)| (shape.name(), check_scan(shape, recall)));
+    let total: usize = extra.iter().map(|e| e.1).sum();
+    assert!(
+        total <= 30,
+        "{total} endpoints beyond the rigs' leaves: {extra:?}"
+    );
 }
 
 /// Largest distance from a node of `a` to the nearest node of `b`.
