@@ -1342,7 +1342,7 @@ mod tests {
     /// A trunk along z (21 nodes 0.05 apart, ids 100–120, centred) with
     /// branches 0.01 a node from its middle node 10 (diagonal 1), each
     /// added as `(direction, nodes, centred nodes, tip depth)`; returns the
-    /// skeleton and its flags.
+    /// skeleton, its centred flags and each node's depth.
     fn trunk_with(branches: &[([f64; 3], usize, usize, f64)]) -> (Skeleton, Vec<bool>, Vec<f64>) {
         let mut nodes: Vec<Point> = (0..21)
             .map(|k| Point::new(0.0, 0.0, k as f64 * 0.05))
@@ -1366,7 +1366,7 @@ mod tests {
         (s, centred, depth)
     }
 
-    /// Of four branches from one junction, 10 nodes (0.1) long unless said:
+    /// Of five branches from one junction, 10 nodes (0.1) long unless said:
     /// uncentred with a deep tip (inside a body) goes; uncentred with its
     /// tip on the surface (a limb's end) stays; 2 of 9 chain nodes centred
     /// stays, 1 of 9 goes (the 0.2 fraction); uncentred and deep but 0.2
