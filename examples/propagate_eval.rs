@@ -25,6 +25,7 @@
 
 use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
+use skelstream::eval::Report;
 use skelstream::event::{Event, Stage};
 use skelstream::initial::{initial_skeleton, Initial};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
@@ -231,11 +232,9 @@ fn main() {
         t_key * 1e3 / nk.max(1) as f64,
         t_live * 1e3 / frames as f64
     );
+    let fin = skelstream::eval::evaluate(gt, &events, Stage::Final);
     println!("{}", fwd.summary_line());
-    println!(
-        "{}",
-        skelstream::eval::evaluate(gt, &events, Stage::Final).summary_line()
-    );
+    println!("{}", fin.summary_line());
     println!(
         "sharp turns (chain nodes turning by more than 45 degrees): forward {:.2}%, final {:.2}%",
         sharp_turns(&events, Stage::Forward) * 100.0,
@@ -243,8 +242,8 @@ fn main() {
     );
     println!(
         "endpoints beyond the rig's leaves, mean per frame: forward {:.2}, final {:.2}",
-        extra_ends(gt, &events, Stage::Forward),
-        extra_ends(gt, &events, Stage::Final)
+        extra_ends(gt, &fwd),
+        extra_ends(gt, &fin)
     );
     if data.is_none() && (scan || a.iter().any(|x| x == "--bones")) {
         println!("{}", observed_line(&synth, &events));
@@ -280,21 +279,18 @@ fn sharp_turns(events: &[Event], stage: Stage) -> f64 {
     per_frame.iter().sum::<f64>() / per_frame.len().max(1) as f64
 }
 
-/// Spurious ends of the skeletons of `stage` (the last event of a frame):
-/// per frame, its endpoints beyond the rig's leaves
+/// Spurious ends of the skeletons a report scored ([`Report::per_frame`]):
+/// per frame that has one, its endpoints beyond the rig's leaves
 /// ([`skelstream::gt::GroundTruth::leaf_count`]; none when fewer); the
-/// mean over the frames.
-fn extra_ends(gt: &skelstream::gt::GroundTruth, events: &[Event], stage: Stage) -> f64 {
-    let mut per_frame = std::collections::BTreeMap::new();
-    for e in events {
-        if let Event::Skeleton(s) = e {
-            if s.stage == stage && s.frame < gt.frames.len() {
-                let ends = s.skeleton().topology().endpoints;
-                per_frame.insert(s.frame, ends.saturating_sub(gt.leaf_count(s.frame)));
-            }
-        }
-    }
-    per_frame.values().sum::<usize>() as f64 / per_frame.len().max(1) as f64
+/// mean over those frames.
+fn extra_ends(gt: &skelstream::gt::GroundTruth, report: &Report) -> f64 {
+    let extra: Vec<usize> = report
+        .per_frame
+        .iter()
+        .filter(|f| f.present)
+        .map(|f| f.endpoints.saturating_sub(gt.leaf_count(f.frame)))
+        .collect();
+    extra.iter().sum::<usize>() as f64 / extra.len().max(1) as f64
 }
 
 /// The rig of frame `t` as a skeleton (active bones, resampled every 1%

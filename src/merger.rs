@@ -1083,24 +1083,21 @@ mod tests {
         };
         let start = (0, line(5, 0.0));
         let key = line(5, 0.1);
-        let out = smoothed_segment(
-            Some(&start),
-            &before,
-            &finals,
-            &[true, true, false],
-            (&kf, &key, false),
-        );
+        let smoothed = |on_forward: &[bool], agreed: bool| {
+            smoothed_segment(
+                Some(&start),
+                &before,
+                &finals,
+                on_forward,
+                (&kf, &key, agreed),
+            )
+        };
+        let out = smoothed(&[true, true, false], false);
         let ys = |s: &Skeleton| s.nodes.iter().map(|p| p.y).collect::<Vec<_>>();
         assert_eq!(ys(&out[1]), vec![0.0; 5]);
         assert_eq!(ys(&out[2]), vec![0.1; 5]);
         // Agreed, every frame on one graph: frame 2 is pulled towards 3.
-        let out = smoothed_segment(
-            Some(&start),
-            &before,
-            &finals,
-            &[true, true, true],
-            (&kf, &key, true),
-        );
+        let out = smoothed(&[true, true, true], true);
         assert!(out[1].nodes.iter().all(|p| (p.y - 0.025).abs() < 1e-12));
     }
 
