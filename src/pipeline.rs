@@ -490,9 +490,16 @@ fn merge_stage(
             closer.send((c, at)).is_ok()
         })
     };
+    // A closed channel is always ready in a select: once one is closed,
+    // the loop selects on a channel that never is instead, so waiting for
+    // the other (the last key skeletons, after the last live frame) does
+    // not spin a core that the key extractor needs.
+    let (no_live, no_keys) = (crossbeam_channel::never(), crossbeam_channel::never());
     while live_open || keys_open {
+        let live_rx = if live_open { &live } else { &no_live };
+        let keys_rx = if keys_open { &keys } else { &no_keys };
         let events = select! {
-            recv(live) -> m => match m {
+            recv(live_rx) -> m => match m {
                 Ok((item, at)) => {
                     let (index, is_key) = match &item { Live::Frame(f) => (f.index, f.key), Live::Error(e) => (e.frame, false) };
                     // Output must not depend on thread timing: wait for a
@@ -519,7 +526,7 @@ fn merge_stage(
                 }
                 Err(_) => { live_open = false; continue; }
             },
-            recv(keys) -> m => match m {
+            recv(keys_rx) -> m => match m {
                 Ok((k, s)) => merger.key(k, s),
                 Err(_) => { keys_open = false; continue; }
             },
