@@ -6,8 +6,10 @@
 //! distance, depths, distance to the rest of the skeleton).
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
-//! [--points=N]` (`SEED`: the sequence's seed, default 1; `L1_MIN_CENTRED`:
-//! [`L1Params::min_centred`])
+//! [--points=N] [--file=FRAME]` (`SEED`: the sequence's seed, default 1;
+//! `L1_MIN_CENTRED`: [`L1Params::min_centred`]; `--file` reads the frame
+//! from a file instead, e.g. one of the real character's in
+//! `../shared/data`, and SHAPE and T are ignored)
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
@@ -37,7 +39,17 @@ fn main() {
         }
         .scanned(scan),
     );
-    let pts = synth.frame_points(t);
+    let pts = match a.iter().find_map(|x| x.strip_prefix("--file=")) {
+        Some(file) => {
+            let limits = skelstream::input::ReadLimits::default();
+            match skelstream::input::FrameReader::new(&[file.to_string()], limits).next() {
+                Some(Ok(f)) => f.points,
+                Some(Err(e)) => panic!("{}: {}", e.source, e.message),
+                None => panic!("{file}: no frame"),
+            }
+        }
+        None => synth.frame_points(t),
+    };
     // L1_MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
     let p = L1Params {
         min_centred: std::env::var("L1_MIN_CENTRED")
