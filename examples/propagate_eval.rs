@@ -13,7 +13,9 @@
 //! steps on each forward and final skeleton written, default 2), `CONFORM`
 //! (the merger's conform, default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
-//! steps of the registration's deformation, default 3), `DATA=DIR` (the
+//! steps of the registration's deformation, default 3), `REG_RADIUS` and
+//! `REG_MAX_MOVE` (its correspondence radius and largest move, defaults
+//! 0.08 and 0.1), `DATA=DIR` (the
 //! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
 //! character in `../shared/data`, instead of a synthetic sequence),
 //! `EVENTS=FILE` (write every event there), `L1_MIN_CENTRED` (the key
@@ -110,6 +112,8 @@ fn main() {
                     relaxations: env_or("REG_RELAX", d.deform.relaxations),
                     ..d.deform
                 },
+                radius: env_or("REG_RADIUS", d.radius),
+                max_move: env_or("REG_MAX_MOVE", d.max_move),
                 ..d
             }
         },
