@@ -25,20 +25,6 @@ fn main() {
         .find_map(|x| x.strip_prefix("--points="))
         .and_then(|s| s.parse().ok())
         .unwrap_or(20_000);
-    let synth = Synth::new(
-        shape,
-        &SynthOptions {
-            frames: 60,
-            points,
-            // SEED: the sequence's seed (default 1).
-            seed: std::env::var("SEED")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(1),
-            ..Default::default()
-        }
-        .scanned(scan),
-    );
     let pts = match a.iter().find_map(|x| x.strip_prefix("--file=")) {
         Some(file) => {
             let limits = skelstream::input::ReadLimits::default();
@@ -48,7 +34,21 @@ fn main() {
                 None => panic!("{file}: no frame"),
             }
         }
-        None => synth.frame_points(t),
+        None => Synth::new(
+            shape,
+            &SynthOptions {
+                frames: 60,
+                points,
+                // SEED: the sequence's seed (default 1).
+                seed: std::env::var("SEED")
+                    .ok()
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(1),
+                ..Default::default()
+            }
+            .scanned(scan),
+        )
+        .frame_points(t),
     };
     // L1_MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
     let p = L1Params {
