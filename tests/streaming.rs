@@ -38,13 +38,7 @@ fn a_slow_consumer_slows_the_reader() {
     let _one = SERIAL.lock();
     let n = 100;
     let data = frames(n, 5000);
-    let mut child = Command::new(bin())
-        .args(["run", "-", "--key-every", "0", "--quiet"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_piped(&["run", "-", "--key-every", "0", "--quiet"]);
     let fed = Arc::new(AtomicUsize::new(0));
     let mut stdin = child.stdin.take().unwrap();
     let f2 = fed.clone();
@@ -125,13 +119,7 @@ fn live_events_come_within_the_window_at_30_frames_per_second() {
 /// as fast as it takes it: from the first frame's first event to the
 /// last's (start-up and the window's filling left out).
 fn sustained_rate(data: &[Vec<u8>]) -> f64 {
-    let mut child = Command::new(bin())
-        .args(["run", "-", "--mode", "initial", "--quiet"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_piped(&["run", "-", "--mode", "initial", "--quiet"]);
     let mut stdin = child.stdin.take().unwrap();
     let frames = data.to_vec();
     let feeder = std::thread::spawn(move || {
@@ -139,13 +127,7 @@ fn sustained_rate(data: &[Vec<u8>]) -> f64 {
             stdin.write_all(frame).unwrap();
         }
     });
-    let mut first = vec![None; data.len()];
-    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
-        let v: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if let Some(f) = v["frame"].as_u64() {
-            first[f as usize].get_or_insert(Instant::now());
-        }
-    }
+    let first = first_events(&mut child, data.len(), Instant::now);
     feeder.join().unwrap();
     assert!(child.wait().unwrap().success());
     let first: Vec<Instant> = first.into_iter().map(|t| t.expect("an event")).collect();
@@ -159,13 +141,7 @@ fn sustained_rate(data: &[Vec<u8>]) -> f64 {
 fn paced_run_late_events(data: &[Vec<u8>], rate: f64) -> Vec<String> {
     let (n, r) = (data.len(), 2);
     let data = data.to_vec();
-    let mut child = Command::new(bin())
-        .args(["run", "-", "--mode", "initial", "--quiet"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let mut child = spawn_piped(&["run", "-", "--mode", "initial", "--quiet"]);
     // The scanner starts once the program is up: give it time to start.
     std::thread::sleep(Duration::from_millis(1000));
     let start = Instant::now();
@@ -183,13 +159,7 @@ fn paced_run_late_events(data: &[Vec<u8>], rate: f64) -> Vec<String> {
             stdin.flush().unwrap();
         }
     });
-    let mut first = vec![None; n];
-    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
-        let v: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
-        if let Some(f) = v["frame"].as_u64() {
-            first[f as usize].get_or_insert(start.elapsed());
-        }
-    }
+    let first = first_events(&mut child, n, || start.elapsed());
     feeder.join().unwrap();
     assert!(child.wait().unwrap().success());
     let written = written.lock().unwrap();
@@ -205,4 +175,33 @@ fn paced_run_late_events(data: &[Vec<u8>], rate: f64) -> Vec<String> {
             })
         })
         .collect()
+}
+
+/// `skelstream ARGS` with its standard input and output piped (its
+/// standard error dropped).
+fn spawn_piped(args: &[&str]) -> std::process::Child {
+    Command::new(bin())
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+/// Reads `child`'s events to their end: for each of its `n` frames, `clock()`
+/// at the line of its first event.
+fn first_events<T>(
+    child: &mut std::process::Child,
+    n: usize,
+    clock: impl Fn() -> T,
+) -> Vec<Option<T>> {
+    let mut first: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    for line in BufReader::new(child.stdout.take().unwrap()).lines() {
+        let v: serde_json::Value = serde_json::from_str(&line.unwrap()).unwrap();
+        if let Some(f) = v["frame"].as_u64() {
+            first[f as usize].get_or_insert_with(&clock);
+        }
+    }
+    first
 }
