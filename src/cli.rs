@@ -5,7 +5,7 @@
 //! command (unreadable ground truth, output that cannot be written).
 
 use crate::config::{Config, Mode};
-use crate::input::{FrameReader, ReadLimits};
+use crate::input::{read_one_frame, FrameReader, ReadLimits};
 use crate::output::SkeletonFormat;
 use crate::pipeline::{run, Sink};
 use clap::{Args, Parser, Subcommand};
@@ -340,15 +340,6 @@ fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, String> {
         }
     }
     Ok(0)
-}
-
-/// Reads the first frame of one input, or says why it cannot.
-fn read_one_frame(input: &str, limits: ReadLimits) -> Result<crate::Frame, String> {
-    match FrameReader::new(&[input.to_string()], limits).next() {
-        Some(Ok(f)) => Ok(f),
-        Some(Err(e)) => Err(format!("{}: {}", e.source, e.message)),
-        None => Err(format!("{input}: no frame")),
-    }
 }
 
 /// The skeleton of one frame by the extractor `mode`.

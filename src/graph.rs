@@ -62,7 +62,7 @@ pub fn prune_bumps(s: &Skeleton, min_length: f64, depth: impl Fn(usize) -> f64) 
         });
         inside
     };
-    prune_spurs_at_most(s, prune, true)
+    prune_spurs_if(s, prune)
 }
 
 /// Removes endpoint branches (chains from an endpoint to a junction, node

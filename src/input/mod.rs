@@ -142,6 +142,17 @@ struct Stream {
     failed: bool,
 }
 
+/// The first frame of one input (`-`, a frame file, or a directory of
+/// them), read and checked within `limits`; or why there is none, as
+/// `"SOURCE: message"`.
+pub fn read_one_frame(input: &str, limits: ReadLimits) -> Result<Frame, String> {
+    match FrameReader::new(&[input.to_string()], limits).next() {
+        Some(Ok(f)) => Ok(f),
+        Some(Err(e)) => Err(format!("{}: {}", e.source, e.message)),
+        None => Err(format!("{input}: no frame")),
+    }
+}
+
 /// Reads frames from a list of inputs (`-` for standard input, files,
 /// directories), in order, one at a time. An iterator of
 /// `Result<Frame, FrameError>`; indices count every item.
