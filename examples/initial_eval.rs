@@ -13,6 +13,8 @@ use skelstream::Frame;
 use std::sync::Arc;
 use std::time::Instant;
 
+mod common;
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let shape = Shape::from_str(a.get(1).map_or("walker", |s| s), true).expect("shape");
@@ -23,10 +25,7 @@ fn main() {
     let opts = SynthOptions {
         frames,
         // SEED: the synthetic sequence's (default 1).
-        seed: std::env::var("SEED")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(1),
+        seed: common::env_or("SEED", 1),
         ..Default::default()
     }
     .scanned(scan);

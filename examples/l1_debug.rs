@@ -9,10 +9,13 @@
 //! [--points=N] [--file=FRAME]` (`SEED`: the sequence's seed, default 1;
 //! `L1_MIN_CENTRED`: [`L1Params::min_centred`]; `--file` reads the frame
 //! from a file instead, e.g. one of the real character's in
-//! `../shared/data`, and SHAPE and T are ignored)
+//! `../shared/data`; SHAPE must still name a shape, but neither it nor T
+//! is used)
 use clap::ValueEnum;
 use skelstream::l1_medial::{level_set_skeleton, L1Params};
 use skelstream::synth::{Shape, Synth, SynthOptions};
+
+mod common;
 
 fn main() {
     let a: Vec<String> = std::env::args().collect();
@@ -27,12 +30,9 @@ fn main() {
         .unwrap_or(20_000);
     let pts = match a.iter().find_map(|x| x.strip_prefix("--file=")) {
         Some(file) => {
-            let limits = skelstream::input::ReadLimits::default();
-            match skelstream::input::FrameReader::new(&[file.to_string()], limits).next() {
-                Some(Ok(f)) => f.points,
-                Some(Err(e)) => panic!("{}: {}", e.source, e.message),
-                None => panic!("{file}: no frame"),
-            }
+            skelstream::input::read_one_frame(file, Default::default())
+                .unwrap_or_else(|e| panic!("{e}"))
+                .points
         }
         None => Synth::new(
             shape,
@@ -40,10 +40,7 @@ fn main() {
                 frames: 60,
                 points,
                 // SEED: the sequence's seed (default 1).
-                seed: std::env::var("SEED")
-                    .ok()
-                    .and_then(|v| v.parse().ok())
-                    .unwrap_or(1),
+                seed: common::env_or("SEED", 1),
                 ..Default::default()
             }
             .scanned(scan),
@@ -52,10 +49,7 @@ fn main() {
     };
     // L1_MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
     let p = L1Params {
-        min_centred: std::env::var("L1_MIN_CENTRED")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(L1Params::default().min_centred),
+        min_centred: common::env_or("L1_MIN_CENTRED", L1Params::default().min_centred),
         ..L1Params::default()
     };
     let s = level_set_skeleton(&pts, &p, &mut |stage, g| {

@@ -39,6 +39,9 @@ use skelstream::Frame;
 use std::sync::Arc;
 use std::time::Instant;
 
+mod common;
+use common::env_or;
+
 fn main() {
     // RUST_LOG=skelstream=debug shows the merger's decisions on stderr.
     tracing_subscriber::fmt()
@@ -52,10 +55,7 @@ fn main() {
     let scan = a.iter().any(|x| x == "--scan");
     let opts = SynthOptions {
         frames,
-        seed: std::env::var("SEED")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1),
+        seed: env_or("SEED", 1),
         ..Default::default()
     }
     .scanned(scan);
@@ -369,15 +369,6 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
         pct(hit, shown),
         worst.join(", ")
     )
-}
-
-/// Environment variable `name` parsed, or `default` when unset or not a
-/// value of its type.
-fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
-    std::env::var(name)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
 }
 
 /// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`,

@@ -1,6 +1,16 @@
-//! What the benchmark examples share.
+//! What the examples share (each uses some of it).
+#![allow(dead_code)]
 
 use std::path::PathBuf;
+
+/// The environment variable `name` parsed as a `T` (a parameter study's
+/// override), or `default` when it is unset or does not parse.
+pub fn env_or<T: std::str::FromStr>(name: &str, default: T) -> T {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
 
 /// The `skelstream` binary of the same build as the running example
 /// (`target/<profile>/skelstream`, beside `target/<profile>/examples/`);
