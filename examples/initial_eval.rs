@@ -2,7 +2,7 @@
 //! process: per-frame time, chain count, recall; then the sequence's
 //! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]
 //! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed, `PER_FRAME`
-//! prints every frame's scores.
+//! prints every frame's scores, `EVENTS=FILE` writes the skeletons' events.
 
 use clap::ValueEnum;
 use skelstream::event::{Event, SkeletonEvent, Stage};
@@ -112,6 +112,14 @@ fn main() {
             &out.skeleton,
         )));
         warm = Some(out);
+    }
+    // EVENTS=FILE: the initial skeletons' events, as `skelstream run
+    // --emit-initial` writes them.
+    if let Ok(path) = std::env::var("EVENTS") {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(path).expect("EVENTS file"));
+        for e in &events {
+            skelstream::event::write_event(&mut out, e).expect("write");
+        }
     }
     let r = skelstream::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
     println!(
