@@ -329,7 +329,8 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// distance to the surface plus 1% of the diagonal (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
 /// `backward` has endpoints more than `forward`: a new branch is a new
-/// endpoint.
+/// endpoint; of a kept piece that forks, the path from where it joins to
+/// its tip farthest from forward's nodes.
 pub fn combine(
     forward: &Skeleton,
     backward: &Skeleton,
@@ -439,9 +440,37 @@ pub fn combine(
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let kept: std::collections::HashSet<usize> =
         ranked.into_iter().take(extra).map(|(r, _)| r).collect();
-    let keep: Vec<bool> = (0..out.len())
-        .map(|i| i < nf || kept.contains(&root[i]))
-        .collect();
+    // And a new branch is one endpoint: of a kept piece that forks, only
+    // the path from where it joins forward to its tip farthest from
+    // forward's nodes stays (a fork in it is a spur of the backward pass).
+    let mut parent = vec![usize::MAX; out.len()];
+    let mut has_child = vec![false; out.len()];
+    for &[a, b] in &out.edges[forward.edges.len()..] {
+        parent[b] = a;
+        has_child[a] = true;
+    }
+    let mut tip: std::collections::BTreeMap<usize, (f64, usize)> = Default::default();
+    for i in nf..out.len() {
+        if has_child[i] || !kept.contains(&root[i]) {
+            continue;
+        }
+        let apart = forward_tree
+            .nearest(&out.nodes[i])
+            .map_or(f64::INFINITY, |(_, d)| d);
+        let best = tip.entry(root[i]).or_insert((apart, i));
+        if apart > best.0 {
+            *best = (apart, i);
+        }
+    }
+    let mut keep = vec![false; out.len()];
+    keep[..nf].fill(true);
+    for &(_, leaf) in tip.values() {
+        let mut i = leaf;
+        while i != usize::MAX && i >= nf && !keep[i] {
+            keep[i] = true;
+            i = parent[i];
+        }
+    }
     if keep.iter().all(|&k| k) {
         out
     } else {
@@ -576,5 +605,58 @@ mod line_tests {
         for (k, p) in out.nodes.iter().enumerate() {
             assert!((p.x - 0.05 * k as f64).abs() < 0.002, "node {k} at {p}");
         }
+    }
+
+    #[test]
+    fn a_forked_backward_only_piece_is_added_as_one_branch() {
+        // Forward: a vertical line. Backward: the same line (same ids) and
+        // a branch from its middle, 0.3 long along x, with a spur 0.06
+        // long along z from its third node: one piece that forks.
+        let line = Skeleton::new(
+            (0..21)
+                .map(|k| Point::new(0.0, 0.05 * k as f64, 0.0))
+                .collect(),
+            (0..20).map(|k| [k, k + 1]).collect(),
+        );
+        let mut backward = line.clone();
+        let mut add = |p: Point, parent: usize| {
+            backward.nodes.push(p);
+            backward.ids.push(1000 + backward.ids.len() as u64);
+            backward.edges.push([parent, backward.nodes.len() - 1]);
+            backward.nodes.len() - 1
+        };
+        let mut at = 10;
+        let mut fork = 0;
+        for k in 1..=10 {
+            at = add(Point::new(0.03 * k as f64, 0.5, 0.0), at);
+            if k == 3 {
+                fork = at;
+            }
+        }
+        let mut at = fork;
+        for k in 1..=3 {
+            at = add(Point::new(0.09, 0.5, 0.02 * k as f64), at);
+        }
+        assert_eq!(backward.topology().endpoints, 4);
+        let surface = PointTree::new(&backward.sample(0.005));
+        let out = combine(
+            &line,
+            &backward,
+            0.5,
+            &surface,
+            1.0,
+            Some(0.02),
+            &RegisterParams::default(),
+        );
+        let t = out.topology();
+        assert_eq!((t.endpoints, t.junctions), (3, 1), "one branch added");
+        // The branch kept reaches to the far tip, not to the spur's.
+        assert!(
+            out.nodes
+                .iter()
+                .any(|p| (p - Point::new(0.3, 0.5, 0.0)).norm() < 1e-9),
+            "far tip kept"
+        );
+        assert!(out.nodes.iter().all(|p| p.z < 0.01), "spur dropped");
     }
 }
