@@ -11,11 +11,12 @@
 //! `ARTICULATE=0` (no branch follows its own points between frames),
 //! `TIME_SMOOTHING` (passes, default 1), `OUTPUT_SMOOTHING` (Laplacian
 //! steps on each forward and final skeleton written, default 2), `CONFORM`
-//! (the merger's conform, default 0.08), `SEED` (the synthetic sequence's), `KEY_GT=1` (the rig as
+//! (the merger's conform, default 0.08), `SEED` (the synthetic sequence's), `SPEED` (its
+//! motion's speed factor, `synth --speed`), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
 //! steps of the registration's deformation, default 3), `REG_RADIUS` and
 //! `REG_MAX_MOVE` (its correspondence radius and largest move, defaults
-//! 0.08 and 0.1), `DATA=DIR` (the
+//! 0.08 and 0.02), `DATA=DIR` (the
 //! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
 //! character in `../shared/data`, instead of a synthetic sequence),
 //! `EVENTS=FILE` (write every event there), `L1_MIN_CENTRED` (the key
@@ -56,6 +57,8 @@ fn main() {
     let opts = SynthOptions {
         frames,
         seed: env_or("SEED", 1),
+        // SPEED: the synthetic motion's speed factor (`synth --speed`).
+        speed: env_or("SPEED", SynthOptions::default().speed),
         ..Default::default()
     }
     .scanned(scan);

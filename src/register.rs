@@ -33,7 +33,22 @@ pub struct RegisterParams {
     /// Weight of an anchor in the deformation's E_fit (default 0.2).
     pub anchor_weight: f64,
     /// A stage moving a node farther than this is not applied (default
-    /// 0.1).
+    /// 0.02: about what a limb moves between two frames once the frame's
+    /// rigid motion and each branch's own ([`crate::articulate`]) are
+    /// taken out; a larger warp comes from correspondences with the wrong
+    /// part of an incomplete initial skeleton, and the tracking onto the
+    /// frame's points that follows does better without it. Against 0.1,
+    /// five shapes × clean and scan × seeds 1–6 (`propagate_eval`, 60
+    /// frames, keys every 30), finals: scans' recall 85.8 → 87.4 % mean,
+    /// precision 1.63 → 1.49 %, jitter 0.77 → 0.63 %, topo_flips 4.6 →
+    /// 4.3 %; clean recall 99.62 → 99.69 %, precision 0.319 → 0.312 %,
+    /// every clean target still met; the live forward skeletons of the
+    /// scans (seeds 1–2) recall 1.2 points less on average. 0.025 gave
+    /// scans 87.2 % but the quadruped's 2.8 points lower; 0.04, 86.5 %;
+    /// 0.0001 (the warps never applied, only the merge of §5.4), 88.0 %
+    /// on seeds 1–2 with more topology flips. At twice the motion
+    /// (`SPEED=2`, seeds 1–2) the same or better: clean recall 98.23 →
+    /// 98.34 %, scans 81.6 → 82.6 %; one clean walker 96.3 → 93.9 %.)
     pub max_move: f64,
     /// Fine alignment (default: [`DeformParams`] with one Gauss–Newton
     /// iteration per relaxation step; two give the same skeletons once
@@ -53,7 +68,7 @@ impl Default for RegisterParams {
             anchor: 0.08,
             anchor_spacing: 0.05,
             anchor_weight: 0.2,
-            max_move: 0.1,
+            max_move: 0.02,
             deform: DeformParams {
                 iterations: 1,
                 ..DeformParams::default()
