@@ -33,22 +33,15 @@ pub struct RegisterParams {
     /// Weight of an anchor in the deformation's E_fit (default 0.2).
     pub anchor_weight: f64,
     /// A stage moving a node farther than this is not applied (default
-    /// 0.02: about what a limb moves between two frames once the frame's
-    /// rigid motion and each branch's own ([`crate::articulate`]) are
-    /// taken out; a larger warp comes from correspondences with the wrong
-    /// part of an incomplete initial skeleton, and the tracking onto the
-    /// frame's points that follows does better without it. Against 0.1,
-    /// five shapes × clean and scan × seeds 1–6 (`propagate_eval`, 60
-    /// frames, keys every 30), finals: scans' recall 85.8 → 87.4 % mean,
-    /// precision 1.63 → 1.49 %, jitter 0.77 → 0.63 %, topo_flips 4.6 →
-    /// 4.3 %; clean recall 99.62 → 99.69 %, precision 0.319 → 0.312 %,
-    /// every clean target still met; the live forward skeletons of the
-    /// scans (seeds 1–2) recall 1.2 points less on average. 0.025 gave
-    /// scans 87.2 % but the quadruped's 2.8 points lower; 0.04, 86.5 %;
-    /// 0.0001 (the warps never applied, only the merge of §5.4), 88.0 %
-    /// on seeds 1–2 with more topology flips. At twice the motion
-    /// (`SPEED=2`, seeds 1–2) the same or better: clean recall 98.23 →
-    /// 98.34 %, scans 81.6 → 82.6 %; one clean walker 96.3 → 93.9 %.)
+    /// 0.02: about what a limb of the synthetic sequences moves between
+    /// two frames once the frame's rigid motion and each branch's own
+    /// ([`crate::articulate`]) are taken out; a larger warp comes from
+    /// correspondences with the wrong part of an incomplete initial
+    /// skeleton, and the tracking onto the frame's points that follows
+    /// does better without it. A fraction of the diagonal, so it is tuned
+    /// to motion of that speed; at twice the speed it still did better on
+    /// average. Measured against 0.1, 0.025 and 0.04: README.md, "Where
+    /// we depart from the paper".)
     pub max_move: f64,
     /// Fine alignment (default: [`DeformParams`] with one Gauss–Newton
     /// iteration per relaxation step; two give the same skeletons once
@@ -344,8 +337,9 @@ pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut
 /// distance to the surface plus 1% of the diagonal (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
 /// `backward` has endpoints more than `forward`: a new branch is a new
-/// endpoint; of a kept piece that forks, the path from where it joins to
-/// its tip farthest from forward's nodes.
+/// endpoint. Of a kept piece that forks, only as many of its tips (the
+/// farthest from forward's nodes first) are added, each with its path
+/// to where the piece joins, as that count allows ([`kept_paths`]).
 pub fn combine(
     forward: &Skeleton,
     backward: &Skeleton,
@@ -455,42 +449,83 @@ pub fn combine(
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let kept: std::collections::HashSet<usize> =
         ranked.into_iter().take(extra).map(|(r, _)| r).collect();
-    // And a new branch is one endpoint: of a kept piece that forks, only
-    // the path from where it joins forward to its tip farthest from
-    // forward's nodes stays (a fork in it is a spur of the backward pass).
-    let mut parent = vec![usize::MAX; out.len()];
-    let mut has_child = vec![false; out.len()];
-    for &[a, b] in &out.edges[forward.edges.len()..] {
-        parent[b] = a;
-        has_child[a] = true;
-    }
-    let mut tip: std::collections::BTreeMap<usize, (f64, usize)> = Default::default();
-    for i in nf..out.len() {
-        if has_child[i] || !kept.contains(&root[i]) {
-            continue;
-        }
-        let apart = forward_tree
-            .nearest(&out.nodes[i])
-            .map_or(f64::INFINITY, |(_, d)| d);
-        let best = tip.entry(root[i]).or_insert((apart, i));
-        if apart > best.0 {
-            *best = (apart, i);
-        }
-    }
-    let mut keep = vec![false; out.len()];
-    keep[..nf].fill(true);
-    for &(_, leaf) in tip.values() {
-        let mut i = leaf;
-        while i != usize::MAX && i >= nf && !keep[i] {
-            keep[i] = true;
-            i = parent[i];
-        }
-    }
+    let keep = kept_paths(
+        &out,
+        nf,
+        forward.edges.len(),
+        &root,
+        &kept,
+        &forward_tree,
+        extra,
+    );
     if keep.iter().all(|&k| k) {
         out
     } else {
         crate::graph::keep_nodes(&out, &keep)
     }
+}
+
+/// Which nodes of `out` stay after [`combine`] added pieces to forward:
+/// forward's (its first `nf` nodes), and of each piece in `kept` (by its
+/// first node, `root[i]` the first node of node `i`'s piece; the pieces'
+/// edges are `out.edges[first_added..]`, each parent → child) the paths
+/// from where it joins forward to its tips, no more tips in all than
+/// `extra`: each kept piece's tip farthest from forward's nodes
+/// (`forward_tree`) first, then the farthest others of any piece. A new
+/// branch is one new endpoint; a fork that would add more endpoints than
+/// the backward skeleton has beyond forward's is a spur of the backward
+/// pass.
+fn kept_paths(
+    out: &Skeleton,
+    nf: usize,
+    first_added: usize,
+    root: &[usize],
+    kept: &std::collections::HashSet<usize>,
+    forward_tree: &PointTree,
+    extra: usize,
+) -> Vec<bool> {
+    let mut up = vec![0; out.len()];
+    let mut has_child = vec![false; out.len()];
+    for &[a, b] in &out.edges[first_added..] {
+        up[b] = a;
+        has_child[a] = true;
+    }
+    let mut tips: Vec<(f64, usize)> = (nf..out.len())
+        .filter(|&i| !has_child[i] && kept.contains(&root[i]))
+        .map(|i| {
+            let apart = forward_tree
+                .nearest(&out.nodes[i])
+                .map_or(f64::INFINITY, |(_, d)| d);
+            (apart, i)
+        })
+        .collect();
+    tips.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+    let mut served = std::collections::HashSet::new();
+    let mut chosen: Vec<usize> = tips
+        .iter()
+        .filter(|&&(_, i)| served.insert(root[i]))
+        .map(|&(_, i)| i)
+        .collect();
+    for &(_, i) in &tips {
+        if chosen.len() >= extra {
+            break;
+        }
+        if !chosen.contains(&i) {
+            chosen.push(i);
+        }
+    }
+    let mut keep = vec![false; out.len()];
+    keep[..nf].fill(true);
+    for leaf in chosen {
+        // Every added node's parent has a smaller index, down to a node
+        // of forward's.
+        let mut i = leaf;
+        while i >= nf && !keep[i] {
+            keep[i] = true;
+            i = up[i];
+        }
+    }
+    keep
 }
 
 #[cfg(test)]
@@ -622,26 +657,24 @@ mod line_tests {
         }
     }
 
-    #[test]
-    fn a_forked_backward_only_piece_is_added_as_one_branch() {
-        // Forward: a vertical line. Backward: the same line (same ids) and
-        // a branch from its middle, 0.3 long along x, with a spur 0.06
-        // long along z from its third node: one piece that forks.
+    /// A vertical line 1 long (ids 0..21) and, on a copy of it, a branch
+    /// from its middle 0.3 long along x with a spur 0.06 long along z from
+    /// the branch's third node: one backward-only piece that forks.
+    fn line_and_forked_branch() -> (Skeleton, Skeleton) {
         let line = Skeleton::new(
             (0..21)
                 .map(|k| Point::new(0.0, 0.05 * k as f64, 0.0))
                 .collect(),
             (0..20).map(|k| [k, k + 1]).collect(),
         );
-        let mut backward = line.clone();
+        let mut forked = line.clone();
         let mut add = |p: Point, parent: usize| {
-            backward.nodes.push(p);
-            backward.ids.push(1000 + backward.ids.len() as u64);
-            backward.edges.push([parent, backward.nodes.len() - 1]);
-            backward.nodes.len() - 1
+            forked.nodes.push(p);
+            forked.ids.push(1000 + forked.ids.len() as u64);
+            forked.edges.push([parent, forked.nodes.len() - 1]);
+            forked.nodes.len() - 1
         };
-        let mut at = 10;
-        let mut fork = 0;
+        let (mut at, mut fork) = (10, 0);
         for k in 1..=10 {
             at = add(Point::new(0.03 * k as f64, 0.5, 0.0), at);
             if k == 3 {
@@ -652,26 +685,51 @@ mod line_tests {
         for k in 1..=3 {
             at = add(Point::new(0.09, 0.5, 0.02 * k as f64), at);
         }
-        assert_eq!(backward.topology().endpoints, 4);
+        (line, forked)
+    }
+
+    fn combined(forward: &Skeleton, backward: &Skeleton) -> Skeleton {
         let surface = PointTree::new(&backward.sample(0.005));
-        let out = combine(
-            &line,
-            &backward,
+        combine(
+            forward,
+            backward,
             0.5,
             &surface,
             1.0,
             Some(0.02),
             &RegisterParams::default(),
-        );
+        )
+    }
+
+    fn has_node(s: &Skeleton, p: Point) -> bool {
+        s.nodes.iter().any(|q| (q - p).norm() < 1e-9)
+    }
+
+    #[test]
+    fn a_forked_backward_only_piece_adds_no_more_ends_than_backward_has() {
+        let (line, backward) = line_and_forked_branch();
+        assert_eq!(backward.topology().endpoints, 4);
+        // Forward has an arm of its own that backward lacks: backward has
+        // one endpoint more than forward, so one branch is added, the one
+        // to the far tip, and the spur is not.
+        let mut forward = line.clone();
+        for k in 1..=4 {
+            forward.nodes.push(Point::new(-0.05 * k as f64, 0.25, 0.0));
+            forward.ids.push(500 + k);
+            let n = forward.nodes.len();
+            forward.edges.push([if k == 1 { 5 } else { n - 2 }, n - 1]);
+        }
+        let out = combined(&forward, &backward);
         let t = out.topology();
-        assert_eq!((t.endpoints, t.junctions), (3, 1), "one branch added");
-        // The branch kept reaches to the far tip, not to the spur's.
-        assert!(
-            out.nodes
-                .iter()
-                .any(|p| (p - Point::new(0.3, 0.5, 0.0)).norm() < 1e-9),
-            "far tip kept"
-        );
+        assert_eq!((t.endpoints, t.junctions), (4, 2), "one branch added");
+        assert_eq!(out.len(), forward.len() + 10, "the branch's path whole");
+        assert!(has_node(&out, Point::new(0.3, 0.5, 0.0)), "far tip kept");
         assert!(out.nodes.iter().all(|p| p.z < 0.01), "spur dropped");
+        // Backward has two endpoints more than a plain line: the piece
+        // keeps both its tips.
+        let out = combined(&line, &backward);
+        let t = out.topology();
+        assert_eq!((t.endpoints, t.junctions), (4, 2), "both tips added");
+        assert!(has_node(&out, Point::new(0.09, 0.5, 0.06)), "spur tip kept");
     }
 }
