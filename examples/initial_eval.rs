@@ -113,13 +113,10 @@ fn main() {
         )));
         warm = Some(out);
     }
-    // EVENTS=FILE: the initial skeletons' events, as `skelstream run
-    // --emit-initial` writes them.
+    // EVENTS=FILE: the initial skeletons' events (the extractor's own node
+    // ids; `skelstream run --mode initial` gives the merger's).
     if let Ok(path) = std::env::var("EVENTS") {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).expect("EVENTS file"));
-        for e in &events {
-            skelstream::event::write_event(&mut out, e).expect("write");
-        }
+        common::write_events(&path, &events);
     }
     let r = skelstream::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
     println!(

@@ -11,8 +11,9 @@
 //! `ARTICULATE=0` (no branch follows its own points between frames),
 //! `TIME_SMOOTHING` (passes, default 1), `OUTPUT_SMOOTHING` (Laplacian
 //! steps on each forward and final skeleton written, default 2), `CONFORM`
-//! (the merger's conform, default 0.08), `SEED` (the synthetic sequence's), `SPEED` (its
-//! motion's speed factor, `synth --speed`), `KEY_GT=1` (the rig as
+//! (the merger's conform, default 0.08), `SEED` (the synthetic
+//! sequence's), `SPEED` (its motion's speed factor, `synth --speed`; not
+//! with `DATA`), `KEY_GT=1` (the rig as
 //! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
 //! steps of the registration's deformation, default 3), `REG_RADIUS` and
 //! `REG_MAX_MOVE` (its correspondence radius and largest move, defaults
@@ -183,10 +184,7 @@ fn main() {
     events.extend(merger.finish());
     // EVENTS=FILE: every event, as `skelstream run` writes them.
     if let Ok(path) = std::env::var("EVENTS") {
-        let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-        for e in &events {
-            skelstream::event::write_event(&mut out, e).unwrap();
-        }
+        common::write_events(&path, &events);
     }
     if let Some(dir) = a.iter().find_map(|x| x.strip_prefix("--render=")) {
         std::fs::create_dir_all(dir).unwrap();

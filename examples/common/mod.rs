@@ -22,3 +22,16 @@ pub fn skelstream_binary() -> PathBuf {
         .map(|d| d.join("skelstream"))
         .expect("target dir")
 }
+
+/// Writes `events` to the file `path` as NDJSON, the format `skelstream
+/// run` writes (what the `EVENTS=FILE` overrides do); panics on an I/O
+/// error, naming the file.
+pub fn write_events(path: &str, events: &[skelstream::Event]) {
+    use std::io::Write;
+    let file = std::fs::File::create(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let mut out = std::io::BufWriter::new(file);
+    for e in events {
+        skelstream::event::write_event(&mut out, e).unwrap_or_else(|e| panic!("{path}: {e}"));
+    }
+    out.flush().unwrap_or_else(|e| panic!("{path}: {e}"));
+}
