@@ -428,10 +428,14 @@ pub fn combine(
         // Added edges run parent → child, parents first.
         root[b] = if a < nf { b } else { root[a] };
     }
+    // Each added node's distance to forward's nodes (input units).
+    let apart: Vec<f64> = out.nodes[nf..]
+        .iter()
+        .map(|x| forward_tree.nearest(x).map_or(f64::INFINITY, |(_, d)| d))
+        .collect();
     // How far each piece reaches into a part of its own (0: not at all).
     let mut own: std::collections::BTreeMap<usize, f64> = Default::default();
-    for (x, &r) in out.nodes.iter().zip(&root).skip(nf) {
-        let apart = forward_tree.nearest(x).map_or(f64::INFINITY, |(_, d)| d);
+    for ((x, &r), &apart) in out.nodes.iter().zip(&root).skip(nf).zip(&apart) {
         let depth = surface_tree.nearest(x).map_or(0.0, |(_, d)| d);
         let reach = own.entry(r).or_insert(0.0);
         if apart > 2.0 * depth + 0.01 * diag {
@@ -449,15 +453,7 @@ pub fn combine(
     ranked.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
     let kept: std::collections::HashSet<usize> =
         ranked.into_iter().take(extra).map(|(r, _)| r).collect();
-    let keep = kept_paths(
-        &out,
-        nf,
-        forward.edges.len(),
-        &root,
-        &kept,
-        &forward_tree,
-        extra,
-    );
+    let keep = kept_paths(&out, nf, forward.edges.len(), &root, &kept, &apart, extra);
     if keep.iter().all(|&k| k) {
         out
     } else {
@@ -471,7 +467,8 @@ pub fn combine(
 /// edges are `out.edges[first_added..]`, each parent → child) the paths
 /// from where it joins forward to its tips, no more tips in all than
 /// `extra`: each kept piece's tip farthest from forward's nodes
-/// (`forward_tree`) first, then the farthest others of any piece. A new
+/// (`apart[i - nf]`, node `i`'s distance to them) first, then the
+/// farthest others of any piece. A new
 /// branch is one new endpoint; a fork that would add more endpoints than
 /// the backward skeleton has beyond forward's is a spur of the backward
 /// pass.
@@ -481,7 +478,7 @@ fn kept_paths(
     first_added: usize,
     root: &[usize],
     kept: &std::collections::HashSet<usize>,
-    forward_tree: &PointTree,
+    apart: &[f64],
     extra: usize,
 ) -> Vec<bool> {
     let mut up = vec![0; out.len()];
@@ -492,12 +489,7 @@ fn kept_paths(
     }
     let mut tips: Vec<(f64, usize)> = (nf..out.len())
         .filter(|&i| !has_child[i] && kept.contains(&root[i]))
-        .map(|i| {
-            let apart = forward_tree
-                .nearest(&out.nodes[i])
-                .map_or(f64::INFINITY, |(_, d)| d);
-            (apart, i)
-        })
+        .map(|i| (apart[i - nf], i))
         .collect();
     tips.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
     let mut served = std::collections::HashSet::new();
