@@ -78,6 +78,9 @@ fn main() {
     if let Some(v) = env("INITIAL_FLOW") {
         p.flow = v;
     }
+    if let Some(v) = env("INITIAL_ADOPT") {
+        p.adopt_every = v as usize;
+    }
     let mut events = Vec::new();
     let mut warm: Option<skelstream::initial::Initial> = None;
     let mut total = 0.0;

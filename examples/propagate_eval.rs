@@ -31,7 +31,7 @@ use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
 use skelstream::eval::Report;
 use skelstream::event::{Event, Stage};
-use skelstream::initial::{initial_skeleton, Initial};
+use skelstream::initial::{initial_skeleton, Initial, InitialParams};
 use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
 use skelstream::merger::{Live, LiveFrame, Merger, MergerParams};
 use skelstream::register::RegisterParams;
@@ -136,6 +136,11 @@ fn main() {
         ..Config::default()
     }
     .initial_params();
+    // INITIAL_ADOPT: the initial extractor's adopt_every.
+    let initial_params = InitialParams {
+        adopt_every: env_or("INITIAL_ADOPT", initial_params.adopt_every),
+        ..initial_params
+    };
     // L1_MIN_CENTRED: the key skeletons' L1Params::min_centred.
     let key_params = L1Params {
         min_centred: env_or("L1_MIN_CENTRED", L1Params::default().min_centred),

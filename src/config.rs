@@ -119,8 +119,9 @@ pub const PROPAGATION_WARM_ITERATIONS: usize = 3;
 
 impl Config {
     /// The initial extractor's parameters for this run's mode: `initial`
-    /// as it is, except that the propagation traces without hysteresis
-    /// and without the displacement field (`hysteresis` and `flow` 0).
+    /// as it is, except that the propagation traces without hysteresis,
+    /// without the displacement field and without adopted branches
+    /// (`hysteresis`, `flow` and `adopt_every` 0).
     /// The merge (eq. 9) weighs each frame's own evidence against the
     /// propagated skeleton, which carries the past already; tracing
     /// biased towards the previous frame's branches made the final
@@ -131,12 +132,17 @@ impl Config {
     /// make `--mode initial`'s skeletons much steadier. And its warm-started
     /// frames take at most [`PROPAGATION_WARM_ITERATIONS`] steps (3, not 4):
     /// the initial extractor had become the live path's slowest stage, and
-    /// the fourth step does not show in the final skeletons.
+    /// the fourth step does not show in the final skeletons. Nor does it
+    /// take in cold-start branches (`adopt_every` 0): every third frame,
+    /// scans' final recall 88.26 → 88.13 % mean and precision 1.39 →
+    /// 1.45 % (5 shapes × 2 seeds), at a cold contraction's cost on the
+    /// live path.
     pub fn initial_params(&self) -> InitialParams {
         match self.mode {
             Mode::Propagate => InitialParams {
                 hysteresis: 0.0,
                 flow: 0.0,
+                adopt_every: 0,
                 warm_iterations: self
                     .initial
                     .warm_iterations

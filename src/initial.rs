@@ -3,10 +3,12 @@
 //! onto `s` and weighted by its temporal distance ψ_t and its similarity
 //! φ_t, with one uniform parameter set for every frame. The result holds
 //! the clearly formed branches only; it may be incomplete. Beyond the
-//! paper (both on for `--mode initial`, off in the propagation): the
+//! paper (all three on for `--mode initial`, off in the propagation): the
 //! neighbours' aligned points are carried onto the centre frame's by a
-//! smooth displacement field ([`InitialParams::flow`]), and tracing has
-//! hysteresis ([`InitialParams::hysteresis`]).
+//! smooth displacement field ([`InitialParams::flow`]), tracing has
+//! hysteresis ([`InitialParams::hysteresis`]), and the warm-started
+//! samples take in the branches the frame's own points give from a cold
+//! start where they have none ([`InitialParams::adopt_every`]).
 //!
 //! ```text
 //! x_i ← Σ_t ψ_t φ_t Σ_j p_tj α_ij / Σ_t ψ_t φ_t Σ_j α_ij + μ w_i Σ_i' (x_i − x_i') β_ii' / Σ_i' β_ii'
@@ -18,7 +20,7 @@ use crate::icp::Rigid;
 use crate::l1_median::{along_branch, principal, theta};
 use crate::neighbors::PointTree;
 use crate::skeleton::Skeleton;
-use crate::window::{WindowFrame, Windowed};
+use crate::window::{Neighbour, WindowFrame, Windowed};
 use crate::{Point, Vector};
 use nalgebra::Matrix3;
 use rand::SeedableRng;
@@ -73,6 +75,18 @@ pub struct InitialParams {
     /// walker's legs). Beyond the paper. The propagation runs without it
     /// ([`crate::config::Config::initial_params`]).
     pub flow: f64,
+    /// Every this many frames (by frame index; 0: never), also contract
+    /// the frame's own points alone from a cold start (what the frame
+    /// extracted by itself gives) and take in the branches it traces where
+    /// no warm branch is (`adopt`, private): a part that the warm samples
+    /// left while it was hidden, or never reached, comes back when the
+    /// frame shows it again. Default 3: over five shapes' scans (two
+    /// seeds, 60 frames) recall 55.6 → 58.0 % mean, jitter 1.34 → 1.30 %,
+    /// topo_flips 23 → 27 % (a branch taken in is a change of topology);
+    /// clean sequences the same; about 4 ms a frame. Every frame: 58.4 %,
+    /// about 10 ms a frame. Beyond the paper. The propagation runs without
+    /// it ([`crate::config::Config::initial_params`]).
+    pub adopt_every: usize,
 }
 
 impl Default for InitialParams {
@@ -93,6 +107,7 @@ impl Default for InitialParams {
             spacing: 0.012,
             hysteresis: 0.2,
             flow: 0.02,
+            adopt_every: 3,
         }
     }
 }
@@ -174,55 +189,155 @@ pub fn initial_skeleton(
         return Initial::default();
     }
     let h = p.h * diag;
-    let pool = pooled(center, w, p, diag);
+    let pool = pooled(center, &w.neighbours, p, diag);
     let warm = warm.filter(|w| p.warm_start && !w.samples.is_empty());
     debug_assert!(warm.is_none_or(|w| w.traced.len() == w.samples.len()));
-    let (mut x, iterations) = match warm {
-        Some(w) => (w.samples.clone(), p.warm_iterations),
-        None => {
-            let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-            let n = p.samples.min(center.frame.points.len());
-            let mut pick =
-                rand::seq::index::sample(&mut rng, center.frame.points.len(), n).into_vec();
-            pick.sort_unstable();
-            (
-                pick.iter().map(|&i| center.frame.points[i]).collect(),
-                p.iterations,
-            )
-        }
+    let Some(warm) = warm else {
+        let (x, wdir, dir) = contract(
+            cold_samples(center, p, seed),
+            &pool,
+            h,
+            p,
+            p.iterations,
+            true,
+        );
+        let chains = trace(&x, &wdir, &dir, h, p, diag);
+        return assemble(x, chains, p, diag);
     };
-    let cold = warm.is_none();
+    let (mut x, mut wdir, dir) =
+        contract(warm.samples.clone(), &pool, h, p, p.warm_iterations, false);
+    for (w, &t) in wdir.iter_mut().zip(&warm.traced) {
+        if t {
+            *w += p.hysteresis;
+        }
+    }
+    let mut chains = trace(&x, &wdir, &dir, h, p, diag);
+    if p.adopt_every > 0 && center.frame.index % p.adopt_every == 0 {
+        let alone = pooled(center, &[], p, diag);
+        let (cx, cw, cd) = contract(
+            cold_samples(center, p, seed),
+            &alone,
+            h,
+            p,
+            p.iterations,
+            true,
+        );
+        let cold_chains = trace(&cx, &cw, &cd, h, p, diag);
+        adopt(&mut x, &mut chains, &cx, &cold_chains, 0.5 * h);
+    }
+    assemble(x, chains, p, diag)
+}
+
+/// `p.samples` points of the centre frame drawn at random (a cold start).
+fn cold_samples(center: &WindowFrame, p: &InitialParams, seed: u64) -> Vec<Point> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let n = p.samples.min(center.frame.points.len());
+    let mut pick = rand::seq::index::sample(&mut rng, center.frame.points.len(), n).into_vec();
+    pick.sort_unstable();
+    pick.iter().map(|&i| center.frame.points[i]).collect()
+}
+
+/// `steps` fixed-point steps of eq. (2) from `x` (the first one a weighted
+/// mean when `cold`): the samples, their w_i and principal directions.
+fn contract(
+    mut x: Vec<Point>,
+    pool: &Pooled,
+    h: f64,
+    p: &InitialParams,
+    steps: usize,
+    cold: bool,
+) -> (Vec<Point>, Vec<f64>, Vec<Vector>) {
     let mut dir = vec![Vector::x(); x.len()];
     let mut wdir = vec![1.0 / 3.0; x.len()];
-    for it in 0..iterations {
-        let step = st_step(&x, &pool, h, p, cold && it == 0);
-        x = step.0;
-        wdir = step.1;
-        dir = step.2;
+    for it in 0..steps {
+        (x, wdir, dir) = st_step(&x, pool, h, p, cold && it == 0);
     }
+    (x, wdir, dir)
+}
+
+/// The branches traced through contracted samples `x` with w_i `wdir`.
+fn trace(
+    x: &[Point],
+    wdir: &[f64],
+    dir: &[Vector],
+    h: f64,
+    p: &InitialParams,
+    diag: f64,
+) -> Vec<Vec<usize>> {
     let radius = vec![0.5 * h; x.len()];
-    if let Some(warm) = warm {
-        for (w, &t) in wdir.iter_mut().zip(&warm.traced) {
-            if t {
-                *w += p.hysteresis;
-            }
-        }
-    }
     let d = Directional {
-        samples: &x,
-        sigma: &wdir,
-        direction: &dir,
+        samples: x,
+        sigma: wdir,
+        direction: dir,
         radius: &radius,
     };
     let mut used = vec![false; x.len()];
-    let traced = trace_branches(&d, &mut used, p.spacing * diag, &p.trace, &|_, _| true);
-    let mut edges = Vec::new();
-    for c in &traced.chains {
-        edges.extend(c.windows(2).map(|w| [w[0], w[1]]));
-    }
-    let keep: Vec<bool> = (0..x.len())
-        .map(|i| used[i] && traced.chains.iter().any(|c| c.contains(&i)))
+    trace_branches(&d, &mut used, p.spacing * diag, &p.trace, &|_, _| true).chains
+}
+
+/// Takes into `x` (warm-started samples, `chains` traced through them) the
+/// chains of a cold start (`cold`, `cold_chains`) of which fewer than half
+/// the samples lie within `cover` (input units) of a traced warm sample: a
+/// part the warm samples had lost (they left it while it was hidden, or
+/// never reached it) that the frame's own fresh samples find. Each adopted
+/// sample replaces an untraced warm one, the most crowded first (nearest
+/// other sample), so the count stays; it is traced in the next frame with
+/// the hysteresis of the others. Beyond the paper.
+fn adopt(
+    x: &mut [Point],
+    chains: &mut Vec<Vec<usize>>,
+    cold: &[Point],
+    cold_chains: &[Vec<usize>],
+    cover: f64,
+) {
+    let traced: Vec<Point> = chains.iter().flatten().map(|&i| x[i]).collect();
+    let on = {
+        let mut on = vec![false; x.len()];
+        chains.iter().flatten().for_each(|&i| on[i] = true);
+        on
+    };
+    let tree = PointTree::new(&traced);
+    let all = PointTree::new(x);
+    let mut free: Vec<(f64, usize)> = (0..x.len())
+        .filter(|&i| !on[i])
+        .map(|i| {
+            let d = all
+                .nearest_n(&x[i], 2)
+                .into_iter()
+                .find(|&(k, _)| k != i)
+                .map_or(f64::INFINITY, |(_, d)| d);
+            (d, i)
+        })
         .collect();
+    free.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut free = free.into_iter().map(|(_, i)| i);
+    for c in cold_chains {
+        let covered = c
+            .iter()
+            .filter(|&&i| tree.nearest(&cold[i]).is_some_and(|(_, d)| d <= cover))
+            .count();
+        if 2 * covered >= c.len() {
+            continue;
+        }
+        let slots: Vec<usize> = free.by_ref().take(c.len()).collect();
+        if slots.len() < c.len() {
+            return;
+        }
+        for (&s, &i) in slots.iter().zip(c) {
+            x[s] = cold[i];
+        }
+        chains.push(slots);
+    }
+}
+
+/// The initial skeleton of samples `x` and the chains traced through them.
+fn assemble(x: Vec<Point>, chains: Vec<Vec<usize>>, p: &InitialParams, diag: f64) -> Initial {
+    let mut edges = Vec::new();
+    let mut keep = vec![false; x.len()];
+    for c in &chains {
+        edges.extend(c.windows(2).map(|w| [w[0], w[1]]));
+        c.iter().for_each(|&i| keep[i] = true);
+    }
     let chains = crate::graph::keep_nodes(&Skeleton::new(x.clone(), edges), &keep);
     let skeleton = crate::graph::smooth(&crate::graph::resample(&chains, p.spacing * diag), 0.5, 3);
     Initial {
@@ -232,14 +347,14 @@ pub fn initial_skeleton(
     }
 }
 
-/// The centre's coarse points and its neighbours' moved onto it, with ψφ.
-fn pooled(center: &WindowFrame, w: &Windowed, p: &InitialParams, diag: f64) -> Pooled {
+/// The centre's coarse points and its `neighbours`' moved onto it, with ψφ.
+fn pooled(center: &WindowFrame, neighbours: &[Neighbour], p: &InitialParams, diag: f64) -> Pooled {
     let s = center.frame.index as i64;
     let mut points = center.coarse.clone();
     let w0 = temporal_weight(0) * similarity_weight(0.0, p.similarity);
     let mut weight = vec![w0; points.len()];
     let mut density_weight: Vec<f64> = center.coarse_inv_density.iter().map(|d| d * w0).collect();
-    for n in &w.neighbours {
+    for n in neighbours {
         let dt = n.frame.frame.index as i64 - s;
         let wt = temporal_weight(dt) * similarity_weight(n.residual / diag, p.similarity);
         let moved: Vec<Point> = n
@@ -482,6 +597,7 @@ mod tests {
         let frames = (0..20).map(|t| crate::Frame::new(t, "synth", synth.frame_points(t)));
         let p = InitialParams {
             hysteresis,
+            adopt_every: 0,
             ..Default::default()
         };
         let mut warm: Option<Initial> = None;
@@ -504,6 +620,91 @@ mod tests {
             warm = Some(out);
         }
         crate::eval::evaluate(synth.ground_truth(), &events, Stage::Initial).jitter
+    }
+
+    /// How much of the bone ending at joint `leaf` in frame `t` lies within
+    /// 3 % of the diagonal of `s`'s nodes (fraction of 41 points along it).
+    fn bone_cover(gt: &crate::gt::GroundTruth, t: usize, leaf: usize, s: &Skeleton) -> f64 {
+        let j = &gt.frames[t];
+        let (a, b) = (
+            Point::from(j[gt.parents[leaf] as usize]),
+            Point::from(j[leaf]),
+        );
+        let tree = PointTree::new(&s.nodes);
+        let n = 40;
+        let near = (0..=n)
+            .filter(|&k| {
+                let q = a + (b - a) * (k as f64 / n as f64);
+                tree.nearest(&q).is_some_and(|(_, d)| d < 0.03 * gt.diag)
+            })
+            .count();
+        near as f64 / (n + 1) as f64
+    }
+
+    #[test]
+    fn a_cold_start_gives_back_a_branch_the_warm_samples_lost() {
+        use crate::synth::{Shape, Synth, SynthOptions};
+        use crate::window::{Window, WindowParams};
+        let opts = SynthOptions {
+            frames: 6,
+            ..Default::default()
+        };
+        let synth = Synth::new(Shape::Quadruped, &opts);
+        let gt = synth.ground_truth();
+        let frames = (0..6).map(|t| crate::Frame::new(t, "synth", synth.frame_points(t)));
+        let windows = Window::run(frames, WindowParams::default());
+        let p = InitialParams {
+            adopt_every: 0,
+            ..Default::default()
+        };
+        let first = initial_skeleton(&windows[0], None, &p, 1);
+        let c = windows[1].center.as_ref().unwrap();
+        let warm = first.warm_start(&c.to_prev.unwrap().1.transform);
+        for (leaf, name) in gt.joints.iter().enumerate() {
+            if !name.starts_with("foot_") {
+                continue;
+            }
+            let j = &gt.frames[1];
+            let knee = Point::from(j[gt.parents[leaf] as usize]);
+            let foot = Point::from(j[leaf]);
+            // The warm samples lose this leg below the knee: each one
+            // there is moved onto a sample elsewhere.
+            let mut lost = warm.clone();
+            let far: Vec<Point> = lost
+                .samples
+                .iter()
+                .copied()
+                .filter(|q| (q - foot).norm() > 0.3 * gt.diag)
+                .collect();
+            let mut k = 0;
+            for (q, t) in lost.samples.iter_mut().zip(lost.traced.iter_mut()) {
+                let along = (q.coords - knee.coords).dot(&(foot - knee).normalize());
+                if (*q - foot).norm() < 0.25 * gt.diag && along > -0.02 * gt.diag {
+                    *q = far[k % far.len()];
+                    *t = false;
+                    k += 1;
+                }
+            }
+            let kept = initial_skeleton(&windows[1], Some(&lost), &p, 2);
+            let adopted = initial_skeleton(
+                &windows[1],
+                Some(&lost),
+                &InitialParams {
+                    adopt_every: 1,
+                    ..p
+                },
+                2,
+            );
+            let whole = initial_skeleton(&windows[1], Some(&warm), &p, 2);
+            let (whole, kept, adopted) = (
+                bone_cover(gt, 1, leaf, &whole.skeleton),
+                bone_cover(gt, 1, leaf, &kept.skeleton),
+                bone_cover(gt, 1, leaf, &adopted.skeleton),
+            );
+            // Measured: whole 0.98-1, kept 0, adopted 0.71-1.
+            assert!(whole > 0.9 && kept < 0.2, "{name}: {whole} {kept}");
+            assert!(adopted > 0.5, "{name}: {adopted} with the cold start");
+        }
     }
 
     #[test]

@@ -35,3 +35,53 @@ fn the_window_steadies_initial_skeletons() {
         );
     }
 }
+
+/// The comparison proper: the spatio-temporal initial skeletons
+/// against frames each extracted alone with the same parameters (`--window
+/// 0 --no-warm-start`, what `--mode independent` would be with the
+/// initial extractor), on the octopus's single-view scan, where arms come
+/// and go behind the mantle: jitter at least 30 % lower, recall no lower.
+/// Before the warm samples took in the branches of a cold start
+/// (`InitialParams::adopt_every`), the window's recall was 47.7 % against
+/// 48.9 % alone on these 60 frames; measured now 53.3 % (jitter 2.00 %
+/// against 4.19 %).
+#[test]
+fn the_window_beats_frames_extracted_alone_on_a_scan() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    succeed([
+        "synth",
+        "octopus",
+        d.to_str().unwrap(),
+        "--frames",
+        "60",
+        "--scan",
+        "--noise",
+        "0.005",
+        "--outliers",
+        "0.01",
+    ]);
+    let windowed = run_and_eval(d, &["--mode", "initial", "--emit-initial"], "initial");
+    let alone = run_and_eval(
+        d,
+        &[
+            "--mode",
+            "initial",
+            "--emit-initial",
+            "--window",
+            "0",
+            "--no-warm-start",
+        ],
+        "initial",
+    );
+    let (w, a) = (summary(&windowed), summary(&alone));
+    let metric = |m: &serde_json::Value, k: &str| m[k].as_f64().unwrap();
+    assert!(
+        metric(&windowed, "jitter") <= 0.7 * metric(&alone, "jitter"),
+        "window 2: {w}\nalone: {a}"
+    );
+    assert!(
+        metric(&windowed, "recall") >= metric(&alone, "recall"),
+        "window 2: {w}\nalone: {a}"
+    );
+}
