@@ -134,8 +134,8 @@ impl Config {
     /// the initial extractor had become the live path's slowest stage, and
     /// the fourth step does not show in the final skeletons. Nor does it
     /// take in cold-start branches (`adopt_every` 0): every third frame,
-    /// scans' final recall 88.26 → 88.13 % mean and precision 1.39 →
-    /// 1.45 % (5 shapes × 2 seeds), at a cold contraction's cost on the
+    /// scans' final recall 88.26 → 87.23 % mean and precision 1.39 →
+    /// 1.44 % (5 shapes × 2 seeds), at a cold contraction's cost on the
     /// live path.
     pub fn initial_params(&self) -> InitialParams {
         match self.mode {
