@@ -53,7 +53,7 @@ fn main() {
     // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
     // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS,
     // INITIAL_HYST (hysteresis), INITIAL_MINLEN (fewest samples a branch),
-    // INITIAL_FLOW (displacement field scale)
+    // INITIAL_FLOW (displacement field scale), INITIAL_ADOPT (adopt_every)
     // override the defaults.
     let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
     let mut p = p;

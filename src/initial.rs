@@ -75,15 +75,17 @@ pub struct InitialParams {
     /// walker's legs). Beyond the paper. The propagation runs without it
     /// ([`crate::config::Config::initial_params`]).
     pub flow: f64,
-    /// Every this many frames (by frame index; 0: never), also contract
-    /// the frame's own points alone from a cold start (what the frame
-    /// extracted by itself gives) and take in the branches it traces where
-    /// no warm branch is (`adopt`, private): a part that the warm samples
+    /// Every this many frames (by frame index; 0: never), when the frame
+    /// is warm-started (not the first frame, not after a gap, not with
+    /// `warm_start` false), also contract the frame's own points alone
+    /// from a cold start (what the frame extracted by itself gives) and
+    /// take in the branches it traces where no traced warm branch is
+    /// (`adopt`, private): a part that the warm samples
     /// left while it was hidden, or never reached, comes back when the
     /// frame shows it again. Default 3: over five shapes' scans (two
     /// seeds, 60 frames) recall 55.6 → 58.0 % mean, jitter 1.34 → 1.30 %,
     /// topo_flips 23 → 27 % (a branch taken in is a change of topology);
-    /// clean sequences the same; about 4 ms a frame. Every frame: 58.4 %,
+    /// clean sequences the same; about 4–5 ms a frame. Every frame: 58.4 %,
     /// about 10 ms a frame. Beyond the paper. The propagation runs without
     /// it ([`crate::config::Config::initial_params`]).
     pub adopt_every: usize,
@@ -174,7 +176,8 @@ struct Pooled {
 
 /// The spatio-temporal initial skeleton of `w.center` (which must be a
 /// frame, not an error). `warm`: the previous frame's extraction
-/// ([`Initial::warm_start`]). Deterministic for a seed.
+/// ([`Initial::warm_start`]). Deterministic for a seed (which also draws
+/// the cold start of [`InitialParams::adopt_every`]).
 pub fn initial_skeleton(
     w: &Windowed,
     warm: Option<&Warm>,
@@ -228,7 +231,8 @@ pub fn initial_skeleton(
     assemble(x, chains, p, diag)
 }
 
-/// `p.samples` points of the centre frame drawn at random (a cold start).
+/// `p.samples` points of the centre frame (all of them when it has fewer)
+/// drawn at random with `seed`: a cold start.
 fn cold_samples(center: &WindowFrame, p: &InitialParams, seed: u64) -> Vec<Point> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
     let n = p.samples.min(center.frame.points.len());
@@ -238,7 +242,9 @@ fn cold_samples(center: &WindowFrame, p: &InitialParams, seed: u64) -> Vec<Point
 }
 
 /// `steps` fixed-point steps of eq. (2) from `x` (the first one a weighted
-/// mean when `cold`): the samples, their w_i and principal directions.
+/// mean when `cold`): the moved samples, and the w_i and principal
+/// directions of the last step's starting positions (1/3 and x̂ when
+/// `steps` is 0).
 fn contract(
     mut x: Vec<Point>,
     pool: &Pooled,
@@ -277,12 +283,14 @@ fn trace(
 
 /// Takes into `x` (warm-started samples, `chains` traced through them) the
 /// chains of a cold start (`cold`, `cold_chains`) of which fewer than half
-/// the samples lie within `cover` (input units) of a traced warm sample: a
-/// part the warm samples had lost (they left it while it was hidden, or
-/// never reached it) that the frame's own fresh samples find. Each adopted
-/// sample replaces an untraced warm one, the most crowded first (nearest
-/// other sample), so the count stays; it is traced in the next frame with
-/// the hysteresis of the others. Beyond the paper.
+/// the samples lie within `cover` (input units) of a sample on a traced
+/// warm chain: a part the warm samples had lost (they left it while it was
+/// hidden, or never reached it) that the frame's own fresh samples find.
+/// Each adopted sample replaces an untraced warm one, the most crowded
+/// first (nearest other sample), so the count stays; a chain for which
+/// too few are left is skipped. The adopted chains are appended to
+/// `chains`, so they are traced in the next frame with the hysteresis of
+/// the others. Beyond the paper.
 fn adopt(
     x: &mut [Point],
     chains: &mut Vec<Vec<usize>>,
@@ -290,12 +298,11 @@ fn adopt(
     cold_chains: &[Vec<usize>],
     cover: f64,
 ) {
-    let traced: Vec<Point> = chains.iter().flatten().map(|&i| x[i]).collect();
-    let on = {
-        let mut on = vec![false; x.len()];
-        chains.iter().flatten().for_each(|&i| on[i] = true);
-        on
-    };
+    let mut on = vec![false; x.len()];
+    for &i in chains.iter().flatten() {
+        on[i] = true;
+    }
+    let traced: Vec<Point> = (0..x.len()).filter(|&i| on[i]).map(|i| x[i]).collect();
     let tree = PointTree::new(&traced);
     let all = PointTree::new(x);
     let mut free: Vec<(f64, usize)> = (0..x.len())
@@ -303,26 +310,23 @@ fn adopt(
         .map(|i| {
             let d = all
                 .nearest_n(&x[i], 2)
-                .into_iter()
-                .find(|&(k, _)| k != i)
-                .map_or(f64::INFINITY, |(_, d)| d);
+                .get(1)
+                .map_or(f64::INFINITY, |&(_, d)| d);
             (d, i)
         })
         .collect();
     free.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-    let mut free = free.into_iter().map(|(_, i)| i);
+    let mut next = 0;
     for c in cold_chains {
         let covered = c
             .iter()
             .filter(|&&i| tree.nearest(&cold[i]).is_some_and(|(_, d)| d <= cover))
             .count();
-        if 2 * covered >= c.len() {
+        if 2 * covered >= c.len() || free.len() - next < c.len() {
             continue;
         }
-        let slots: Vec<usize> = free.by_ref().take(c.len()).collect();
-        if slots.len() < c.len() {
-            return;
-        }
+        let slots: Vec<usize> = free[next..next + c.len()].iter().map(|&(_, i)| i).collect();
+        next += c.len();
         for (&s, &i) in slots.iter().zip(c) {
             x[s] = cold[i];
         }
@@ -696,6 +700,32 @@ mod tests {
                 2,
             );
             let whole = initial_skeleton(&windows[1], Some(&warm), &p, 2);
+            // The other legs stay (the removal reaches into the other
+            // hind leg: measured 0.71-1 with adoption, 0.98-1 whole).
+            for f in (0..gt.joints.len()).filter(|&f| gt.joints[f].starts_with("foot_")) {
+                let a = bone_cover(gt, 1, f, &adopted.skeleton);
+                assert!(a > 0.6, "{name} removed: {} {a}", gt.joints[f]);
+            }
+            // A leg the warm samples hold is not taken in twice: as many
+            // skeleton nodes along it with adoption as without (measured:
+            // the same count, 12-19).
+            let again = initial_skeleton(
+                &windows[1],
+                Some(&warm),
+                &InitialParams {
+                    adopt_every: 1,
+                    ..p
+                },
+                2,
+            );
+            let (once, twice) = (
+                bone_nodes(gt, 1, leaf, &whole.skeleton),
+                bone_nodes(gt, 1, leaf, &again.skeleton),
+            );
+            assert!(
+                twice <= once + 2,
+                "{name}: {once} nodes, {twice} with adoption"
+            );
             let (whole, kept, adopted) = (
                 bone_cover(gt, 1, leaf, &whole.skeleton),
                 bone_cover(gt, 1, leaf, &kept.skeleton),
@@ -705,6 +735,24 @@ mod tests {
             assert!(whole > 0.9 && kept < 0.2, "{name}: {whole} {kept}");
             assert!(adopted > 0.5, "{name}: {adopted} with the cold start");
         }
+    }
+
+    /// How many of `s`'s nodes lie within 3 % of the diagonal of the bone
+    /// ending at joint `leaf` in frame `t`.
+    fn bone_nodes(gt: &crate::gt::GroundTruth, t: usize, leaf: usize, s: &Skeleton) -> usize {
+        let j = &gt.frames[t];
+        let (a, b) = (
+            Point::from(j[gt.parents[leaf] as usize]),
+            Point::from(j[leaf]),
+        );
+        let ab = b - a;
+        s.nodes
+            .iter()
+            .filter(|q| {
+                let u = ((*q - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
+                (*q - (a + ab * u)).norm() < 0.03 * gt.diag
+            })
+            .count()
     }
 
     #[test]

@@ -12,7 +12,8 @@ use common::{run_and_eval, succeed, summary};
 /// blurs the swinging legs unless the displacement field carries them
 /// (`InitialParams::flow`): without it its recall was 37.6 against 42.1%
 /// alone. Measured (30 frames): octopus jitter 1.22 vs 2.20%, recall 62.9
-/// vs 62.4%; walker 1.87 vs 3.25%, 42.7 vs 42.1%.
+/// vs 62.4%; walker 1.87 vs 3.25%, 42.7 vs 42.1% (the same with
+/// `InitialParams::adopt_every` on in both runs and off).
 #[test]
 fn the_window_steadies_initial_skeletons() {
     for shape in ["octopus", "walker"] {
