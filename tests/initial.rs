@@ -7,8 +7,10 @@ use common::{run_and_eval, succeed, summary};
 /// The window's point (the paper's §4): contracting frame `s` with its
 /// aligned neighbours `s-2..s+2` gives steadier initial skeletons than the
 /// same extractor on each frame alone (`--window 0`), and no less of the
-/// shape. The floor: jitter at least 30% lower, recall no worse
-/// (here: within half a point). On the walker the rigidly aligned window
+/// shape: jitter at least 30% lower, recall no worse (here: within half
+/// a point). Stricter than the floor, which is against frames
+/// extracted alone (the next test): this extractor still carries its
+/// samples from frame to frame. On the walker the rigidly aligned window
 /// blurs the swinging legs unless the displacement field carries them
 /// (`InitialParams::flow`): without it its recall was 37.6 against 42.1%
 /// alone. Measured (30 frames): octopus jitter 1.22 vs 2.20%, recall 62.9
