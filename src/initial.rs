@@ -196,15 +196,7 @@ pub fn initial_skeleton(
     let warm = warm.filter(|w| p.warm_start && !w.samples.is_empty());
     debug_assert!(warm.is_none_or(|w| w.traced.len() == w.samples.len()));
     let Some(warm) = warm else {
-        let (x, wdir, dir) = contract(
-            cold_samples(center, p, seed),
-            &pool,
-            h,
-            p,
-            p.iterations,
-            true,
-        );
-        let chains = trace(&x, &wdir, &dir, h, p, diag);
+        let (x, chains) = cold_start(center, &pool, h, p, seed, diag);
         return assemble(x, chains, p, diag);
     };
     let (mut x, mut wdir, dir) =
@@ -217,18 +209,32 @@ pub fn initial_skeleton(
     let mut chains = trace(&x, &wdir, &dir, h, p, diag);
     if p.adopt_every > 0 && center.frame.index % p.adopt_every == 0 {
         let alone = pooled(center, &[], p, diag);
-        let (cx, cw, cd) = contract(
-            cold_samples(center, p, seed),
-            &alone,
-            h,
-            p,
-            p.iterations,
-            true,
-        );
-        let cold_chains = trace(&cx, &cw, &cd, h, p, diag);
+        let (cx, cold_chains) = cold_start(center, &alone, h, p, seed, diag);
         adopt(&mut x, &mut chains, &cx, &cold_chains, 0.5 * h);
     }
     assemble(x, chains, p, diag)
+}
+
+/// A cold start of the centre frame contracted over `pool` for
+/// `p.iterations` steps: the samples and the chains traced through them.
+fn cold_start(
+    center: &WindowFrame,
+    pool: &Pooled,
+    h: f64,
+    p: &InitialParams,
+    seed: u64,
+    diag: f64,
+) -> (Vec<Point>, Vec<Vec<usize>>) {
+    let (x, wdir, dir) = contract(
+        cold_samples(center, p, seed),
+        pool,
+        h,
+        p,
+        p.iterations,
+        true,
+    );
+    let chains = trace(&x, &wdir, &dir, h, p, diag);
+    (x, chains)
 }
 
 /// `p.samples` points of the centre frame (all of them when it has fewer)

@@ -2,7 +2,7 @@
 //! initial --emit-initial`) through the binary: synth → run → eval.
 
 mod common;
-use common::{run_and_eval, succeed, summary};
+use common::{run_and_eval, succeed, summary, synth_scan};
 
 /// The window's point (the paper's §4): contracting frame `s` with its
 /// aligned neighbours `s-2..s+2` gives steadier initial skeletons than the
@@ -52,18 +52,7 @@ fn the_window_steadies_initial_skeletons() {
 fn the_window_beats_frames_extracted_alone_on_a_scan() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    succeed([
-        "synth",
-        "octopus",
-        d.to_str().unwrap(),
-        "--frames",
-        "60",
-        "--scan",
-        "--noise",
-        "0.005",
-        "--outliers",
-        "0.01",
-    ]);
+    synth_scan("octopus", d, 1);
     let windowed = run_and_eval(d, &["--mode", "initial", "--emit-initial"], "initial");
     let alone = run_and_eval(
         d,

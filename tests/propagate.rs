@@ -9,7 +9,7 @@
 //! (10%, against 22% before and 6.8% measured).
 
 mod common;
-use common::{run_and_eval, succeed, summary};
+use common::{run_and_eval, succeed, summary, synth_scan};
 use std::path::Path;
 
 /// `skelstream synth SHAPE DIR --frames N` (default points and seed).
@@ -26,26 +26,6 @@ fn synth_seeded(shape: &str, dir: &Path, frames: usize, seed: u64) {
         dir.to_str().unwrap(),
         "--frames",
         &frames,
-        "--seed",
-        &seed,
-    ]);
-}
-
-/// 60 frames of a single-view scan of `shape` with 0.5% noise and 1%
-/// outliers (the scan variant), seed `seed`.
-fn synth_scan(shape: &str, dir: &Path, seed: u64) {
-    let seed = seed.to_string();
-    succeed([
-        "synth",
-        shape,
-        dir.to_str().unwrap(),
-        "--frames",
-        "60",
-        "--scan",
-        "--noise",
-        "0.005",
-        "--outliers",
-        "0.01",
         "--seed",
         &seed,
     ]);

@@ -191,3 +191,23 @@ pub fn summary(m: &serde_json::Value) -> String {
     }
     m.to_string()
 }
+
+/// 60 frames of a single-view scan of `shape` with 0.5% noise and 1%
+/// outliers (the scan variant), seed `seed`.
+pub fn synth_scan(shape: &str, dir: &Path, seed: u64) {
+    let seed = seed.to_string();
+    succeed([
+        "synth",
+        shape,
+        dir.to_str().unwrap(),
+        "--frames",
+        "60",
+        "--scan",
+        "--noise",
+        "0.005",
+        "--outliers",
+        "0.01",
+        "--seed",
+        &seed,
+    ]);
+}
