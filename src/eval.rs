@@ -629,7 +629,7 @@ impl Totals {
 }
 
 /// Closest point to `p` on segment `ab` (exact projection, clamped).
-fn closest_on_segment(p: &Point, a: &Point, b: &Point) -> Point {
+pub(crate) fn closest_on_segment(p: &Point, a: &Point, b: &Point) -> Point {
     let ab = b - a;
     let l2 = ab.norm_squared();
     if l2 == 0.0 {

@@ -667,6 +667,10 @@ mod tests {
             adopt_every: 0,
             ..Default::default()
         };
+        let adopting = InitialParams {
+            adopt_every: 1,
+            ..p
+        };
         let first = initial_skeleton(&windows[0], None, &p, 1);
         let c = windows[1].center.as_ref().unwrap();
         let warm = first.warm_start(&c.to_prev.unwrap().1.transform);
@@ -696,15 +700,7 @@ mod tests {
                 }
             }
             let kept = initial_skeleton(&windows[1], Some(&lost), &p, 2);
-            let adopted = initial_skeleton(
-                &windows[1],
-                Some(&lost),
-                &InitialParams {
-                    adopt_every: 1,
-                    ..p
-                },
-                2,
-            );
+            let adopted = initial_skeleton(&windows[1], Some(&lost), &adopting, 2);
             let whole = initial_skeleton(&windows[1], Some(&warm), &p, 2);
             // The other legs stay (the removal reaches into the other
             // hind leg: measured 0.71-1 with adoption, 0.98-1 whole).
@@ -715,15 +711,7 @@ mod tests {
             // A leg the warm samples hold is not taken in twice: as many
             // skeleton nodes along it with adoption as without (measured:
             // the same count, 12-19).
-            let again = initial_skeleton(
-                &windows[1],
-                Some(&warm),
-                &InitialParams {
-                    adopt_every: 1,
-                    ..p
-                },
-                2,
-            );
+            let again = initial_skeleton(&windows[1], Some(&warm), &adopting, 2);
             let (once, twice) = (
                 bone_nodes(gt, 1, leaf, &whole.skeleton),
                 bone_nodes(gt, 1, leaf, &again.skeleton),
@@ -751,13 +739,9 @@ mod tests {
             Point::from(j[gt.parents[leaf] as usize]),
             Point::from(j[leaf]),
         );
-        let ab = b - a;
         s.nodes
             .iter()
-            .filter(|q| {
-                let u = ((*q - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0);
-                (*q - (a + ab * u)).norm() < 0.03 * gt.diag
-            })
+            .filter(|q| (*q - crate::eval::closest_on_segment(q, &a, &b)).norm() < 0.03 * gt.diag)
             .count()
     }
 
