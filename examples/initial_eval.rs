@@ -5,9 +5,9 @@
 //! prints every frame's scores, `EVENTS=FILE` writes the skeletons' events.
 
 use clap::ValueEnum;
-use skelstream::event::{Event, SkeletonEvent, Stage};
 use skelstream::initial::{initial_skeleton, InitialParams};
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::output::event::{Event, SkeletonEvent, Stage};
 use skelstream::window::{Window, WindowFrame, WindowParams, Windowed};
 use skelstream::Frame;
 use std::sync::Arc;
@@ -121,7 +121,7 @@ fn main() {
     if let Ok(path) = std::env::var("EVENTS") {
         common::write_events(&path, &events);
     }
-    let r = skelstream::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
+    let r = skelstream::lab::eval::evaluate(synth.ground_truth(), &events, Stage::Initial);
     println!(
         "window prep {:.1} ms/frame, initial {:.1} ms/frame",
         prep * 1e3 / frames as f64,

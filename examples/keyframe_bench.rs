@@ -5,8 +5,8 @@
 //!
 //! `cargo run --release --example keyframe_bench [runs] [--scan]`
 
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use std::time::Instant;
 
 fn main() {

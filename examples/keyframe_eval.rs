@@ -11,8 +11,8 @@
 //! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
 //! the synthetic sequence's seed (default 1).
 
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params, Structure};
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::keyframe::{l1_medial_skeleton, L1Params, Structure};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::Frame;
 use std::time::Instant;
 
@@ -83,12 +83,12 @@ fn main() {
             let start = Instant::now();
             let s = l1_medial_skeleton(&frame.points, &params, 1);
             let ms = start.elapsed().as_secs_f64() * 1e3;
-            let r = skelstream::eval::evaluate_skeleton(gt, t, &s);
+            let r = skelstream::lab::eval::evaluate_skeleton(gt, t, &s);
             let topo = s.topology();
             let (seen, seen_recall) = observed(&synth, t, &frame.points, &s);
             if args.iter().any(|a| a == "--bones") {
                 let sk = s.sample(0.002 * gt.diag);
-                let tree = skelstream::neighbors::PointTree::new(&sk);
+                let tree = skelstream::geometry::kdtree::PointTree::new(&sk);
                 let bones = gt.bones();
                 let mut per = vec![(0usize, 0usize); bones.len()];
                 for b in gt.bone_samples(t, 0.005 * gt.diag) {
@@ -147,15 +147,15 @@ fn observed(
 ) -> (f64, f64) {
     let gt = synth.ground_truth();
     let seen = synth.observed(t, points);
-    let sk = skelstream::neighbors::PointTree::new(&s.sample(0.002 * gt.diag));
-    let samples = gt.bone_samples(t, skelstream::eval::SAMPLE_STEP * gt.diag);
+    let sk = skelstream::geometry::kdtree::PointTree::new(&s.sample(0.002 * gt.diag));
+    let samples = gt.bone_samples(t, skelstream::lab::eval::SAMPLE_STEP * gt.diag);
     let hit = samples
         .iter()
         .zip(&seen)
         .filter(|(b, &o)| {
             o && sk
                 .nearest(&b.at)
-                .is_some_and(|x| x.1 <= skelstream::eval::RECALL_RADIUS * gt.diag)
+                .is_some_and(|x| x.1 <= skelstream::lab::eval::RECALL_RADIUS * gt.diag)
         })
         .count();
     let n = seen.iter().filter(|&&o| o).count();

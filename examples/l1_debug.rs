@@ -12,8 +12,8 @@
 //! `../shared/data`; SHAPE must still name a shape, but neither it nor T
 //! is used)
 use clap::ValueEnum;
-use skelstream::l1_medial::{level_set_skeleton, L1Params};
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::keyframe::{level_set_skeleton, L1Params};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 
 mod common;
 
@@ -55,10 +55,11 @@ fn main() {
     let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
         println!("{stage:>9}: {:?}", g.topology());
         let path = out.replace(".png", &format!("_{stage}.png"));
-        skelstream::render::render(&pts, &[], Some(g), std::path::Path::new(&path), 400).unwrap();
+        skelstream::output::render::render(&pts, &[], Some(g), std::path::Path::new(&path), 400)
+            .unwrap();
     });
-    let diag = skelstream::frame::diagonal(&pts);
-    let tree = skelstream::neighbors::PointTree::new(&pts);
+    let diag = skelstream::types::frame::diagonal(&pts);
+    let tree = skelstream::geometry::kdtree::PointTree::new(&pts);
     let depth = |p: &skelstream::Point| tree.nearest_n(p, 3).last().map_or(0.0, |x| x.1);
     let deg = s.degrees();
     for b in s.branches() {

@@ -4,8 +4,8 @@
 //! `cargo run --release --example l1_rounds SHAPE T OUTDIR`
 
 use clap::ValueEnum;
-use skelstream::l1_medial::{contract, L1Params};
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::keyframe::{contract, L1Params};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::Skeleton;
 
 fn main() {
@@ -22,7 +22,7 @@ fn main() {
         },
     );
     let pts = synth.frame_points(t);
-    let diag = skelstream::frame::diagonal(&pts);
+    let diag = skelstream::types::frame::diagonal(&pts);
     let mut round = 0;
     contract(&pts, &L1Params::default(), 1, &mut |pieces, h| {
         let mut edges = Vec::new();
@@ -38,7 +38,7 @@ fn main() {
             pieces.chains.len()
         );
         let s = Skeleton::new(pieces.points.clone(), edges);
-        skelstream::render::render(
+        skelstream::output::render::render(
             &pts,
             &[],
             Some(&s),

@@ -25,7 +25,7 @@ fn main() {
             .unwrap_or(d)
     };
     let (n, fps) = (arg(1, 150.0) as usize, arg(2, 20.0));
-    use skelstream::synth::{Shape, Synth, SynthOptions};
+    use skelstream::lab::synth::{Shape, Synth, SynthOptions};
     let synth = Synth::new(
         Shape::Walker,
         &SynthOptions {
@@ -37,7 +37,7 @@ fn main() {
     let frames: Vec<Vec<u8>> = (0..n)
         .map(|t| {
             let mut b = Vec::new();
-            skelstream::output::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
+            skelstream::output::files::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
                 .expect("frame");
             b
         })

@@ -29,13 +29,13 @@
 
 use clap::ValueEnum;
 use skelstream::config::{Config, Mode};
-use skelstream::eval::Report;
-use skelstream::event::{Event, Stage};
 use skelstream::initial::{initial_skeleton, Initial, InitialParams};
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
-use skelstream::merger::{Live, LiveFrame, Merger, MergerParams};
+use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::lab::eval::Report;
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::output::event::{Event, Stage};
+use skelstream::propagate::segment::{Live, LiveFrame, Merger, MergerParams};
 use skelstream::register::RegisterParams;
-use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::window::{Window, WindowParams};
 use skelstream::Frame;
 use std::sync::Arc;
@@ -68,14 +68,18 @@ fn main() {
     // real character in ../shared/data) instead of a synthetic sequence;
     // SHAPE and FRAMES are then ignored.
     let data = std::env::var("DATA").ok();
-    let (points, truth): (Vec<Vec<skelstream::Point>>, skelstream::gt::GroundTruth) = match &data {
+    let (points, truth): (
+        Vec<Vec<skelstream::Point>>,
+        skelstream::lab::gt::GroundTruth,
+    ) = match &data {
         Some(dir) => {
             let reader =
                 skelstream::input::FrameReader::new(&[format!("{dir}/frames")], Default::default());
             let points = reader.map(|f| f.expect("readable frame").points).collect();
-            let gt =
-                skelstream::gt::GroundTruth::load(std::path::Path::new(&format!("{dir}/gt.json")))
-                    .expect("gt.json");
+            let gt = skelstream::lab::gt::GroundTruth::load(std::path::Path::new(&format!(
+                "{dir}/gt.json"
+            )))
+            .expect("gt.json");
             (points, gt)
         }
         // As written to PLY files (float32), which is what `skelstream run`
@@ -112,7 +116,7 @@ fn main() {
             // REG_RELAX: relaxation steps of the registration's deformation.
             let d = RegisterParams::default();
             RegisterParams {
-                deform: skelstream::deform::DeformParams {
+                deform: skelstream::register::deform::DeformParams {
                     relaxations: env_or("REG_RELAX", d.deform.relaxations),
                     ..d.deform
                 },
@@ -177,7 +181,7 @@ fn main() {
             skeleton,
             to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
             diag: c.diag,
-            cloud: Arc::new(skelstream::track::Cloud::new(
+            cloud: Arc::new(skelstream::propagate::track::Cloud::new(
                 &c.frame.points,
                 &track_params(),
             )),
@@ -209,7 +213,7 @@ fn main() {
                         },
                         s.frame
                     ));
-                    skelstream::render::render(
+                    skelstream::output::render::render(
                         &points[s.frame],
                         &truth.segments(s.frame),
                         Some(&s.skeleton()),
@@ -222,7 +226,7 @@ fn main() {
         }
     }
     let gt = &truth;
-    let fwd = skelstream::eval::evaluate(gt, &events, Stage::Forward);
+    let fwd = skelstream::lab::eval::evaluate(gt, &events, Stage::Forward);
     for f in fwd
         .per_frame
         .iter()
@@ -242,7 +246,7 @@ fn main() {
         t_key * 1e3 / nk.max(1) as f64,
         t_live * 1e3 / frames as f64
     );
-    let fin = skelstream::eval::evaluate(gt, &events, Stage::Final);
+    let fin = skelstream::lab::eval::evaluate(gt, &events, Stage::Final);
     println!("{}", fwd.summary_line());
     println!("{}", fin.summary_line());
     println!(
@@ -291,9 +295,9 @@ fn sharp_turns(events: &[Event], stage: Stage) -> f64 {
 
 /// Spurious ends of the skeletons a report scored ([`Report::per_frame`]):
 /// per frame that has one, its endpoints beyond the rig's leaves
-/// ([`skelstream::gt::GroundTruth::leaf_count`]; none when fewer); the
+/// ([`skelstream::lab::gt::GroundTruth::leaf_count`]; none when fewer); the
 /// mean over those frames.
-fn extra_ends(gt: &skelstream::gt::GroundTruth, report: &Report) -> f64 {
+fn extra_ends(gt: &skelstream::lab::gt::GroundTruth, report: &Report) -> f64 {
     let extra: Vec<usize> = report
         .per_frame
         .iter()
@@ -306,8 +310,8 @@ fn extra_ends(gt: &skelstream::gt::GroundTruth, report: &Report) -> f64 {
 /// The rig of frame `t` as a skeleton (active bones, resampled every 1%
 /// of the diagonal): a stand-in for a user-corrected key skeleton
 /// (`KEY_GT=1`).
-fn truth_skeleton(gt: &skelstream::gt::GroundTruth, t: usize) -> skelstream::Skeleton {
-    skelstream::graph::resample(&gt.skeleton(t), 0.01 * gt.diag)
+fn truth_skeleton(gt: &skelstream::lab::gt::GroundTruth, t: usize) -> skelstream::Skeleton {
+    skelstream::geometry::graph_ops::resample(&gt.skeleton(t), 0.01 * gt.diag)
 }
 
 /// On a scan: how much of the rig the frames show ([`Synth::observed`]),
@@ -317,7 +321,7 @@ fn truth_skeleton(gt: &skelstream::gt::GroundTruth, t: usize) -> skelstream::Ske
 fn observed_line(synth: &Synth, events: &[Event]) -> String {
     use std::collections::HashSet;
     let gt = synth.ground_truth();
-    let step = skelstream::eval::SAMPLE_STEP * gt.diag;
+    let step = skelstream::lab::eval::SAMPLE_STEP * gt.diag;
     let frames = gt.frames.len();
     let seen: Vec<Vec<bool>> = (0..frames)
         .map(|t| synth.observed(t, &synth.frame_points(t)))
@@ -339,14 +343,15 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
         if s.stage != Stage::Final || s.frame >= frames {
             continue;
         }
-        let sk = skelstream::neighbors::PointTree::new(&s.skeleton().sample(0.002 * gt.diag));
+        let sk =
+            skelstream::geometry::kdtree::PointTree::new(&s.skeleton().sample(0.002 * gt.diag));
         for (b, &o) in gt.bone_samples(s.frame, step).iter().zip(&seen[s.frame]) {
             n += 1;
             shown += o as usize;
             shown_ever += ever.contains(&(b.bone, b.k)) as usize;
             let near = sk
                 .nearest(&b.at)
-                .is_some_and(|x| x.1 <= skelstream::eval::RECALL_RADIUS * gt.diag);
+                .is_some_and(|x| x.1 <= skelstream::lab::eval::RECALL_RADIUS * gt.diag);
             hit += (o && near) as usize;
             per[b.bone][0] += 1;
             per[b.bone][1] += o as usize;
@@ -380,19 +385,19 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
 /// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`,
 /// `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`, `TRACK_STRIDE`,
 /// `TRACK_RETRY` and `TRACK_ED_SPACING` if set.
-fn track_params() -> skelstream::track::TrackParams {
-    let d = skelstream::track::TrackParams::default();
-    skelstream::track::TrackParams {
+fn track_params() -> skelstream::propagate::track::TrackParams {
+    let d = skelstream::propagate::track::TrackParams::default();
+    skelstream::propagate::track::TrackParams {
         points: env_or("TRACK_POINTS", d.points),
         rounds: env_or("TRACK_ROUNDS", d.rounds),
         neighbours: env_or("TRACK_K", d.neighbours),
         backward_rounds: env_or("TRACK_BACK_ROUNDS", d.backward_rounds),
-        sections: skelstream::recentre::RecentreParams {
+        sections: skelstream::keyframe::recentre::RecentreParams {
             reach: env_or("TRACK_REACH", d.sections.reach),
             stride: env_or("TRACK_STRIDE", d.sections.stride),
             retry: env_or("TRACK_RETRY", d.sections.retry as usize) == 1,
         },
-        fill: skelstream::deform::DeformParams {
+        fill: skelstream::register::deform::DeformParams {
             node_spacing: env_or("TRACK_ED_SPACING", d.fill.node_spacing),
             ..d.fill
         },

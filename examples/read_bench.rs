@@ -5,7 +5,7 @@
 //! `cargo run --release --example read_bench [frames]`
 
 use skelstream::input::{FrameReader, ReadLimits};
-use skelstream::output::write_point_cloud_ply;
+use skelstream::output::files::write_point_cloud_ply;
 use skelstream::Point;
 use std::time::Instant;
 

@@ -2,11 +2,11 @@
 //! frame 0 warped onto frame T's initial skeleton.
 //! `cargo run --release --example register_debug [SHAPE] [T] [OUTDIR]`
 use clap::ValueEnum;
-use skelstream::correspond::{controls, correspond, Branched};
 use skelstream::initial::{initial_skeleton, InitialParams};
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
+use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::register::correspond::{controls, correspond, Branched};
 use skelstream::register::{propagate, RegisterParams};
-use skelstream::synth::{Shape, Synth, SynthOptions};
 use skelstream::window::{Window, WindowParams};
 use skelstream::{Frame, Skeleton};
 
@@ -55,7 +55,8 @@ fn main() {
     let m = from.len();
     let pairs = Skeleton::new(nodes, (0..m).map(|k| [k, m + k]).collect());
     let draw = |s: &Skeleton, name: &str| {
-        skelstream::render::render(&ft.frame.points, &[], Some(s), &dir.join(name), 400).unwrap()
+        skelstream::output::render::render(&ft.frame.points, &[], Some(s), &dir.join(name), 400)
+            .unwrap()
     };
     draw(&pairs, "pairs.png");
     draw(&key, "key.png");

@@ -7,13 +7,13 @@
 //! 3%.
 //! `cargo run --release --example step_debug [SHAPE] [T] [PNG_DIR]`
 use clap::ValueEnum;
-use skelstream::gt::GroundTruth;
+use skelstream::geometry::kdtree::PointTree;
 use skelstream::initial::{initial_skeleton, InitialParams};
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
-use skelstream::neighbors::PointTree;
+use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::lab::gt::GroundTruth;
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::propagate::track::{track, Cloud, TrackParams};
 use skelstream::register::{moved, propagate, RegisterParams};
-use skelstream::synth::{Shape, Synth, SynthOptions};
-use skelstream::track::{track, Cloud, TrackParams};
 use skelstream::window::{Window, WindowParams};
 use skelstream::{Frame, Skeleton};
 
@@ -114,7 +114,7 @@ fn main() {
             ("tracked", &tr),
         ] {
             let truth = gt.segments(t);
-            skelstream::render::render(
+            skelstream::output::render::render(
                 &ft.frame.points,
                 &truth,
                 Some(s),

@@ -1,12 +1,12 @@
-//! How tracking ([`skelstream::track`]) treats a skeleton that is already
+//! How tracking ([`skelstream::propagate::track`]) treats a skeleton that is already
 //! right: the rig of frame `T` (resampled every 1% of the diagonal) is
 //! tracked onto frame `T`'s own points, round after round; each line is the
 //! precision and recall against the rig after that many rounds. A tracker
 //! that drifts on a static frame drifts along a sequence.
 //! `cargo run --release --example track_eval [SHAPE] [T] [--scan]`
 use clap::ValueEnum;
-use skelstream::synth::{Shape, Synth, SynthOptions};
-use skelstream::track::{track, Cloud, TrackParams};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::propagate::track::{track, Cloud, TrackParams};
 use skelstream::Frame;
 
 fn main() {
@@ -24,13 +24,13 @@ fn main() {
     );
     let gt = synth.ground_truth();
     let frame = Frame::new(t, "synth", synth.frame_points(t));
-    let rig = skelstream::graph::resample(&gt.skeleton(t), 0.01 * gt.diag);
+    let rig = skelstream::geometry::graph_ops::resample(&gt.skeleton(t), 0.01 * gt.diag);
     let p = TrackParams::default();
     let cloud = Cloud::new(&frame.points, &p);
     let one = TrackParams { rounds: 1, ..p };
     let mut s = rig.clone();
     let score = |s: &skelstream::Skeleton| {
-        let r = skelstream::eval::evaluate_skeleton(gt, t, s);
+        let r = skelstream::lab::eval::evaluate_skeleton(gt, t, s);
         format!(
             "precision {:.2}%  recall {:.1}%",
             r.precision * 100.0,
@@ -41,7 +41,7 @@ fn main() {
     if let Some(dir) = a.iter().find_map(|x| x.strip_prefix("--render=")) {
         let truth = gt.segments(t);
         let once = track(&s, &cloud, frame.diagonal(), &one);
-        let tree = skelstream::neighbors::PointTree::new(&once.sample(0.002 * gt.diag));
+        let tree = skelstream::geometry::kdtree::PointTree::new(&once.sample(0.002 * gt.diag));
         let bones = gt.bones();
         let seen = synth.observed(t, &frame.points);
         let mut per = vec![(0usize, 0usize, 0usize); bones.len()];
@@ -53,7 +53,7 @@ fn main() {
         }
         // Mean move of the nodes nearest each bone's samples.
         let samples = gt.bone_samples(t, 0.005 * gt.diag);
-        let st = skelstream::neighbors::PointTree::new(
+        let st = skelstream::geometry::kdtree::PointTree::new(
             &samples.iter().map(|b| b.at).collect::<Vec<_>>(),
         );
         let mut mv = vec![(skelstream::Vector::zeros(), 0usize); bones.len()];
@@ -85,7 +85,7 @@ fn main() {
             }
         }
         std::fs::create_dir_all(dir).unwrap();
-        skelstream::render::render(
+        skelstream::output::render::render(
             &cloud.points,
             &truth,
             Some(&once),

@@ -7,9 +7,9 @@
 //! some margin (see each test), not the targets where those are not
 //! met: every assertion can fail.
 
-use skelstream::l1_medial::{l1_medial_skeleton, L1Params};
-use skelstream::neighbors::PointTree;
-use skelstream::synth::{Shape, Synth, SynthOptions};
+use skelstream::geometry::kdtree::PointTree;
+use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::{Point, Skeleton};
 
 /// Poses tested per shape.
@@ -30,7 +30,7 @@ fn synth(shape: Shape, points: usize, scan: bool) -> Synth {
 /// Precision and recall (fractions of the diagonal / of the bone samples)
 /// of `s` against frame `t` of `synth`'s rig.
 fn score(synth: &Synth, t: usize, s: &Skeleton) -> (f64, f64) {
-    let r = skelstream::eval::evaluate_skeleton(synth.ground_truth(), t, s);
+    let r = skelstream::lab::eval::evaluate_skeleton(synth.ground_truth(), t, s);
     (r.precision, r.recall)
 }
 
@@ -189,7 +189,7 @@ fn scans_are_connected_and_recalled() {
 
 /// Largest distance from a node of `a` to the nearest node of `b`.
 fn one_way(a: &Skeleton, b: &Skeleton) -> f64 {
-    let tree = PointTree::new(&b.sample(1e-3 * skelstream::frame::diagonal(&b.nodes)));
+    let tree = PointTree::new(&b.sample(1e-3 * skelstream::types::frame::diagonal(&b.nodes)));
     a.nodes
         .iter()
         .map(|p| tree.nearest(p).map_or(f64::INFINITY, |x| x.1))
@@ -200,7 +200,7 @@ fn one_way(a: &Skeleton, b: &Skeleton) -> f64 {
 fn scaled_by_1000_gives_the_same_skeleton_scaled() {
     for shape in Shape::ALL {
         let points = synth(shape, 10_000, false).frame_points(13);
-        let diag = skelstream::frame::diagonal(&points);
+        let diag = skelstream::types::frame::diagonal(&points);
         let big: Vec<Point> = points
             .iter()
             .map(|p| Point::from(p.coords * 1000.0))

@@ -14,7 +14,7 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 /// Binary PLY frames of a synthetic walker.
 fn frames(n: usize, points: usize) -> Vec<Vec<u8>> {
-    use skelstream::synth::{Shape, Synth, SynthOptions};
+    use skelstream::lab::synth::{Shape, Synth, SynthOptions};
     let synth = Synth::new(
         Shape::Walker,
         &SynthOptions {
@@ -26,7 +26,7 @@ fn frames(n: usize, points: usize) -> Vec<Vec<u8>> {
     (0..n)
         .map(|t| {
             let mut b = Vec::new();
-            skelstream::output::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
+            skelstream::output::files::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
                 .unwrap();
             b
         })

@@ -31,7 +31,8 @@ pub fn write_events(path: &str, events: &[skelstream::Event]) {
     let file = std::fs::File::create(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut out = std::io::BufWriter::new(file);
     for e in events {
-        skelstream::event::write_event(&mut out, e).unwrap_or_else(|e| panic!("{path}: {e}"));
+        skelstream::output::event::write_event(&mut out, e)
+            .unwrap_or_else(|e| panic!("{path}: {e}"));
     }
     out.flush().unwrap_or_else(|e| panic!("{path}: {e}"));
 }

@@ -11,7 +11,7 @@ mod bytes;
 mod ply;
 mod text;
 
-use crate::{Frame, Point};
+use crate::types::{Frame, Point};
 use bytes::ByteReader;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -237,9 +237,9 @@ impl FrameReader {
                 points.len(),
                 if points.len() == 1 { "" } else { "s" }
             ))
-        } else if crate::frame::diagonal(&points) <= 0.0 {
+        } else if crate::types::frame::diagonal(&points) <= 0.0 {
             Some("all points coincide: the frame has no extent".to_string())
-        } else if !crate::frame::diagonal(&points).is_finite() {
+        } else if !crate::types::frame::diagonal(&points).is_finite() {
             Some("coordinates too large: the bounding box overflows".to_string())
         } else {
             None

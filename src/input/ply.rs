@@ -9,7 +9,7 @@
 //! reading them.
 
 use super::bytes::ByteReader;
-use crate::Point;
+use crate::types::Point;
 
 /// Whether a line is the PLY magic line that starts a frame.
 pub(crate) fn is_magic(line: &[u8]) -> bool {

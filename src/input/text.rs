@@ -2,7 +2,7 @@
 //! a stream), OBJ (`v` lines) and OFF.
 
 use super::bytes::ByteReader;
-use crate::Point;
+use crate::types::Point;
 
 /// Parses the first three whitespace-separated numbers of `line`; `None` if
 /// there are fewer than three or one is not a number. Extra columns (colours,

@@ -1,0 +1,3 @@
+//! Extractors kept as points of comparison, not used by the propagation.
+
+pub mod baseline;

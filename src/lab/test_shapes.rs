@@ -1,0 +1,26 @@
+//! Shapes the unit tests share.
+
+use crate::types::skeleton::Skeleton;
+use crate::types::Point;
+
+/// `n` points spread evenly (an R2 low-discrepancy sequence over length
+/// and angle) on a cylinder of radius 0.1 round the x axis, x in −1..1.
+pub fn cylinder(n: usize) -> Vec<Point> {
+    (0..n)
+        .map(|i| {
+            let t = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract();
+            let a = std::f64::consts::TAU * (0.5 + i as f64 * 0.569_840_290_998_053_2).fract();
+            Point::new(2.0 * t - 1.0, 0.1 * a.cos(), 0.1 * a.sin())
+        })
+        .collect()
+}
+
+/// A straight chain of `n` nodes 0.05 apart along x, at height `y`.
+pub fn line(n: usize, y: f64) -> Skeleton {
+    Skeleton::new(
+        (0..n)
+            .map(|k| Point::new(k as f64 * 0.05, y, 0.0))
+            .collect(),
+        (0..n - 1).map(|k| [k, k + 1]).collect(),
+    )
+}

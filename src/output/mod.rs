@@ -1,0 +1,5 @@
+//! What a run writes: events, skeleton files and pictures.
+
+pub mod event;
+pub mod files;
+pub mod render;

@@ -1,0 +1,211 @@
+//! Branch-by-branch rigid motion of a propagated skeleton between two
+//! frames: each branch takes the points of the earlier frame that lie
+//! round it and follows them onto the later frame by trimmed ICP, as a
+//! bone of an articulated body would.
+//!
+//! Beyond the paper: the frames' one rigid motion (the window's ICP) moves
+//! a walker's torso but not a leg that swings, and on a single-view scan
+//! the tracking onto cross-sections cannot always bring such a limb back
+//! (half a shell has no closed section, and a limb that left its place has
+//! none at all). The points round the limb in the earlier frame know where
+//! it went.
+
+use crate::geometry::icp::{align, IcpParams, Rigid};
+use crate::geometry::kdtree::PointTree;
+use crate::propagate::track::Cloud;
+use crate::types::{Point, Skeleton};
+use rayon::prelude::*;
+
+/// Parameters of [`branches_followed`]; lengths are fractions of the
+/// bounding-box diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArticulateParams {
+    /// A point of the earlier frame belongs to its nearest node's branch
+    /// when it lies within this many times the node's depth of it, plus
+    /// `slack` (default 1.5).
+    pub reach: f64,
+    /// Added to the reach (default 0.01).
+    pub slack: f64,
+    /// Fewest points a branch needs to be followed (default 40).
+    pub min_points: usize,
+    /// Largest move of a node a branch's motion may make (default 0.05);
+    /// a branch whose alignment would move a node farther stays.
+    pub max_move: f64,
+    /// The ICP of each branch (default 100 samples, which
+    /// [`crate::geometry::icp::strided`] makes 100–199 of the branch's points, 6
+    /// iterations, the closest 80% of matches kept).
+    pub icp: IcpParams,
+}
+
+impl Default for ArticulateParams {
+    fn default() -> Self {
+        ArticulateParams {
+            reach: 1.5,
+            slack: 0.01,
+            min_points: 40,
+            max_move: 0.05,
+            icp: IcpParams {
+                samples: 100,
+                iterations: 6,
+                keep: 0.8,
+                tolerance: 1e-4,
+            },
+        }
+    }
+}
+
+/// `s` (a skeleton on the earlier frame `from`, already moved into the
+/// later frame's coordinates by the frames' rigid motion `t`) with each
+/// branch's chain and end nodes moved by the rigid motion that brings its
+/// points of `from` (moved by `t` too) onto `to`. Junctions stay. `diag`
+/// scales the parameters. Same graph and ids as `s`; deterministic.
+pub fn branches_followed(
+    s: &Skeleton,
+    from: &Cloud,
+    t: &Rigid,
+    to: &Cloud,
+    diag: f64,
+    p: &ArticulateParams,
+) -> Skeleton {
+    if s.is_empty() || from.points.is_empty() || to.points.len() < 16 {
+        return s.clone();
+    }
+    let deg = s.degrees();
+    let branches = s.branches();
+    // The branch of every chain node and endpoint.
+    let mut branch_of = vec![usize::MAX; s.len()];
+    for (b, nodes) in branches.iter().enumerate() {
+        for &i in nodes {
+            if deg[i] <= 2 {
+                branch_of[i] = b;
+            }
+        }
+    }
+    let back = t.inverse();
+    // Junctions own no points: their depth is not needed.
+    let depth: Vec<f64> = s
+        .nodes
+        .par_iter()
+        .zip(&branch_of)
+        .map(|(x, &b)| {
+            if b == usize::MAX {
+                0.0
+            } else {
+                from.depth(&back.apply(x))
+            }
+        })
+        .collect();
+    let nodes = PointTree::new(&s.nodes);
+    let slack = p.slack * diag;
+    let owners: Vec<Option<(usize, Point)>> = from
+        .points
+        .par_iter()
+        .map(|q| {
+            let q = t.apply(q);
+            let (i, d) = nodes.nearest(&q)?;
+            (branch_of[i] != usize::MAX && d <= p.reach * depth[i] + slack)
+                .then_some((branch_of[i], q))
+        })
+        .collect();
+    let mut patches: Vec<Vec<Point>> = vec![Vec::new(); branches.len()];
+    for (b, q) in owners.into_iter().flatten() {
+        patches[b].push(q);
+    }
+    let max_move = p.max_move * diag;
+    let motions: Vec<Option<Rigid>> = patches
+        .par_iter()
+        .enumerate()
+        .map(|(b, patch)| {
+            if patch.len() < p.min_points {
+                return None;
+            }
+            let a = align(patch, &to.tree, &to.points, Rigid::identity(), diag, &p.icp);
+            let far = branches[b]
+                .iter()
+                .filter(|&&i| branch_of[i] == b)
+                .any(|&i| (a.transform.apply(&s.nodes[i]) - s.nodes[i]).norm() > max_move);
+            (!far).then_some(a.transform)
+        })
+        .collect();
+    let mut out = s.clone();
+    for (i, &b) in branch_of.iter().enumerate() {
+        if let Some(Some(m)) = motions.get(b) {
+            out.nodes[i] = m.apply(&s.nodes[i]);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lab::test_shapes::{cylinder, line};
+    use crate::propagate::track::TrackParams;
+    use crate::types::Vector;
+
+    /// Two tubes (radius 0.1 round the x axis, and 0.5 above it) with
+    /// their axes as two chains; the upper tube moved by `shift`.
+    fn tubes(shift: Vector) -> (Cloud, Skeleton) {
+        let lower = cylinder(3000);
+        let upper = lower.iter().map(|q| q + Vector::new(0.0, 0.5, 0.0) + shift);
+        let points: Vec<Point> = lower.iter().copied().chain(upper).collect();
+        let (a, b) = (line(20, 0.0), line(20, 0.5));
+        let nodes = a.nodes.iter().chain(&b.nodes).copied().collect();
+        let edges = a
+            .edges
+            .iter()
+            .copied()
+            .chain(b.edges.iter().map(|e| [e[0] + 20, e[1] + 20]))
+            .collect();
+        (
+            Cloud::new(&points, &TrackParams::default()),
+            Skeleton::new(nodes, edges),
+        )
+    }
+
+    #[test]
+    fn each_branch_follows_its_own_points() {
+        let shift = Vector::new(0.0, 0.03, -0.02);
+        let (from, s) = tubes(Vector::zeros());
+        let (to, _) = tubes(shift);
+        let p = ArticulateParams::default();
+        let out = branches_followed(&s, &from, &Rigid::identity(), &to, 2.5, &p);
+        assert_eq!(
+            (out.edges.clone(), out.ids.clone()),
+            (s.edges.clone(), s.ids.clone())
+        );
+        for i in 0..20 {
+            assert!(
+                (out.nodes[i] - s.nodes[i]).norm() < 0.005,
+                "lower tube stays"
+            );
+            let moved = out.nodes[20 + i] - s.nodes[20 + i];
+            // Along its axis a tube's points do not tell a move.
+            let across = Vector::new(0.0, moved.y, moved.z);
+            assert!(
+                (across - shift).norm() < 0.005,
+                "upper tube follows: {moved:?}"
+            );
+        }
+        // The earlier frame in coordinates of its own, `t` taking them to
+        // the later frame's (where `s` already is): the same moves.
+        let t = Rigid {
+            rotation: nalgebra::Rotation3::from_axis_angle(&Vector::y_axis(), 0.3),
+            translation: Vector::new(0.2, -0.1, 0.05),
+        };
+        let own: Vec<Point> = from.points.iter().map(|q| t.inverse().apply(q)).collect();
+        let own = Cloud::new(&own, &TrackParams::default());
+        let again = branches_followed(&s, &own, &t, &to, 2.5, &p);
+        for (a, b) in again.nodes.iter().zip(&out.nodes) {
+            assert!((a - b).norm() < 1e-3, "{a} vs {b}");
+        }
+        // A move beyond `max_move` (here 0.025) is not taken: the upper
+        // tube stays where it was.
+        let tight = ArticulateParams {
+            max_move: 0.01,
+            ..p
+        };
+        let out = branches_followed(&s, &from, &Rigid::identity(), &to, 2.5, &tight);
+        assert_eq!(out.nodes[20..], s.nodes[20..]);
+    }
+}

@@ -1,0 +1,195 @@
+//! Radii of a propagated skeleton: how far each body point's node lies
+//! from the surface, measured on a key frame ([`radii`]), and the choice,
+//! branch by branch, between two placements of one skeleton by how well
+//! they keep those radii on a later frame ([`better_fitting`]).
+//!
+//! Beyond the paper: the registration of §5 warps the propagated skeleton
+//! onto the frame's initial skeleton, which often holds two or three limbs
+//! and puts them where its samples contracted; a limb it matched wrongly
+//! (a waving forearm) is pulled off its body part, and the tracking onto
+//! the points cannot bring it back. A part keeps its thickness from frame
+//! to frame, so a node that has moved off its part's axis no longer lies
+//! at its radius from the surface.
+
+use crate::propagate::track::Cloud;
+use crate::types::{Point, Skeleton, Vector};
+use std::collections::HashMap;
+
+/// Per id of `s`, its node's distance to the surface of `cloud` (input
+/// units; [`Cloud::depth`]): for a chain node on a part's axis, the
+/// part's radius; for a tip, the radius of its end cap.
+pub fn radii(s: &Skeleton, cloud: &Cloud) -> HashMap<u64, f64> {
+    s.ids
+        .iter()
+        .zip(&s.nodes)
+        .map(|(&id, x)| (id, cloud.depth(x)))
+        .collect()
+}
+
+/// How one-sided the surface of `cloud` is around `x`: the length of the
+/// mean unit vector from `x` to the points within 1.5 times its depth.
+/// Near 0 where the surface closes round `x` (nodes on the axes of the
+/// clean synthetic shapes: 0.1–0.5), about 0.7 where it sees half a
+/// shell (a single-view scan), 1 where no point is that near.
+pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
+    let d = cloud.depth(x);
+    let mut sum = Vector::zeros();
+    let mut n = 0usize;
+    cloud.tree.within(x, 1.5 * d, |j, _| {
+        if let Some(u) = (cloud.points[j] - x).try_normalize(1e-12) {
+            sum += u;
+            n += 1;
+        }
+    });
+    if n == 0 {
+        1.0
+    } else {
+        sum.norm() / n as f64
+    }
+}
+
+/// Branches whose surface is more open than this ([`openness`], mean over
+/// the branch) keep the registered placement: on half a shell, a node
+/// behind the axis is as far from the visible points as one on it, so the
+/// radius does not tell the better placement. (0.45: the clean synthetic
+/// branches have a median of 0.21, the scanned ones 0.67.)
+pub const MAX_OPENNESS: f64 = 0.45;
+
+/// On a surface more open than [`MAX_OPENNESS`], the rigid placement still
+/// replaces the registered one where it keeps the radii better by more
+/// than this fraction of the branch's mean radius: a branch
+/// the registration pulled off its part, out of the points, misfits even
+/// on half a shell. (Measured on the scans of five shapes × two seeds,
+/// `propagate_eval`: margins 0, 0.1, 0.25, 0.5, 1 and none gave seed-1
+/// mean recall 86.3, 87.0, 87.5, 87.0, 87.2 and 86.8%; 0.25 on both seeds
+/// 86.6 → 87.0%, topo_flips max 28.8 → 18.6%, clean unchanged.)
+pub const OPEN_MARGIN: f64 = 0.25;
+
+/// The placement of each branch of one skeleton that keeps its radii
+/// better: `registered` and `rigid` have the same graph and ids (the
+/// chain's skeleton warped by §5's registration, and placed without it:
+/// moved rigidly, and branch by branch by
+/// [`crate::propagate::articulate::branches_followed`]);
+/// per branch (its chain and end nodes; junctions keep the registered
+/// place, and the link to a replaced branch stretches by what the
+/// registration moved them, at most its `max_move`), the mean
+/// `|depth − radius|` over its nodes with a known radius decides, and the
+/// rigid placement is taken only where it is lower and the surface closes
+/// round the branch at the rigid placement ([`MAX_OPENNESS`]), or lower by
+/// more than [`OPEN_MARGIN`] of the branch's radius where it does not.
+/// Returns
+/// `registered` with those branches replaced (unchanged when the two do
+/// not have the same ids).
+pub fn better_fitting(
+    rigid: &Skeleton,
+    registered: &Skeleton,
+    radii: &HashMap<u64, f64>,
+    cloud: &Cloud,
+) -> Skeleton {
+    let misfit = |s: &Skeleton, nodes: &[usize]| -> Option<f64> {
+        let off: Vec<f64> = nodes
+            .iter()
+            .filter_map(|&i| {
+                radii
+                    .get(&s.ids[i])
+                    .map(|r| (cloud.depth(&s.nodes[i]) - r).abs())
+            })
+            .collect();
+        (!off.is_empty()).then(|| off.iter().sum::<f64>() / off.len() as f64)
+    };
+    if rigid.ids != registered.ids || rigid.nodes.len() != registered.nodes.len() {
+        return registered.clone();
+    }
+    let deg = rigid.degrees();
+    let mut out = registered.clone();
+    for b in rigid.branches() {
+        let nodes: Vec<usize> = b.into_iter().filter(|&i| deg[i] <= 2).collect();
+        if nodes.is_empty() {
+            continue;
+        }
+        let (Some(m_rigid), Some(m_registered)) =
+            (misfit(rigid, &nodes), misfit(registered, &nodes))
+        else {
+            continue;
+        };
+        if m_rigid >= m_registered {
+            continue;
+        }
+        let known: Vec<f64> = nodes
+            .iter()
+            .filter_map(|&i| radii.get(&rigid.ids[i]).copied())
+            .collect();
+        let mean_radius = known.iter().sum::<f64>() / known.len() as f64;
+        // A misfit by more than the margin decides on any surface; below
+        // it, every third node tells how open the branch's surface is.
+        let closed = || {
+            let sampled: Vec<usize> = nodes.iter().copied().step_by(3).collect();
+            sampled
+                .iter()
+                .map(|&i| openness(&rigid.nodes[i], cloud))
+                .sum::<f64>()
+                / sampled.len() as f64
+                <= MAX_OPENNESS
+        };
+        if m_rigid + OPEN_MARGIN * mean_radius < m_registered || closed() {
+            for &i in &nodes {
+                out.nodes[i] = rigid.nodes[i];
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::propagate::track::TrackParams;
+
+    fn tube() -> Cloud {
+        Cloud::new(
+            &crate::lab::test_shapes::cylinder(6000),
+            &TrackParams::default(),
+        )
+    }
+
+    #[test]
+    fn the_placement_that_keeps_the_radius_wins_branch_by_branch() {
+        let cloud = tube();
+        // On the axis of the tube of radius 0.1, and 0.06 off it.
+        let on = crate::lab::test_shapes::line(20, 0.0);
+        let off = crate::lab::test_shapes::line(20, 0.06);
+        let r = radii(&on, &cloud);
+        assert!(r.values().all(|&d| (d - 0.1).abs() < 0.01), "{r:?}");
+        let kept = better_fitting(&on, &off, &r, &cloud);
+        assert_eq!(kept.nodes, on.nodes);
+        let kept = better_fitting(&off, &on, &r, &cloud);
+        assert_eq!(kept.nodes, on.nodes);
+    }
+
+    #[test]
+    fn on_half_a_shell_the_registration_stays() {
+        // Only the half of the tube facing +y: a node behind the axis is as
+        // far from it as one on the axis.
+        let half: Vec<Point> = crate::lab::test_shapes::cylinder(6000)
+            .into_iter()
+            .filter(|p| p.y > 0.0)
+            .collect();
+        let cloud = Cloud::new(&half, &TrackParams::default());
+        let on = crate::lab::test_shapes::line(20, 0.0);
+        assert!(openness(&on.nodes[10], &cloud) > MAX_OPENNESS);
+        assert!(openness(&on.nodes[10], &tube()) < MAX_OPENNESS);
+        // Behind the axis keeps the radius (0.104 from the nearest points)
+        // better than towards the shell (0.08), but by less than a quarter
+        // radius, which says nothing here.
+        let behind = crate::lab::test_shapes::line(20, -0.03);
+        let front = crate::lab::test_shapes::line(20, 0.02);
+        let r = radii(&on, &cloud);
+        let kept = better_fitting(&behind, &front, &r, &cloud);
+        assert_eq!(kept.nodes, front.nodes);
+        // A registration that left the part (beyond the shell) misfits by
+        // more: the rigid placement replaces it.
+        let out = crate::lab::test_shapes::line(20, 0.3);
+        let kept = better_fitting(&behind, &out, &r, &cloud);
+        assert_eq!(kept.nodes, behind.nodes);
+    }
+}

@@ -1,0 +1,323 @@
+//! Tracking a propagated skeleton onto the current frame's points: the
+//! skeleton, moved rigidly and registered onto the frame's initial
+//! skeleton (§5), is followed onto the frame's surface by its
+//! cross-sections ([`follow`]): chain nodes go to the centres of the
+//! sections cut through them, limb tips are laid along their limbs, and
+//! the rest moves with an embedded deformation fitted to those moves.
+//! What the registration of §5 cannot do for a part the initial skeleton
+//! missed (an initial skeleton often holds two or three limbs), this does
+//! from the points. Topology and ids are kept: nodes move across their
+//! chains, so ids stay on their body point.
+
+use crate::geometry::kdtree::PointTree;
+use crate::geometry::surface::NeighbourGraph;
+use crate::keyframe::recentre::CrossSections;
+use crate::register::deform::{deform, DeformParams, Fit};
+use crate::types::skeleton::Skeleton;
+use crate::types::{Point, Vector};
+
+/// Parameters of [`track`]; lengths are fractions of the diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TrackParams {
+    /// Points of the frame's subsample that the skeleton is followed onto
+    /// (default 6000: sections of 20k points are as good for about 30%
+    /// more time; of 2000, twice as far off the axis).
+    pub points: usize,
+    /// Neighbours of a point in the cloud's graph (default 6: as good as
+    /// 10 for sections, in two thirds of the time).
+    pub neighbours: usize,
+    /// Rounds of [`follow`] a step of the live forward pass (default 1).
+    pub rounds: usize,
+    /// Rounds of [`follow`] a step of the backward pass, which gives the
+    /// final skeletons (default 1: with the registration checked by the
+    /// key's radii, a second round moved the final clean recall of five
+    /// shapes on two seeds from 98.99% to 99.09% mean, for a fifth of the
+    /// merger's time; before that check it took a handle from 94.5% to
+    /// 96.9%).
+    pub backward_rounds: usize,
+    /// Largest total move of a node (default 0.05).
+    pub max_move: f64,
+    /// The deformation that moves the nodes without a section of their own
+    /// (default: [`DeformParams`] with graph nodes 0.02 apart and a single
+    /// Gauss–Newton iteration without relaxation; more gives the same
+    /// skeletons for three times the time).
+    pub fill: DeformParams,
+    /// The cross-sections (default: reach 3 depths, every chain node, no
+    /// second try: a propagated node is near its axis, and the retries
+    /// cost a third of the time for nothing).
+    pub sections: crate::keyframe::recentre::RecentreParams,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        TrackParams {
+            points: 6000,
+            neighbours: 6,
+            rounds: 1,
+            backward_rounds: 1,
+            max_move: 0.05,
+            fill: DeformParams {
+                node_spacing: 0.02,
+                iterations: 1,
+                relaxations: 1,
+                ..DeformParams::default()
+            },
+            sections: crate::keyframe::recentre::RecentreParams {
+                retry: false,
+                ..Default::default()
+            },
+        }
+    }
+}
+
+/// The frame's surface as a skeleton is tracked onto it: an evenly strided
+/// subsample of the frame's points with its k-d tree and neighbour graph.
+/// Built once per frame (about 0.75 MB for the 6667 points of a 20k-point
+/// frame: points, tree, graph) and kept while the frame's segment is
+/// open, for the forward and the backward pass.
+pub struct Cloud {
+    /// Points (input units).
+    pub points: Vec<Point>,
+    /// Their k-d tree.
+    pub tree: PointTree,
+    /// Their neighbour graph.
+    pub graph: NeighbourGraph,
+}
+
+impl Cloud {
+    /// About `p.points` of `points`, evenly strided, with their tree and
+    /// graph (`p.neighbours` neighbours a point, links up to 1.5 spacings).
+    pub fn new(points: &[Point], p: &TrackParams) -> Self {
+        let points = crate::geometry::icp::strided(points, p.points);
+        let tree = PointTree::new(&points);
+        let graph = NeighbourGraph::new(&points, &tree, p.neighbours, 1.5);
+        Cloud {
+            points,
+            tree,
+            graph,
+        }
+    }
+
+    /// Distance from `x` to the surface ([`PointTree::depth`]).
+    pub fn depth(&self, x: &Point) -> f64 {
+        self.tree.depth(x)
+    }
+}
+
+impl std::fmt::Debug for Cloud {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Cloud({} points)", self.points.len())
+    }
+}
+
+/// Moves the nodes of `s` onto the medial axis of `cloud` (topology and ids
+/// kept): [`follow`] on the cloud's cross-sections, `p.rounds` rounds;
+/// `diag` scales the parameters.
+pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleton {
+    if p.rounds == 0 || s.is_empty() || cloud.points.len() < 16 {
+        return s.clone();
+    }
+    let surface = CrossSections {
+        points: &cloud.points,
+        tree: &cloud.tree,
+        graph: &cloud.graph,
+        diag,
+    };
+    follow(s, &surface, p)
+}
+
+/// Follows a skeleton onto a surface by its cross-sections: `p.rounds`
+/// times, every chain node that has a clean section moves to its centre
+/// ([`crate::keyframe::recentre::recentre`]), the uncentred tip of every limb is
+/// laid again along the limb (`tails`), every other node (junctions,
+/// and chains where sections fail) moves with the embedded deformation
+/// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, and
+/// chains are smoothed (two Laplacian steps, λ = 0.5). A limb that has
+/// swung beyond its old place so crawls after the part of it that still
+/// has sections, and a junction turns with the parts around it. No node
+/// ends farther than `p.max_move` (fraction of the diagonal) from where it
+/// began.
+pub fn follow(s: &Skeleton, surface: &CrossSections, p: &TrackParams) -> Skeleton {
+    let max_move = p.max_move * surface.diag;
+    let mut x = s.clone();
+    for _ in 0..p.rounds {
+        let (y, centred) = crate::keyframe::recentre::recentre(&x, surface, &p.sections);
+        let mut d: Vec<Option<Vector>> = (0..x.len())
+            .map(|i| centred[i].then(|| y.nodes[i] - x.nodes[i]))
+            .collect();
+        if !centred.iter().any(|&c| c) {
+            break;
+        }
+        for (tail, moved) in tails(&x, &y, &centred, surface) {
+            for (j, p) in tail.into_iter().zip(moved) {
+                d[j] = Some(p - x.nodes[j]);
+            }
+        }
+        let fits: Vec<Fit> = (0..x.len())
+            .filter_map(|i| {
+                d[i].map(|di| Fit {
+                    node: i,
+                    target: x.nodes[i] + di,
+                    weight: 1.0,
+                })
+            })
+            .collect();
+        let z = deform(&x, &fits, surface.diag, &p.fill);
+        for (i, di) in d.iter_mut().enumerate() {
+            di.get_or_insert(z.nodes[i] - x.nodes[i]);
+        }
+        for (p, di) in x.nodes.iter_mut().zip(&d) {
+            *p += di.unwrap_or_else(Vector::zeros);
+        }
+        x = crate::geometry::graph_ops::smooth(&x, 0.5, 2);
+    }
+    for (p, q) in x.nodes.iter_mut().zip(&s.nodes) {
+        let m = *p - q;
+        if m.norm() > max_move {
+            *p = q + m * (max_move / m.norm());
+        }
+    }
+    x
+}
+
+/// The uncentred end of every limb, laid again from the centred part
+/// before it. For a chain from an endpoint, its first centred node `k`
+/// (walking inwards) and the centred node up to five further in give the
+/// limb's direction `u` after re-centring (`y`). A limb's rounded tip has
+/// no closed cross-section, so the nodes from the endpoint to `k` are
+/// placed on the ray from `k` along `u`, spread as they were, out to one
+/// radius short of where the surface points around the ray end (the tip
+/// of a tube of that radius round a bone ending there). Where no tip is
+/// found within twice the old tail's length, the tail turns rigidly with
+/// the limb instead (at most 30° a round). Moved with its nearest centred
+/// node alone, a tail would bend away from a limb that swung, or poke out
+/// of it. Returns each tail's nodes and their new positions.
+fn tails(
+    x: &Skeleton,
+    y: &Skeleton,
+    centred: &[bool],
+    surface: &CrossSections,
+) -> Vec<(Vec<usize>, Vec<Point>)> {
+    let deg = x.degrees();
+    let mut out = Vec::new();
+    for b in x.branches() {
+        let chain: Vec<usize> = if deg[b[0]] == 1 {
+            b
+        } else if deg[b[b.len() - 1]] == 1 {
+            b.into_iter().rev().collect()
+        } else {
+            continue;
+        };
+        let Some(k) = chain.iter().position(|&i| centred[i]) else {
+            continue;
+        };
+        if k == 0 {
+            continue;
+        }
+        let Some(m) = (k + 1..chain.len().min(k + 6))
+            .rev()
+            .find(|&m| centred[chain[m]])
+        else {
+            continue;
+        };
+        let (a, c) = (chain[k], chain[m]);
+        let (Some(before), Some(u)) = (
+            (x.nodes[a] - x.nodes[c]).try_normalize(1e-12),
+            (y.nodes[a] - y.nodes[c]).try_normalize(1e-12),
+        ) else {
+            continue;
+        };
+        let tail: Vec<usize> = chain[..k].to_vec();
+        // Arc length from `a` out to each tail node, as it was.
+        let mut arc = vec![0.0; k + 1];
+        for i in (0..k).rev() {
+            arc[i] = arc[i + 1] + (x.nodes[chain[i]] - x.nodes[chain[i + 1]]).norm();
+        }
+        let length = arc[0];
+        let origin = y.nodes[a];
+        let radius = surface.depth(&origin);
+        let moved = match tip(surface, &origin, &u, radius, 2.0 * length + 2.0 * radius) {
+            Some(s) => {
+                let reach = (s - radius).max(0.0);
+                (0..k)
+                    .map(|i| origin + u * (reach * arc[i] / length.max(1e-12)))
+                    .collect()
+            }
+            None => {
+                let angle = before.dot(&u).clamp(-1.0, 1.0).acos();
+                let axis = before.cross(&u).try_normalize(1e-12);
+                let turn = axis.map_or_else(nalgebra::Rotation3::identity, |ax| {
+                    nalgebra::Rotation3::from_axis_angle(
+                        &nalgebra::Unit::new_unchecked(ax),
+                        angle.min(std::f64::consts::FRAC_PI_6),
+                    )
+                });
+                tail.iter()
+                    .map(|&j| origin + turn * (x.nodes[j] - x.nodes[a]))
+                    .collect()
+            }
+        };
+        out.push((tail, moved));
+    }
+    out
+}
+
+/// How far along the ray from `origin` in the unit direction `u` the
+/// surface around it goes: the farthest of the points within `1.5 radius`
+/// of the ray, ahead of `origin` and within `limit` of it, reached without
+/// a gap of more than `radius` along the ray (a limb, not another part
+/// across its line). `None` when the points run on to `limit`.
+fn tip(
+    surface: &CrossSections,
+    origin: &Point,
+    u: &Vector,
+    radius: f64,
+    limit: f64,
+) -> Option<f64> {
+    let mut along: Vec<f64> = Vec::new();
+    surface.tree.within(origin, limit, |j, _| {
+        let d = surface.points[j] - origin;
+        let s = d.dot(u);
+        if s >= 0.0 && (d - u * s).norm() <= 1.5 * radius {
+            along.push(s);
+        }
+    });
+    along.sort_by(f64::total_cmp);
+    let mut end = 0.0;
+    for s in along {
+        if s - end > radius {
+            return Some(end);
+        }
+        end = s;
+    }
+    (end < limit - radius).then_some(end)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_offset_line_moves_back_onto_the_tube_axis() {
+        let pts = crate::lab::test_shapes::cylinder(6000);
+        let p = TrackParams {
+            points: pts.len(),
+            ..TrackParams::default()
+        };
+        let cloud = Cloud::new(&pts, &p);
+        let s = Skeleton::new(
+            (0..21)
+                .map(|k| Point::new(-0.5 + k as f64 * 0.05, 0.04, 0.0))
+                .collect(),
+            (0..20).map(|k| [k, k + 1]).collect(),
+        );
+        let out = track(&s, &cloud, 2.0, &p);
+        for (a, b) in s.nodes.iter().zip(&out.nodes) {
+            assert!(b.y.abs() < 0.02, "still off axis: {b}");
+            assert!(
+                (a.x - b.x).abs() < 1e-9 || (a.x - b.x).abs() < 0.01,
+                "slid along: {a} -> {b}"
+            );
+        }
+    }
+}

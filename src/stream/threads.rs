@@ -1,0 +1,662 @@
+//! The stage graph of `skelstream run` (DESIGN.md "Data flow"): threads
+//! joined by bounded crossbeam channels, so a slow consumer of the output
+//! slows the reader instead of growing memory, with rayon inside the
+//! stages.
+//!
+//! ```text
+//! reader ─frames─▶ window ─windowed─▶ initial extractor ─live─▶ merger ─events─▶ writer
+//!                    └──key frames──▶ key extractor ──key skeletons──┘  └─closed segments─▶ closer ─events─┘
+//! ```
+//! The window holds `2r + 1` frames and aligns each to the one before; the
+//! initial extractor runs the spatio-temporal median on every frame (the
+//! live path); the key extractor computes complete skeletons of key frames
+//! beside it, so the live path never waits for one; the merger keeps the
+//! open segment (skeleton-sized), propagates forward and releases the live
+//! events; the closer runs each closed segment's backward pass and writes
+//! its final events, beside the forward pass of the next segment (on the
+//! merger, a segment's backward pass held up the live events of the ~15
+//! frames after its key frame: forward latency at 20 frames/s, walker of
+//! 20k points, 140 ms steady and up to 616 ms after each key frame; with
+//! the closer 157 ms mean, 317 ms at most); the writer prints them. Every
+//! input frame ends in exactly one `final` skeleton event or one `error`
+//! event; the writer ends the stream with a `summary` event.
+
+use crate::config::{Config, Mode};
+use crate::initial::{initial_skeleton, Initial};
+use crate::input::{FrameError, FrameReader};
+use crate::output::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
+use crate::output::files::{write_skeleton, SkeletonFormat};
+use crate::propagate::segment::{Closing, Live, LiveFrame, Merger, MergerParams};
+use crate::stream::progress::Progress;
+use crate::types::skeleton::Skeleton;
+use crate::types::Frame;
+use crate::window::{slot_index, Window, WindowFrame, Windowed};
+use crossbeam_channel::{bounded, select, Receiver, Sender};
+use std::io::Write;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Where the results of a run go.
+pub struct Sink {
+    /// The NDJSON event stream (normally stdout).
+    pub events: Box<dyn Write + Send>,
+    /// Optional directory for one skeleton file per frame, and its format.
+    pub files: Option<(PathBuf, SkeletonFormat)>,
+    /// Whether to show progress on stderr.
+    pub progress: bool,
+}
+
+/// Busy time of one stage.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageTime {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Items the stage handled (frames, or key frames for the key extractor).
+    pub items: usize,
+    /// Time spent working (not waiting on channels).
+    pub busy: Duration,
+}
+
+impl StageTime {
+    fn new(stage: &'static str) -> Self {
+        StageTime {
+            stage,
+            items: 0,
+            busy: Duration::ZERO,
+        }
+    }
+
+    fn add(&mut self, since: Instant) {
+        self.items += 1;
+        self.busy += since.elapsed();
+    }
+
+    /// Mean busy time per item, in milliseconds.
+    pub fn mean_ms(&self) -> f64 {
+        self.busy.as_secs_f64() * 1e3 / self.items.max(1) as f64
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunReport {
+    /// Frames seen (skeletons plus errors).
+    pub frames: usize,
+    /// Frames that ended in an error event.
+    pub errors: usize,
+    /// Wall-clock seconds.
+    pub seconds: f64,
+    /// Per-stage busy times.
+    pub stages: Vec<StageTime>,
+    /// Mean time from a frame's arrival to its first event, milliseconds.
+    pub latency_ms: f64,
+}
+
+/// A message to the writer: an event and when its frame arrived.
+struct Outgoing {
+    event: Event,
+    arrived: Option<Instant>,
+}
+
+/// A frame released by the window, for the live path.
+struct Released {
+    windowed: Windowed,
+    key: bool,
+    arrived: Instant,
+}
+
+/// A key frame for the key extractor.
+struct KeyJob {
+    frame: Arc<WindowFrame>,
+}
+
+/// Runs a stage with its parallel loops on `workers` threads of its own.
+/// The stages of the live path run side by side (pipelined); sharing one
+/// pool, their fine-grained parallel loops would queue behind each other
+/// and every frame would wait on the others' work. The initial extractor
+/// and the merger, the heaviest, get two each: on one worker the merger
+/// (forward and backward steps, about 30 ms of CPU a frame at 20k points)
+/// was the serial bottleneck and the two cores stood idle 20% of the time
+/// (`run` at 150 walker frames: 21.1 frames/s on one, 23.9–24.4 on two;
+/// the skeletons are the same).
+fn on_own_workers<T: Send>(workers: usize, stage: impl FnOnce() -> T + Send) -> T {
+    match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
+        Ok(pool) => pool.install(stage),
+        Err(_) => stage(),
+    }
+}
+
+/// Starts a named stage thread in `scope`.
+fn spawn<'scope, T: Send + 'scope>(
+    scope: &'scope std::thread::Scope<'scope, '_>,
+    name: &str,
+    f: impl FnOnce() -> T + Send + 'scope,
+) -> Result<std::thread::ScopedJoinHandle<'scope, T>, String> {
+    std::thread::Builder::new()
+        .name(name.into())
+        .spawn_scoped(scope, f)
+        .map_err(|e| format!("cannot start the {name} thread: {e}"))
+}
+
+/// Runs the stage graph over `reader` until the input ends, writing events
+/// to `sink`. Fails only when the output cannot be written.
+pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport, String> {
+    let start = Instant::now();
+    let cap = config.channel_capacity.max(1);
+    let (frame_tx, frame_rx) = bounded::<(Result<Frame, FrameError>, Instant)>(cap);
+    let (win_tx, win_rx) = bounded::<Released>(cap);
+    let (key_tx, key_rx) = bounded::<KeyJob>(2);
+    let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
+    let (live_tx, live_rx) = bounded::<(Live, Instant)>(cap);
+    let (ev_tx, ev_rx) = bounded::<Outgoing>(cap);
+    // No closed segment waits: the merger hands one over only when the
+    // closer is free, so a backward pass that cannot keep up slows the
+    // merger instead of holding a second segment in memory.
+    let (close_tx, close_rx) = bounded::<Handover>(0);
+    let closer_ev_tx = ev_tx.clone();
+    let needs_keys = config.mode.uses_keys();
+    std::thread::scope(|scope| {
+        let key_tx = needs_keys.then_some(key_tx);
+        let stages = [
+            spawn(scope, "reader", move || read_stage(reader, frame_tx))?,
+            spawn(scope, "window", move || {
+                on_own_workers(1, || window_stage(config, frame_rx, win_tx, key_tx))
+            })?,
+            spawn(scope, "key", move || key_stage(config, key_rx, keyed_tx))?,
+            spawn(scope, "initial", move || {
+                on_own_workers(2, || live_stage(config, win_rx, live_tx))
+            })?,
+            spawn(scope, "merger", move || {
+                on_own_workers(2, || {
+                    merge_stage(config, live_rx, keyed_rx, ev_tx, close_tx)
+                })
+            })?,
+            spawn(scope, "closer", move || {
+                on_own_workers(2, || close_stage(close_rx, closer_ev_tx))
+            })?,
+        ];
+        let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
+        let (report, writer_time) = writer
+            .join()
+            .map_err(|_| "the writer thread panicked".to_string())??;
+        let mut times = Vec::new();
+        for h in stages {
+            times.push(
+                h.join()
+                    .map_err(|_| "a stage thread panicked".to_string())?,
+            );
+        }
+        times.push(writer_time);
+        Ok(RunReport {
+            stages: times,
+            ..report
+        })
+    })
+}
+
+fn read_stage(reader: FrameReader, tx: Sender<(Result<Frame, FrameError>, Instant)>) -> StageTime {
+    let _span = tracing::info_span!("reader").entered();
+    let mut time = StageTime::new("reader");
+    let mut t = Instant::now();
+    for item in reader {
+        if let Err(e) = &item {
+            tracing::warn!(frame = e.index, source = %e.source, "{}", e.message);
+        }
+        time.add(t);
+        if tx.send((item, Instant::now())).is_err() {
+            break;
+        }
+        t = Instant::now();
+    }
+    time
+}
+
+/// Prepares and aligns frames, releases them with their neighbours, and
+/// picks the key frames: the scheduled ones (a scheduled frame that cannot
+/// be read passes the role to the next readable one) and the last readable
+/// frame of the stream.
+fn window_stage(
+    config: &Config,
+    rx: Receiver<(Result<Frame, FrameError>, Instant)>,
+    tx: Sender<Released>,
+    keys: Option<Sender<KeyJob>>,
+) -> StageTime {
+    let _span = tracing::info_span!("window").entered();
+    let mut time = StageTime::new("window");
+    let mut window = Window::new(config.window);
+    let mut arrivals = std::collections::VecDeque::new();
+    let mut key_due = false;
+    let mut last_key = None;
+    let mut release = |w: Windowed,
+                       key_due: &mut bool,
+                       last: bool,
+                       arrivals: &mut std::collections::VecDeque<Instant>| {
+        let index = slot_index(&w.center);
+        *key_due |= config.keys.scheduled(index);
+        let key = w.center.is_ok() && (*key_due || last);
+        if key {
+            *key_due = false;
+            last_key = Some(index);
+        }
+        if let (true, Some(k), Ok(f)) = (key, &keys, &w.center) {
+            let user = config.keys.user.iter().any(|(u, _)| *u == index);
+            if !user && k.send(KeyJob { frame: f.clone() }).is_err() {
+                return false;
+            }
+        }
+        let arrived = arrivals.pop_front().unwrap_or_else(Instant::now);
+        tx.send(Released {
+            windowed: w,
+            key,
+            arrived,
+        })
+        .is_ok()
+    };
+    for (item, at) in rx {
+        let t = Instant::now();
+        arrivals.push_back(at);
+        let released = window.push_read(item);
+        time.add(t);
+        for w in released {
+            if !release(w, &mut key_due, false, &mut arrivals) {
+                return time;
+            }
+        }
+    }
+    let rest = window.finish();
+    let last_ok = rest.iter().rposition(|w| w.center.is_ok());
+    for (k, w) in rest.into_iter().enumerate() {
+        if !release(w, &mut key_due, Some(k) == last_ok, &mut arrivals) {
+            break;
+        }
+    }
+    tracing::debug!(?last_key, "window done");
+    time
+}
+
+/// Complete skeletons of key frames (or the user's, which need no work).
+fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)>) -> StageTime {
+    let _span = tracing::info_span!("key").entered();
+    let mut time = StageTime::new("key extractor");
+    for (k, s) in &config.keys.user {
+        if config.mode.uses_keys() && tx.send((*k, s.clone())).is_err() {
+            return time;
+        }
+    }
+    // Its own single worker, at a lower scheduling priority: in the shared
+    // pool a key frame's long extraction would queue ahead of the live
+    // path's work, and at the same priority it would take half of a
+    // two-core machine from it.
+    lower_priority();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .thread_name(|_| "key-worker".into())
+        .start_handler(|_| lower_priority())
+        .build()
+        .ok();
+    for job in rx {
+        let t = Instant::now();
+        let f = &job.frame.frame;
+        let extract = || {
+            crate::keyframe::l1_medial_skeleton(&f.points, &config.l1, config.seed ^ f.index as u64)
+        };
+        let s = match &pool {
+            Some(p) => p.install(extract),
+            None => extract(),
+        };
+        time.add(t);
+        tracing::debug!(
+            frame = f.index,
+            nodes = s.len(),
+            ms = t.elapsed().as_millis() as u64,
+            "key skeleton"
+        );
+        if tx.send((f.index, s)).is_err() {
+            break;
+        }
+    }
+    time
+}
+
+/// Lowers the calling thread's scheduling priority to the lowest (nice
+/// +19) where the system allows it; elsewhere does nothing. At +10 a key
+/// frame's extraction still took enough of a two-core machine to delay
+/// the live events of the frames after it by ~30 ms (`--mode initial`
+/// paced at 30 frames/s, tests/streaming.rs: the margin before frame s+4
+/// is read fell from ~40 to 2–13 ms at key frames, and below zero in
+/// some runs); at +19 it falls to 18–29 ms. The key skeleton arrives later
+/// (pipeline_bench: 270–330 ms a key instead of ~200, about the 8-frame
+/// rebase lag at 24 frames/s, after which the merger waits for it), and
+/// the pipeline runs no slower (23.2–24.0 frames/s against 22.2–23.0).
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: `gettid` has no preconditions; `setpriority` on the calling
+    // thread's id only changes that thread's nice value (raising it needs
+    // no privilege) and reports failure through its return value, which
+    // is ignored: a failure leaves the priority as it was.
+    unsafe {
+        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+        libc::setpriority(libc::PRIO_PROCESS, tid, 19);
+    }
+}
+
+/// Final events after which the merger stage trims the heap
+/// ([`return_free_memory`]): about once a segment at the default key
+/// interval, not once a frame where finals come frame by frame.
+const TRIM_AFTER_FINALS: usize = 16;
+
+/// How many of `events` are final skeletons.
+fn count_finals(events: &[Event]) -> usize {
+    events
+        .iter()
+        .filter(|e| matches!(e, Event::Skeleton(s) if s.stage == Stage::Final))
+        .count()
+}
+
+/// Hands the heap's free pages back to the system (glibc's `malloc_trim`,
+/// which also releases free pages inside the heaps, not only at their
+/// top); elsewhere does nothing. Called after a segment closes: its
+/// frames' clouds (many small blocks) have just been freed, and without
+/// this the resident size after each segment crept up over a long stream.
+fn return_free_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only returns unused memory of the allocator to
+    // the system; it has no preconditions and its result (whether memory
+    // was released) is not needed.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
+/// The live path: one skeleton per frame, as soon as the window releases it.
+fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant)>) -> StageTime {
+    let _span = tracing::info_span!("initial").entered();
+    let mut time = StageTime::new("initial extractor");
+    let mut warm: Option<(usize, Initial)> = None;
+    let params = config.initial_params();
+    for r in rx {
+        let t = Instant::now();
+        let live = match &r.windowed.center {
+            Err(e) => Live::Error(ErrorEvent {
+                frame: e.index,
+                source: e.source.clone(),
+                message: e.message.clone(),
+            }),
+            Ok(f) => {
+                let seed = config.seed ^ f.frame.index as u64;
+                let skeleton = match config.mode {
+                    Mode::Initial | Mode::Propagate => {
+                        // The previous frame's samples, moved into this frame.
+                        let start = match (&warm, f.to_prev) {
+                            (Some((k, last)), Some((prev, a))) if *k == prev => {
+                                Some(last.warm_start(&a.transform))
+                            }
+                            _ => None,
+                        };
+                        let mut out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
+                        let skeleton = std::mem::take(&mut out.skeleton);
+                        warm = Some((f.frame.index, out));
+                        skeleton
+                    }
+                    _ => extract_one(&f.frame, config),
+                };
+                Live::Frame(LiveFrame {
+                    index: f.frame.index,
+                    key: r.key,
+                    points: f.frame.points.len(),
+                    warnings: f.frame.warnings.clone(),
+                    skeleton,
+                    to_prev: f.to_prev.map(|(k, a)| (k, a.transform)),
+                    diag: f.diag,
+                    // Only propagation tracks skeletons onto the points.
+                    cloud: Arc::new(if config.mode == Mode::Propagate {
+                        crate::propagate::track::Cloud::new(&f.frame.points, &config.track)
+                    } else {
+                        crate::propagate::track::Cloud::new(&[], &config.track)
+                    }),
+                })
+            }
+        };
+        time.add(t);
+        if tx.send((live, r.arrived)).is_err() {
+            break;
+        }
+    }
+    time
+}
+
+/// A closed segment handed from the merger to the closer, with the
+/// arrival times of its frames (for the writer's latency figures).
+type Handover = (Closing, Vec<(usize, Instant)>);
+
+/// Feeds live frames and key skeletons to the segment store and passes its
+/// live events on (forward steps as frames come, key skeletons as they
+/// arrive); each closed segment goes to the closer ([`close_stage`]), so
+/// the forward pass goes on during its backward pass.
+fn merge_stage(
+    config: &Config,
+    live: Receiver<(Live, Instant)>,
+    keys: Receiver<(usize, Skeleton)>,
+    tx: Sender<Outgoing>,
+    closer: Sender<Handover>,
+) -> StageTime {
+    let _span = tracing::info_span!("merger").entered();
+    let mut time = StageTime::new("merger");
+    let mut merger = Merger::new(MergerParams {
+        mode: config.mode,
+        emit_initial: config.emit_initial,
+        forward_only: config.forward_only,
+        register: config.register,
+        track: config.track,
+        seed: config.seed,
+        ..MergerParams::default()
+    });
+    merger.defer_closing();
+    let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
+    let (mut live_open, mut keys_open) = (true, true);
+    // Final events since the heap was last trimmed.
+    let mut finals = 0;
+    let send = |events: Vec<Event>, arrived: &mut std::collections::HashMap<usize, Instant>| {
+        events.into_iter().all(|event| {
+            let frame = match &event {
+                Event::Skeleton(s) => Some(s.frame),
+                Event::Error(e) => Some(e.frame),
+                Event::Summary(_) => None,
+            };
+            let at = frame.and_then(|f| arrived.get(&f).copied());
+            // A frame's last event is its final one (or its error): forget it.
+            let last = matches!(&event, Event::Error(_))
+                || matches!(&event, Event::Skeleton(s) if s.stage == Stage::Final);
+            if let (true, Some(f)) = (last, frame) {
+                arrived.remove(&f);
+            }
+            tx.send(Outgoing { event, arrived: at }).is_ok()
+        })
+    };
+    // Hands the segments closed so far to the closer.
+    let hand_over = |merger: &mut Merger,
+                     arrived: &mut std::collections::HashMap<usize, Instant>| {
+        merger.take_closings().into_iter().all(|c| {
+            let at = c
+                .frames()
+                .into_iter()
+                .filter_map(|f| arrived.remove(&f).map(|a| (f, a)))
+                .collect();
+            closer.send((c, at)).is_ok()
+        })
+    };
+    // A closed channel is always ready in a select: once one is closed,
+    // the loop selects on a channel that never is instead, so waiting for
+    // the other (the last key skeletons, after the last live frame) does
+    // not spin a core that the key extractor needs.
+    let (no_live, no_keys) = (crossbeam_channel::never(), crossbeam_channel::never());
+    while live_open || keys_open {
+        let live_rx = if live_open { &live } else { &no_live };
+        let keys_rx = if keys_open { &keys } else { &no_keys };
+        let events = select! {
+            recv(live_rx) -> m => match m {
+                Ok((item, at)) => {
+                    let (index, is_key) = match &item { Live::Frame(f) => (f.index, f.key), Live::Error(e) => (e.frame, false) };
+                    // Output must not depend on thread timing: wait for a
+                    // key skeleton the store needs before this frame.
+                    let mut early = Vec::new();
+                    while let Some(k) = merger.waiting_for(index, is_key) {
+                        match keys.recv() {
+                            Ok((kk, s)) => early.extend(merger.key(kk, s)),
+                            Err(_) => {
+                                tracing::warn!(frame = k, "key skeleton never came");
+                                break;
+                            }
+                        }
+                    }
+                    finals += count_finals(&early);
+                    if !send(early, &mut arrived) || !hand_over(&mut merger, &mut arrived) {
+                        return time;
+                    }
+                    let t = Instant::now();
+                    arrived.insert(index, at);
+                    let ev = merger.live(item);
+                    time.add(t);
+                    ev
+                }
+                Err(_) => { live_open = false; continue; }
+            },
+            recv(keys_rx) -> m => match m {
+                Ok((k, s)) => merger.key(k, s),
+                Err(_) => { keys_open = false; continue; }
+            },
+        };
+        finals += count_finals(&events);
+        if !send(events, &mut arrived) || !hand_over(&mut merger, &mut arrived) {
+            return time;
+        }
+        if finals >= TRIM_AFTER_FINALS {
+            let t = Instant::now();
+            return_free_memory();
+            tracing::debug!(us = t.elapsed().as_micros() as u64, "heap trimmed");
+            finals = 0;
+        }
+    }
+    send(merger.finish(), &mut arrived);
+    hand_over(&mut merger, &mut arrived);
+    time
+}
+
+/// Runs each closed segment's backward pass ([`Closing::run`]) and writes
+/// its final events, segment after segment, beside the live forward pass;
+/// then hands the segment's freed memory back ([`return_free_memory`]).
+fn close_stage(rx: Receiver<Handover>, tx: Sender<Outgoing>) -> StageTime {
+    let _span = tracing::info_span!("closer").entered();
+    let mut time = StageTime::new("closer");
+    for (closing, arrived) in rx {
+        let t = Instant::now();
+        let events = closing.run();
+        time.add(t);
+        for event in events {
+            let frame = match &event {
+                Event::Skeleton(s) => Some(s.frame),
+                _ => None,
+            };
+            let at = frame.and_then(|f| arrived.iter().find(|(g, _)| *g == f).map(|(_, a)| *a));
+            if tx.send(Outgoing { event, arrived: at }).is_err() {
+                return time;
+            }
+        }
+        return_free_memory();
+    }
+    time
+}
+
+/// The skeleton of one frame by itself, with the per-frame extractor of
+/// `config.mode` (`independent` and `initial` both mean the complete
+/// L1-medial skeleton here). The random seed is `config.seed` mixed with
+/// the frame index.
+pub fn extract_one(frame: &Frame, config: &Config) -> Skeleton {
+    let seed = config.seed ^ frame.index as u64;
+    match config.mode {
+        Mode::Baseline => {
+            crate::compare::baseline::baseline_skeleton(&frame.points, &config.baseline, seed)
+        }
+        Mode::Independent | Mode::Initial | Mode::Propagate => {
+            crate::keyframe::l1_medial_skeleton(&frame.points, &config.l1, seed)
+        }
+    }
+}
+
+fn write_stage(
+    rx: Receiver<Outgoing>,
+    mut sink: Sink,
+    start: Instant,
+) -> Result<(RunReport, StageTime), String> {
+    let mut time = StageTime::new("writer");
+    let mut progress = Progress::new(None, sink.progress);
+    let (mut frames, mut errors) = (0usize, 0usize);
+    // Frames' first events come in frame order (forward ones, or finals
+    // where there are none): a frame's first event is one for a frame
+    // after all seen so far.
+    let mut newest: Option<usize> = None;
+    let mut answered = 0usize;
+    let mut latency = Duration::ZERO;
+    let out_err = |e: std::io::Error| format!("cannot write the event stream: {e}");
+    if let Some((dir, _)) = &sink.files {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    for msg in rx {
+        let t = Instant::now();
+        write_event(&mut sink.events, &msg.event).map_err(out_err)?;
+        let frame = match &msg.event {
+            Event::Skeleton(s) => Some(s.frame),
+            Event::Error(e) => Some(e.frame),
+            Event::Summary(_) => None,
+        };
+        let lat = msg.arrived.map(|a| a.elapsed());
+        if let (Some(f), Some(l)) = (frame, lat) {
+            if newest.is_none_or(|n| f > n) {
+                newest = Some(f);
+                answered += 1;
+                latency += l;
+            }
+        }
+        match &msg.event {
+            Event::Skeleton(s) if s.stage == Stage::Final => {
+                frames += 1;
+                if let Some((dir, format)) = &sink.files {
+                    let path = dir.join(format!("frame_{:05}.{}", s.frame, format.extension()));
+                    let mut f = std::io::BufWriter::new(
+                        std::fs::File::create(&path)
+                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?,
+                    );
+                    write_skeleton(&mut f, &s.skeleton(), *format)
+                        .and_then(|_| f.flush())
+                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                }
+                progress.frame_done(false, lat);
+            }
+            Event::Error(_) => {
+                frames += 1;
+                errors += 1;
+                progress.frame_done(true, lat);
+            }
+            _ => {}
+        }
+        time.add(t);
+    }
+    progress.finish();
+    let seconds = start.elapsed().as_secs_f64();
+    let summary = Event::Summary(SummaryEvent {
+        frames,
+        errors,
+        seconds,
+    });
+    write_event(&mut sink.events, &summary).map_err(out_err)?;
+    let report = RunReport {
+        frames,
+        errors,
+        seconds,
+        stages: Vec::new(),
+        latency_ms: latency.as_secs_f64() * 1e3 / answered.max(1) as f64,
+    };
+    Ok((report, time))
+}
