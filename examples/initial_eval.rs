@@ -1,7 +1,8 @@
 //! The spatio-temporal initial extractor on a synthetic sequence, in
 //! process: per-frame time, chain count, recall; then the sequence's
 //! metrics. `cargo run --release --example initial_eval [SHAPE] [FRAMES] [R]
-//! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed, `PER_FRAME`
+//! [--scan] [--cold]`; `SEED` sets the synthetic sequence's seed, `SET` the
+//! configuration's settings (`SET="initial.flow=0"`), `PER_FRAME`
 //! prints every frame's scores, `EVENTS=FILE` writes the skeletons' events.
 
 use clap::ValueEnum;
@@ -46,41 +47,14 @@ fn main() {
         released.extend(window.push(Ok(Arc::new(wf))));
     }
     released.extend(window.finish());
+    // SET="initial.trace.sigma=0.65;initial.flow=0": parameter studies
+    // (any setting, as `skelstream run --set` takes them), over the preset
+    // of `--mode initial`.
+    let config = common::config_from_env(skelstream::Config::for_mode(skelstream::Mode::Initial));
     let p = InitialParams {
         warm_start: !cold,
-        ..Default::default()
+        ..config.initial
     };
-    // Parameter studies: INITIAL_TRACE (tracing threshold on w_i),
-    // INITIAL_SAMPLES, INITIAL_SIMILARITY, INITIAL_WARM_STEPS,
-    // INITIAL_HYST (hysteresis), INITIAL_MINLEN (fewest samples a branch),
-    // INITIAL_FLOW (displacement field scale), INITIAL_ADOPT (adopt_every)
-    // override the defaults.
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    let mut p = p;
-    if let Some(v) = env("INITIAL_TRACE") {
-        p.trace.sigma = v;
-    }
-    if let Some(v) = env("INITIAL_SAMPLES") {
-        p.samples = v as usize;
-    }
-    if let Some(v) = env("INITIAL_SIMILARITY") {
-        p.similarity = v;
-    }
-    if let Some(v) = env("INITIAL_WARM_STEPS") {
-        p.warm_iterations = v as usize;
-    }
-    if let Some(v) = env("INITIAL_HYST") {
-        p.hysteresis = v;
-    }
-    if let Some(v) = env("INITIAL_MINLEN") {
-        p.trace.min_len = v as usize;
-    }
-    if let Some(v) = env("INITIAL_FLOW") {
-        p.flow = v;
-    }
-    if let Some(v) = env("INITIAL_ADOPT") {
-        p.adopt_every = v as usize;
-    }
     let mut events = Vec::new();
     let mut warm: Option<skelstream::initial::Initial> = None;
     let mut total = 0.0;

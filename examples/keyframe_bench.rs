@@ -1,11 +1,11 @@
 //! Key-frame skeleton speed: milliseconds per frame of
-//! `l1_medial_skeleton` with the default parameters at 5k, 20k and 80k
+//! `keyframe_skeleton` with the default parameters at 5k, 20k and 80k
 //! points (median of a few runs) for a few synthetic shapes, and the cost
 //! per 1000 points (about constant when the cost is linear).
 //!
 //! `cargo run --release --example keyframe_bench [runs] [--scan]`
 
-use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::keyframe::{keyframe_skeleton, KeyframeParams};
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use std::time::Instant;
 
@@ -41,7 +41,7 @@ fn main() {
             let mut ms: Vec<f64> = (0..runs)
                 .map(|_| {
                     let start = Instant::now();
-                    let s = l1_medial_skeleton(&cloud, &L1Params::default(), 1);
+                    let s = keyframe_skeleton(&cloud, &KeyframeParams::default(), 1);
                     std::hint::black_box(&s);
                     start.elapsed().as_secs_f64() * 1e3
                 })

@@ -11,41 +11,22 @@
 //! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
 //! the synthetic sequence's seed (default 1).
 
-use skelstream::keyframe::{l1_medial_skeleton, L1Params, Structure};
+use skelstream::keyframe::{keyframe_skeleton, Structure};
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::Frame;
 use std::time::Instant;
+
+mod common;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let points: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20_000);
     let scan = args.iter().any(|a| a == "--scan");
-    let params = L1Params {
-        structure: if args.iter().any(|a| a == "--contraction") {
-            Structure::Contraction
-        } else {
-            Structure::LevelSets
-        },
-        ..L1Params::default()
-    };
-    // Parameter studies: L1_BAND, L1_LINK, L1_MIN_PIECE, L1_JUNCTION_MERGE,
-    // L1_MIN_CENTRED override defaults.
-    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
-    let mut params = params;
-    if let Some(v) = env("L1_BAND") {
-        params.band = v;
-    }
-    if let Some(v) = env("L1_LINK") {
-        params.link = v;
-    }
-    if let Some(v) = env("L1_MIN_PIECE") {
-        params.min_piece = v;
-    }
-    if let Some(v) = env("L1_JUNCTION_MERGE") {
-        params.junction_merge = v;
-    }
-    if let Some(v) = env("L1_MIN_CENTRED") {
-        params.min_centred = v;
+    // SET="keyframe.band=0.04": parameter studies (any setting, as
+    // `skelstream run --set` takes them).
+    let mut params = common::config_from_env(skelstream::Config::default()).keyframe;
+    if args.iter().any(|a| a == "--contraction") {
+        params.structure = Structure::Contraction;
     }
     let only: Option<&String> = args
         .iter()
@@ -72,7 +53,7 @@ fn main() {
             frames: 60,
             points,
             // SEED: the synthetic sequence's seed (default 1).
-            seed: env("SEED").map_or(1, |s| s as u64),
+            seed: common::env_or("SEED", 1),
             ..Default::default()
         }
         .scanned(scan);
@@ -81,7 +62,7 @@ fn main() {
         for &t in &poses {
             let frame = Frame::new(t, "synth", synth.frame_points(t));
             let start = Instant::now();
-            let s = l1_medial_skeleton(&frame.points, &params, 1);
+            let s = keyframe_skeleton(&frame.points, &params, 1);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let r = skelstream::lab::eval::evaluate_skeleton(gt, t, &s);
             let topo = s.topology();

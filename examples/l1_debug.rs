@@ -7,12 +7,12 @@
 //!
 //! `cargo run --release --example l1_debug SHAPE T OUT.png [--scan]
 //! [--points=N] [--file=FRAME]` (`SEED`: the sequence's seed, default 1;
-//! `L1_MIN_CENTRED`: [`L1Params::min_centred`]; `--file` reads the frame
+//! `SET` (any setting, e.g. `SET="keyframe.min_centred=0"`); `--file` reads the frame
 //! from a file instead, e.g. one of the real character's in
 //! `../shared/data`; SHAPE must still name a shape, but neither it nor T
 //! is used)
 use clap::ValueEnum;
-use skelstream::keyframe::{level_set_skeleton, L1Params};
+use skelstream::keyframe::level_set_skeleton;
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 
 mod common;
@@ -47,11 +47,8 @@ fn main() {
         )
         .frame_points(t),
     };
-    // L1_MIN_CENTRED: L1Params::min_centred (0 keeps the uncentred spurs).
-    let p = L1Params {
-        min_centred: common::env_or("L1_MIN_CENTRED", L1Params::default().min_centred),
-        ..L1Params::default()
-    };
+    // SET="keyframe.min_centred=0": any setting, as `run --set` takes them.
+    let p = common::config_from_env(skelstream::Config::default()).keyframe;
     let s = level_set_skeleton(&pts, &p, &mut |stage, g| {
         println!("{stage:>9}: {:?}", g.topology());
         let path = out.replace(".png", &format!("_{stage}.png"));

@@ -1,44 +1,28 @@
 //! Registration-based propagation on a synthetic sequence (or real frames,
-//! `DATA` below), in process and in order (every key skeleton available at
-//! once): per-frame metrics of the forward skeletons, then the sequence's
-//! forward and final metrics, and the time per propagation step.
-//! `cargo run --release --example propagate_eval [SHAPE] [FRAMES] [KEY_EVERY]
-//! [--scan] [--forward-only] [--render=DIR]` (`RENDER_FRAMES=1,5`: which
-//! frames' forward and final skeletons to draw) (KEY_EVERY 0: keys at the
-//! first and last frames only). Parameter studies: the `TRACK_*` variables
-//! of [`track_params`], `SUPPORT` (the merger's support, default 0.04) and
-//! `CHECK_RADII=0` (the registration unchecked by the key's radii),
-//! `ARTICULATE=0` (no branch follows its own points between frames),
-//! `TIME_SMOOTHING` (passes, default 1), `OUTPUT_SMOOTHING` (Laplacian
-//! steps on each forward and final skeleton written, default 2), `CONFORM`
-//! (the merger's conform, default 0.08), `SEED` (the synthetic
+//! `DATA` below), in process through the library's [`Skeletonizer`]:
+//! per-frame metrics of the forward skeletons, then the sequence's forward
+//! and final metrics. `cargo run --release --example propagate_eval
+//! [SHAPE] [FRAMES] [KEY_EVERY] [--scan] [--forward-only] [--render=DIR]`
+//! (`RENDER_FRAMES=1,5`: which frames' forward and final skeletons to
+//! draw; KEY_EVERY 0: keys at the first and last frames only).
+//! Environment: `SET="path=value;path=value"` (any setting of the
+//! configuration, as `skelstream run --set` takes them, e.g.
+//! `SET="propagate.conform=0.06;track.rounds=2"`), `SEED` (the synthetic
 //! sequence's), `SPEED` (its motion's speed factor, `synth --speed`; not
-//! with `DATA`), `KEY_GT=1` (the rig as
-//! key skeletons, a stand-in for user-corrected ones), `REG_RELAX` (relaxation
-//! steps of the registration's deformation, default 3), `REG_RADIUS` and
-//! `REG_MAX_MOVE` (its correspondence radius and largest move, defaults
-//! 0.08 and 0.02), `DATA=DIR` (the
-//! frames of `DIR/frames` and the rig of `DIR/gt.json`, e.g. the real
-//! character in `../shared/data`, instead of a synthetic sequence),
-//! `EVENTS=FILE` (write every event there), `L1_MIN_CENTRED` (the key
-//! skeletons' `L1Params::min_centred`; 0 keeps the short branches no
-//! section closes round). Last, how kinked the forward and final
-//! skeletons are ([`sharp_turns`]) and how many endpoints they have beyond
-//! the rig's leaves ([`extra_ends`]); on a scan, how much of the rig the
-//! frames show ([`observed_line`]).
+//! with `DATA`), `KEY_GT=1` (the rig as key skeletons, a stand-in for
+//! user-corrected ones), `DATA=DIR` (the frames of `DIR/frames` and the rig
+//! of `DIR/gt.json`, e.g. a real character in `../shared/data`, instead of
+//! a synthetic sequence), `EVENTS=FILE` (write every event there). Last,
+//! how kinked the forward and final skeletons are ([`sharp_turns`]) and how
+//! many endpoints they have beyond the rig's leaves ([`extra_ends`]); on a
+//! scan, how much of the rig the frames show ([`observed_line`]).
 
 use clap::ValueEnum;
-use skelstream::config::{Config, Mode};
-use skelstream::initial::{initial_skeleton, Initial, InitialParams};
-use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::config::{Config, KeyPolicy};
 use skelstream::lab::eval::Report;
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::output::event::{Event, Stage};
-use skelstream::propagate::segment::{Live, LiveFrame, Merger, MergerParams};
-use skelstream::register::RegisterParams;
-use skelstream::window::{Window, WindowParams};
-use skelstream::Frame;
-use std::sync::Arc;
+use skelstream::{Frame, Skeletonizer};
 use std::time::Instant;
 
 mod common;
@@ -98,99 +82,30 @@ fn main() {
         ),
     };
     let frames = points.len();
-    let released = Window::run(
+    let mut config = common::config_from_env(Config::default());
+    config.forward_only |= a.iter().any(|x| x == "--forward-only");
+    if every == 0 {
+        config.keys = KeyPolicy {
+            every: 0,
+            explicit: vec![0],
+            ..KeyPolicy::default()
+        };
+    } else {
+        config.keys.every = every;
+    }
+    if std::env::var("KEY_GT").is_ok_and(|v| v == "1") {
+        let scheduled = (0..frames).filter(|&t| config.keys.scheduled(t) || t + 1 == frames);
+        config.keys.user = scheduled.map(|t| (t, truth_skeleton(&truth, t))).collect();
+    }
+    let t = Instant::now();
+    let events = Skeletonizer::run(
+        config,
         points
             .iter()
             .enumerate()
             .map(|(t, p)| Frame::new(t, "synth", p.clone())),
-        WindowParams::default(),
     );
-    let defaults = MergerParams::default();
-    let mut merger = Merger::new(MergerParams {
-        forward_only: a.iter().any(|x| x == "--forward-only"),
-        check_radii: std::env::var("CHECK_RADII").map_or(true, |v| v != "0"),
-        articulate: defaults
-            .articulate
-            .filter(|_| std::env::var("ARTICULATE").map_or(true, |v| v != "0")),
-        register: {
-            // REG_RELAX: relaxation steps of the registration's deformation.
-            let d = RegisterParams::default();
-            RegisterParams {
-                deform: skelstream::register::deform::DeformParams {
-                    relaxations: env_or("REG_RELAX", d.deform.relaxations),
-                    ..d.deform
-                },
-                radius: env_or("REG_RADIUS", d.radius),
-                max_move: env_or("REG_MAX_MOVE", d.max_move),
-                ..d
-            }
-        },
-        track: track_params(),
-        conform: env_or("CONFORM", defaults.conform),
-        support: env_or("SUPPORT", defaults.support),
-        output_smoothing: env_or("OUTPUT_SMOOTHING", defaults.output_smoothing),
-        time_smoothing: env_or("TIME_SMOOTHING", defaults.time_smoothing),
-        ..defaults
-    });
-    let mut events: Vec<Event> = Vec::new();
-    let mut warm: Option<Initial> = None;
-    // What the pipeline gives its propagation.
-    let initial_params = Config {
-        mode: Mode::Propagate,
-        ..Config::default()
-    }
-    .initial_params();
-    // INITIAL_ADOPT: the initial extractor's adopt_every.
-    let initial_params = InitialParams {
-        adopt_every: env_or("INITIAL_ADOPT", initial_params.adopt_every),
-        ..initial_params
-    };
-    // L1_MIN_CENTRED: the key skeletons' L1Params::min_centred.
-    let key_params = L1Params {
-        min_centred: env_or("L1_MIN_CENTRED", L1Params::default().min_centred),
-        ..L1Params::default()
-    };
-    let (mut t_key, mut t_live, mut nk) = (0.0, 0.0, 0);
-    for w in &released {
-        let Ok(c) = &w.center else { continue };
-        let s = c.frame.index;
-        let key = s == 0 || (every > 0 && s % every == 0) || s + 1 == frames;
-        if key {
-            let t = Instant::now();
-            let k = if std::env::var("KEY_GT").is_ok_and(|v| v == "1") {
-                truth_skeleton(&truth, s)
-            } else {
-                l1_medial_skeleton(&c.frame.points, &key_params, 1 ^ s as u64)
-            };
-            t_key += t.elapsed().as_secs_f64();
-            nk += 1;
-            events.extend(merger.key(s, k));
-        }
-        let start = warm
-            .as_ref()
-            .zip(c.to_prev)
-            .map(|(last, (_, a)): (&Initial, _)| last.warm_start(&a.transform));
-        let mut init = initial_skeleton(w, start.as_ref(), &initial_params, 1 ^ s as u64);
-        let skeleton = std::mem::take(&mut init.skeleton);
-        warm = Some(init);
-        let live = LiveFrame {
-            index: s,
-            key,
-            points: c.frame.points.len(),
-            warnings: vec![],
-            skeleton,
-            to_prev: c.to_prev.map(|(k, a)| (k, a.transform)),
-            diag: c.diag,
-            cloud: Arc::new(skelstream::propagate::track::Cloud::new(
-                &c.frame.points,
-                &track_params(),
-            )),
-        };
-        let t = Instant::now();
-        events.extend(merger.live(Live::Frame(live)));
-        t_live += t.elapsed().as_secs_f64();
-    }
-    events.extend(merger.finish());
+    let seconds = t.elapsed().as_secs_f64();
     // EVENTS=FILE: every event, as `skelstream run` writes them.
     if let Ok(path) = std::env::var("EVENTS") {
         common::write_events(&path, &events);
@@ -242,9 +157,8 @@ fn main() {
         );
     }
     println!(
-        "key {:.0} ms each ({nk}), merger {:.1} ms/frame (forward + backward + combine)",
-        t_key * 1e3 / nk.max(1) as f64,
-        t_live * 1e3 / frames as f64
+        "{:.1} ms a frame in process (window, initial, key frames, forward and backward passes)",
+        seconds * 1e3 / frames.max(1) as f64
     );
     let fin = skelstream::lab::eval::evaluate(gt, &events, Stage::Final);
     println!("{}", fwd.summary_line());
@@ -380,27 +294,4 @@ fn observed_line(synth: &Synth, events: &[Event]) -> String {
         pct(hit, shown),
         worst.join(", ")
     )
-}
-
-/// Tracking parameters, from `TRACK_POINTS`, `TRACK_ROUNDS`,
-/// `TRACK_BACK_ROUNDS`, `TRACK_K`, `TRACK_REACH`, `TRACK_STRIDE`,
-/// `TRACK_RETRY` and `TRACK_ED_SPACING` if set.
-fn track_params() -> skelstream::propagate::track::TrackParams {
-    let d = skelstream::propagate::track::TrackParams::default();
-    skelstream::propagate::track::TrackParams {
-        points: env_or("TRACK_POINTS", d.points),
-        rounds: env_or("TRACK_ROUNDS", d.rounds),
-        neighbours: env_or("TRACK_K", d.neighbours),
-        backward_rounds: env_or("TRACK_BACK_ROUNDS", d.backward_rounds),
-        sections: skelstream::keyframe::recentre::RecentreParams {
-            reach: env_or("TRACK_REACH", d.sections.reach),
-            stride: env_or("TRACK_STRIDE", d.sections.stride),
-            retry: env_or("TRACK_RETRY", d.sections.retry as usize) == 1,
-        },
-        fill: skelstream::register::deform::DeformParams {
-            node_spacing: env_or("TRACK_ED_SPACING", d.fill.node_spacing),
-            ..d.fill
-        },
-        ..d
-    }
 }

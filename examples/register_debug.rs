@@ -3,7 +3,7 @@
 //! `cargo run --release --example register_debug [SHAPE] [T] [OUTDIR]`
 use clap::ValueEnum;
 use skelstream::initial::{initial_skeleton, InitialParams};
-use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::keyframe::{keyframe_skeleton, KeyframeParams};
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::register::correspond::{controls, correspond, Branched};
 use skelstream::register::{propagate, RegisterParams};
@@ -34,7 +34,7 @@ fn main() {
         .unwrap();
     let f0 = w0.center.as_ref().unwrap();
     let ft = wt.center.as_ref().unwrap();
-    let key = l1_medial_skeleton(&f0.frame.points, &L1Params::default(), 1);
+    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default(), 1);
     let init = initial_skeleton(wt, None, &InitialParams::default(), 2).skeleton;
     let diag = ft.diag;
     let kb = Branched::new(&key);

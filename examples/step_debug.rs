@@ -9,7 +9,7 @@
 use clap::ValueEnum;
 use skelstream::geometry::kdtree::PointTree;
 use skelstream::initial::{initial_skeleton, InitialParams};
-use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::keyframe::{keyframe_skeleton, KeyframeParams};
 use skelstream::lab::gt::GroundTruth;
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::propagate::track::{track, Cloud, TrackParams};
@@ -71,7 +71,7 @@ fn main() {
     let f0 = at(from).center.as_ref().unwrap().clone();
     let wt = at(t);
     let ft = wt.center.as_ref().unwrap();
-    let key = l1_medial_skeleton(&f0.frame.points, &L1Params::default(), 1);
+    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default(), 1);
     println!("key on frame {from}:      {}", score(gt, from, &key));
     println!("key as is on {t}:     {}", score(gt, t, &key));
     let rigid = if from < t {
@@ -124,6 +124,6 @@ fn main() {
             .unwrap();
         }
     }
-    let own = l1_medial_skeleton(&ft.frame.points, &L1Params::default(), 1);
+    let own = keyframe_skeleton(&ft.frame.points, &KeyframeParams::default(), 1);
     println!("own key skeleton:   {}", score(gt, t, &own));
 }

@@ -11,6 +11,7 @@
 
 pub mod compare;
 pub mod config;
+pub mod error;
 pub mod geometry;
 pub mod initial;
 pub mod input;
@@ -24,6 +25,9 @@ pub mod stream;
 pub mod types;
 pub mod window;
 
+pub use config::{Config, Mode};
+pub use error::{Error, Result};
 pub use lab::gt::GroundTruth;
 pub use output::event::{Event, Stage};
+pub use stream::Skeletonizer;
 pub use types::{Frame, Point, Skeleton, Vector};

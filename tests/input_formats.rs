@@ -137,7 +137,7 @@ fn out_dir_writes_ply_and_obj_skeletons() {
             b"",
         );
         assert!(out.status.success());
-        let text = std::fs::read_to_string(out_dir.join(format!("frame_00000.{ext}"))).unwrap();
+        let text = std::fs::read_to_string(out_dir.join(format!("frame_0000.{ext}"))).unwrap();
         assert!(text.contains(marker), "{text}");
     }
 }

@@ -1,4 +1,4 @@
-//! End-to-end tests of the key-frame skeleton (`l1_medial_skeleton` with the
+//! End-to-end tests of the key-frame skeleton (`keyframe_skeleton` with the
 //! default parameters) on the synthetic shapes: quality against the rig,
 //! topology, the single-view scan variant, scale invariance and
 //! determinism across thread counts.
@@ -8,7 +8,7 @@
 //! met: every assertion can fail.
 
 use skelstream::geometry::kdtree::PointTree;
-use skelstream::keyframe::{l1_medial_skeleton, L1Params};
+use skelstream::keyframe::{keyframe_skeleton, KeyframeParams};
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::{Point, Skeleton};
 
@@ -35,7 +35,7 @@ fn score(synth: &Synth, t: usize, s: &Skeleton) -> (f64, f64) {
 }
 
 fn skeleton(points: &[Point]) -> Skeleton {
-    l1_medial_skeleton(points, &L1Params::default(), 1)
+    keyframe_skeleton(points, &KeyframeParams::default(), 1)
 }
 
 /// Clean frames, 20k points, poses [`POSES`] of seed 1: per shape the
@@ -167,7 +167,7 @@ fn check_scan(shape: Shape, min_recall: f64) -> usize {
 /// and 96% of the bone samples have scan points within their tube radius
 /// plus 2%) and the octopus (arms seen in pieces). Endpoints beyond the
 /// rigs' leaves, both poses: walker 3, quadruped 1, octopus 11, grower 0,
-/// handle 11, 26 in all (35 without [`L1Params::min_centred`], which
+/// handle 11, 26 in all (35 without [`KeyframeParams::min_centred`], which
 /// prunes the short branches a half shell gives inside the body: octopus
 /// 18, grower 1, handle 12).
 #[test]

@@ -207,7 +207,7 @@ fn demo_runs_and_prints_metrics() {
         "{text}"
     );
     assert!(dir.path().join("frame_0000.png").exists());
-    assert!(dir.path().join("skeletons/frame_00003.ply").exists());
+    assert!(dir.path().join("skeletons/frame_0003.ply").exists());
 }
 
 /// `render --truth` draws the rig with the skeleton; a frame index the

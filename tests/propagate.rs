@@ -161,7 +161,7 @@ fn a_branch_that_grows_in_reaches_the_final_skeletons() {
 /// branch in place of the horn (89.1% before the closing key's graph took
 /// over when the curves disagree). Measured: quadruped 92.9%, grower
 /// 93.3%, handle 91.7% (96.6% while the key skeletons kept the short
-/// branches inside their half shells: `L1Params::min_centred`).
+/// branches inside their half shells: `KeyframeParams::min_centred`).
 #[test]
 fn scans_reach_the_recall_floor_where_the_points_show_the_rig() {
     for shape in ["quadruped", "grower", "handle"] {

@@ -36,3 +36,15 @@ pub fn write_events(path: &str, events: &[skelstream::Event]) {
     }
     out.flush().unwrap_or_else(|e| panic!("{path}: {e}"));
 }
+
+/// `base` with the settings of the environment variable `SET`
+/// (`"path=value;path=value"`, as `skelstream run --set` takes them);
+/// panics on a setting that does not apply, naming it.
+pub fn config_from_env(mut base: skelstream::Config) -> skelstream::Config {
+    if let Ok(set) = std::env::var("SET") {
+        let settings = set.split(';').map(str::trim).filter(|s| !s.is_empty());
+        base.set_all(settings)
+            .unwrap_or_else(|e| panic!("SET: {e}"));
+    }
+    base
+}

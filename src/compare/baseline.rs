@@ -11,7 +11,8 @@ use rayon::prelude::*;
 
 /// Parameters of [`baseline_skeleton`]; lengths are fractions of the frame's
 /// bounding-box diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct BaselineParams {
     /// Points sampled and contracted (default 1000).
     pub samples: usize,

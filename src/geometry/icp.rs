@@ -54,7 +54,8 @@ impl Rigid {
 }
 
 /// Parameters of [`align`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct IcpParams {
     /// Source points used (evenly strided), default 500.
     pub samples: usize,

@@ -28,7 +28,8 @@ use rayon::prelude::*;
 
 /// Parameters of [`initial_skeleton`], uniform for all frames; lengths are
 /// fractions of the bounding-box diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct InitialParams {
     /// Samples contracted (default 300).
     pub samples: usize,
@@ -37,7 +38,7 @@ pub struct InitialParams {
     /// Contraction steps from a cold start (default 5; the first frame's
     /// samples then settle further over the warm-started frames after it).
     pub iterations: usize,
-    /// Contraction steps from a warm start (default 4).
+    /// Contraction steps from a warm start.
     pub warm_iterations: usize,
     /// Start from the previous frame's contracted samples, moved by the
     /// rigid motion between the frames (default true).
@@ -63,41 +64,39 @@ pub struct InitialParams {
     /// much, so a branch near the threshold does not come and go from
     /// frame to frame. The boost does not wear off: such a sample stays
     /// a candidate while its w_i is at least `trace.sigma − hysteresis`,
-    /// and it comes earlier in the seed order. Default 0.2 (0.3 gives
-    /// nearly the same skeletons, 0.1 half the effect). Beyond the paper.
-    /// The propagation traces without it
-    /// ([`crate::config::Config::initial_params`]).
+    /// and it comes earlier in the seed order. 0 turns it off. Beyond the
+    /// paper.
     pub hysteresis: f64,
     /// Scale of the displacement field that carries each neighbour
-    /// frame's aligned points onto the centre frame's (`flowed`, private), as a
-    /// fraction of the diagonal; 0 turns it off. Default 0.02 (0.03 and
-    /// 0.05 steady the skeletons about as much but lose more of the
-    /// walker's legs). Beyond the paper. The propagation runs without it
-    /// ([`crate::config::Config::initial_params`]).
+    /// frame's aligned points onto the centre frame's (`flowed`, private),
+    /// as a fraction of the diagonal; 0 turns it off. Beyond the paper:
+    /// the rigid alignment follows the torso, and swinging limbs blur in
+    /// the window without it.
     pub flow: f64,
     /// Every this many frames (by frame index; 0: never), when the frame
     /// is warm-started (not the first frame, not after a gap, not with
     /// `warm_start` false), also contract the frame's own points alone
     /// from a cold start (what the frame extracted by itself gives) and
     /// take in the branches it traces where no traced warm branch is
-    /// (`adopt`, private): a part that the warm samples
-    /// left while it was hidden, or never reached, comes back when the
-    /// frame shows it again. Default 3: over five shapes' scans (two
-    /// seeds, 60 frames) recall 55.6 → 58.0 % mean, jitter 1.34 → 1.30 %,
-    /// topo_flips 23 → 27 % (a branch taken in is a change of topology);
-    /// clean sequences the same; about 4–5 ms a frame. Every frame: 58.4 %,
-    /// about 10 ms a frame. Beyond the paper. The propagation runs without
-    /// it ([`crate::config::Config::initial_params`]).
+    /// (`adopt`, private): a part that the warm samples left while it was
+    /// hidden, or never reached, comes back when the frame shows it again.
+    /// Beyond the paper.
     pub adopt_every: usize,
 }
 
 impl Default for InitialParams {
+    /// The paper's uniform parameters, as the propagation uses them: no
+    /// hysteresis, no displacement field, no adoption, and at most
+    /// [`PROPAGATION_WARM_ITERATIONS`] steps from a warm start (the merge
+    /// of eq. 9 weighs each frame's own evidence against a propagated
+    /// skeleton that carries the past already). [`InitialParams::steady`]
+    /// is the preset for `--mode initial`.
     fn default() -> Self {
         InitialParams {
             samples: 300,
             h: 0.08,
             iterations: 5,
-            warm_iterations: 4,
+            warm_iterations: PROPAGATION_WARM_ITERATIONS,
             warm_start: true,
             mu: 0.35,
             omega: [0.5, 0.5],
@@ -107,9 +106,31 @@ impl Default for InitialParams {
                 ..TraceParams::default()
             },
             spacing: 0.012,
+            hysteresis: 0.0,
+            flow: 0.0,
+            adopt_every: 0,
+        }
+    }
+}
+
+/// Most contraction steps from a warm start in the propagation: the fourth
+/// step of [`InitialParams::steady`] does not show in the propagated
+/// skeletons and costs the live path about a quarter of its time.
+pub const PROPAGATION_WARM_ITERATIONS: usize = 3;
+
+impl InitialParams {
+    /// The preset of `--mode initial`, where the initial skeletons are the
+    /// output: [`Self::default`] with tracing hysteresis 0.2, the
+    /// displacement field at 0.02 of the diagonal, a branch adopted from a
+    /// cold start every third frame and four warm steps, so that branches
+    /// near the threshold do not come and go from frame to frame.
+    pub fn steady() -> Self {
+        InitialParams {
+            warm_iterations: 4,
             hysteresis: 0.2,
             flow: 0.02,
             adopt_every: 3,
+            ..Self::default()
         }
     }
 }
@@ -612,7 +633,7 @@ mod tests {
         let p = InitialParams {
             hysteresis,
             adopt_every: 0,
-            ..Default::default()
+            ..InitialParams::steady()
         };
         let mut warm: Option<Initial> = None;
         let mut events = Vec::new();
@@ -669,7 +690,7 @@ mod tests {
         let windows = Window::run(frames, WindowParams::default());
         let p = InitialParams {
             adopt_every: 0,
-            ..Default::default()
+            ..InitialParams::steady()
         };
         let adopting = InitialParams {
             adopt_every: 1,

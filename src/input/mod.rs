@@ -17,7 +17,8 @@ use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 
 /// Limits that protect the reader from absurd input.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ReadLimits {
     /// Largest vertex count a frame may declare or hold (default
     /// 50,000,000; the CLI takes at most 200,000,000, as the neighbour
@@ -48,6 +49,18 @@ pub struct FrameError {
     /// What is wrong, for a person.
     pub message: String,
 }
+
+impl std::fmt::Display for FrameError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} (frame {}): {}",
+            self.source, self.index, self.message
+        )
+    }
+}
+
+impl std::error::Error for FrameError {}
 
 /// File extensions read as frames, lower case.
 pub const FRAME_EXTENSIONS: [&str; 4] = ["ply", "xyz", "obj", "off"];
@@ -143,13 +156,15 @@ struct Stream {
 }
 
 /// The first frame of one input (`-`, a frame file, or a directory of
-/// them), read and checked within `limits`; or why there is none, as
-/// `"SOURCE: message"`.
-pub fn read_one_frame(input: &str, limits: ReadLimits) -> Result<Frame, String> {
+/// them), read and checked within `limits`; or why there is none.
+pub fn read_one_frame(input: &str, limits: ReadLimits) -> Result<Frame, FrameError> {
     match FrameReader::new(&[input.to_string()], limits).next() {
-        Some(Ok(f)) => Ok(f),
-        Some(Err(e)) => Err(format!("{}: {}", e.source, e.message)),
-        None => Err(format!("{input}: no frame")),
+        Some(f) => f,
+        None => Err(FrameError {
+            index: 0,
+            source: input.to_string(),
+            message: "no frame".into(),
+        }),
     }
 }
 
@@ -185,6 +200,25 @@ impl FrameReader {
             limits,
             stdin: Some(Box::new(std::io::stdin())),
         }
+    }
+
+    /// How many frame files `inputs` name, when none is `-` (standard
+    /// input, whose length is not known): a progress bar's total. A file
+    /// that holds several frames counts once.
+    pub fn count_files(inputs: &[String]) -> Option<u64> {
+        let mut n = 0u64;
+        for input in inputs {
+            if input == "-" {
+                return None;
+            }
+            let p = Path::new(input);
+            n += if p.is_dir() {
+                list_frame_files(p).map_or(0, |f| f.len() as u64)
+            } else {
+                1
+            };
+        }
+        Some(n)
     }
 
     /// A reader over one byte stream (as if it were standard input).

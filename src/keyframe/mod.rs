@@ -49,7 +49,7 @@
 //!    node), which also centres a scan's half rings; short branches that
 //!    no section closes round and that end inside the body (a scan's half
 //!    shells and rims) are pruned (`uncentred_spurs_pruned`,
-//!    [`L1Params::min_centred`]); a limb's axis is
+//!    [`KeyframeParams::min_centred`]); a limb's axis is
 //!    carried on into the junction it meets (`limbs_extended`: through
 //!    the hip joint up to the pelvis's height, then in); a limb whose
 //!    branch runs on past its root to a fork behind it (an arm hanging
@@ -83,13 +83,14 @@ use crate::types::Point;
 use rand::SeedableRng;
 use rayon::prelude::*;
 
-/// Parameters of [`l1_medial_skeleton`]. Lengths are fractions of the
+/// Parameters of [`keyframe_skeleton`]. Lengths are fractions of the
 /// bounding-box diagonal; the defaults serve every synthetic shape. The
 /// contraction's parameters (`samples` to `patch`, `trace`, `final_sigma`)
 /// matter only with [`Structure::Contraction`]; `band` to `junction_merge`
 /// only with [`Structure::LevelSets`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct L1Params {
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct KeyframeParams {
     /// Samples contracted (default 1000; fewer if the frame has fewer
     /// points).
     pub samples: usize,
@@ -164,9 +165,9 @@ pub struct L1Params {
     pub junction_merge: f64,
 }
 
-impl Default for L1Params {
+impl Default for KeyframeParams {
     fn default() -> Self {
-        L1Params {
+        KeyframeParams {
             samples: 1000,
             h0_scale: 2.0,
             dh_scale: 0.5,
@@ -212,7 +213,7 @@ pub struct Contracted {
 /// The key-frame skeleton of `points` (see the module documentation).
 /// Deterministic for a given `seed` whatever the thread count (only the
 /// contraction uses the seed). Node ids are `0..n`.
-pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton {
+pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams, seed: u64) -> Skeleton {
     let diag = crate::types::frame::diagonal(points);
     if points.len() < 4 || diag <= 0.0 {
         return Skeleton::default();
@@ -225,8 +226,9 @@ pub fn l1_medial_skeleton(points: &[Point], p: &L1Params, seed: u64) -> Skeleton
     finish(&raw, points, diag, p)
 }
 
-/// How [`l1_medial_skeleton`] finds the branches.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// How [`keyframe_skeleton`] finds the branches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Structure {
     /// Level sets of the distance along the surface, centred on
     /// cross-sections (see [`level_set_skeleton`] and the module
@@ -241,7 +243,7 @@ pub enum Structure {
 /// `centred`, `final`), for pictures and debugging.
 pub fn level_set_skeleton(
     points: &[Point],
-    p: &L1Params,
+    p: &KeyframeParams,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
     if points.len() < 4 || crate::types::frame::diagonal(points) <= 0.0 {
@@ -269,7 +271,7 @@ impl<'a> Surface<'a> {
     /// `p.min_piece` of the points, the distance along the surface from a
     /// far point (the far end of a double sweep), binned into bands
     /// `p.band` wide ([`LevelSets`]).
-    fn new(points: &'a [Point], p: &L1Params) -> Self {
+    fn new(points: &'a [Point], p: &KeyframeParams) -> Self {
         let diag = crate::types::frame::diagonal(points);
         let tree = PointTree::new(points);
         let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
@@ -366,7 +368,7 @@ impl<'a> Surface<'a> {
     /// its centroid, linked to the pieces it touches; then the minimum
     /// spanning forest with the loops that go round holes, and the pieces
     /// of the surface joined by their shortest links.
-    fn level_set_graph(&self, p: &L1Params) -> Skeleton {
+    fn level_set_graph(&self, p: &KeyframeParams) -> Skeleton {
         let raw = Skeleton::new(self.centroids.clone(), self.sets.edges.clone());
         let eps = self.graph.spacing.max(1e-9 * self.diag);
         let hole = |cycle: &[usize]| {
@@ -438,7 +440,7 @@ impl<'a> Surface<'a> {
 
 /// Step 4's graph: the contraction's branches and bridge points joined by
 /// links that stay on the shape, loops closed only around holes.
-pub fn link(c: &Contracted, points: &[Point], p: &L1Params) -> Skeleton {
+pub fn link(c: &Contracted, points: &[Point], p: &KeyframeParams) -> Skeleton {
     let diag = crate::types::frame::diagonal(points);
     let tree = PointTree::new(points);
     let eps = c
@@ -577,7 +579,14 @@ impl State {
     /// branches through those with σ ≥ `sigma`, fix them, drop redundant
     /// samples, and (with `grow`) grow the radius of the samples that
     /// stalled.
-    fn round(&mut self, c: &Context, p: &L1Params, first: bool, sigma: f64, grow: bool) -> Round {
+    fn round(
+        &mut self,
+        c: &Context,
+        p: &KeyframeParams,
+        first: bool,
+        sigma: f64,
+        grow: bool,
+    ) -> Round {
         let discs: Option<Vec<Option<PatchSet>>> = c.surface.map(|g| {
             (0..self.x.len())
                 .into_par_iter()
@@ -723,7 +732,7 @@ impl State {
 /// small radius while thick ones get a larger one.
 pub fn contract(
     points: &[Point],
-    p: &L1Params,
+    p: &KeyframeParams,
     seed: u64,
     observe: &mut dyn FnMut(&Pieces, f64),
 ) -> Contracted {
@@ -827,7 +836,7 @@ fn redundant_samples(x: &[Point], fixed: &[bool], chains: &[Vec<usize>], h: &[f6
 /// to the nearest input point, the radius of the part it sits in). The
 /// graph is resampled to even spacing before smoothing so that the zig-zag
 /// of links through bridge points is smoothed as much as a chain.
-fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton {
+fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &KeyframeParams) -> Skeleton {
     let tree = PointTree::new(points);
     let mut s = raw.clone();
     for _ in 0..3 {
@@ -859,7 +868,7 @@ fn finish(raw: &Skeleton, points: &[Point], diag: f64, p: &L1Params) -> Skeleton
 fn finish_level_sets(
     raw: &Skeleton,
     surface: &Surface,
-    p: &L1Params,
+    p: &KeyframeParams,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
     let diag = surface.diag;
@@ -897,7 +906,7 @@ fn finish_level_sets(
 }
 
 /// How near the surface the tip of an endpoint branch lies where it ends a
-/// limb, as a fraction of the diagonal ([`L1Params::min_centred`]; the
+/// limb, as a fraction of the diagonal ([`KeyframeParams::min_centred`]; the
 /// distance to the nearest points, so a tip off the surface or in a hole
 /// counts as deep too). On a walker scan frame its limbs' tips lay
 /// 0.1–0.6% deep, the branches inside its half shells ended 1–1.1% deep;
@@ -906,7 +915,7 @@ fn finish_level_sets(
 /// more than 0.2 points of recall.
 pub const SPUR_TIP_DEPTH: f64 = 0.004;
 
-/// The longest endpoint branch [`L1Params::min_centred`] prunes, as a
+/// The longest endpoint branch [`KeyframeParams::min_centred`] prunes, as a
 /// fraction of the diagonal: the branches inside the synthetic scans'
 /// half shells are 0.11–0.15 long; a limb seen in pieces, whose sections
 /// fail where the pieces are bridged, is longer (an octopus's arm: 0.2
@@ -967,7 +976,7 @@ fn uncentred_spurs_pruned(
 }
 
 /// [`crate::geometry::graph_ops::prune_bumps`] until nothing more goes.
-fn pruned(s: &Skeleton, surface: &Surface, p: &L1Params) -> Skeleton {
+fn pruned(s: &Skeleton, surface: &Surface, p: &KeyframeParams) -> Skeleton {
     let mut s = s.clone();
     for _ in 0..1000 {
         let depth = |k: usize| surface.depth(&s.nodes[k]);
@@ -1418,7 +1427,7 @@ mod tests {
 
     #[test]
     fn cylinder_is_one_chain_on_the_axis() {
-        let s = l1_medial_skeleton(&cylinder(8000), &L1Params::default(), 3);
+        let s = keyframe_skeleton(&cylinder(8000), &KeyframeParams::default(), 3);
         let t = s.topology();
         assert_eq!(
             (t.components, t.loops, t.endpoints, t.junctions),
@@ -1435,7 +1444,7 @@ mod tests {
     /// Degenerate clouds give a valid skeleton (maybe empty), no panic.
     #[test]
     fn degenerate_clouds_do_not_break_it() {
-        let p = L1Params::default();
+        let p = KeyframeParams::default();
         let line: Vec<Point> = (0..300).map(|i| Point::new(i as f64, 0.0, 0.0)).collect();
         let plane: Vec<Point> = (0..2000)
             .map(|i| Point::new((i % 50) as f64, (i / 50) as f64, 0.0))
@@ -1457,7 +1466,7 @@ mod tests {
             })
             .collect();
         for cloud in [&line, &plane, &same, &few, &sphere, &Vec::new()] {
-            let s = l1_medial_skeleton(cloud, &p, 1);
+            let s = keyframe_skeleton(cloud, &p, 1);
             assert!(s.validate().is_ok(), "{:?}", s.validate());
             assert!(s
                 .nodes

@@ -10,7 +10,8 @@ use crate::types::Point;
 use rayon::prelude::*;
 
 /// Parameters of [`recentre`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RecentreParams {
     /// How far a section may reach from its node, in multiples of the
     /// node's depth (default 3: a node well off the axis, or an oval

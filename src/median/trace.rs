@@ -6,7 +6,8 @@ use crate::geometry::kdtree::PointTree;
 use crate::types::{Point, Vector};
 
 /// Parameters of [`trace_branches`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TraceParams {
     /// Samples with directionality σ at least this are branch candidates
     /// (default 0.9).

@@ -133,16 +133,18 @@ pub fn write_event(out: &mut impl Write, event: &Event) -> io::Result<()> {
     out.flush()
 }
 
-/// Reads an NDJSON event stream. Blank lines are skipped; a line that is not
-/// an event is an error naming its line number.
-pub fn read_events(input: impl BufRead) -> Result<Vec<Event>, String> {
+/// Reads an NDJSON event stream; `source` names it in errors (a path, or
+/// `stdin`). Blank lines are skipped; a line that is not an event is an
+/// error naming its line number.
+pub fn read_events(input: impl BufRead, source: &str) -> crate::Result<Vec<Event>> {
     let mut out = Vec::new();
     for (k, line) in input.lines().enumerate() {
-        let line = line.map_err(|e| format!("line {}: {e}", k + 1))?;
+        let at = || format!("{source}, line {}", k + 1);
+        let line = line.map_err(|e| crate::Error::io(at(), e))?;
         if line.trim().is_empty() {
             continue;
         }
-        out.push(serde_json::from_str(&line).map_err(|e| format!("line {}: {e}", k + 1))?);
+        out.push(serde_json::from_str(&line).map_err(|e| crate::Error::format(at(), e))?);
     }
     Ok(out)
 }
@@ -169,7 +171,7 @@ mod tests {
             "{line}"
         );
         assert!(!line.contains("warnings"));
-        let back = read_events(&buf[..]).unwrap();
+        let back = read_events(&buf[..], "test").unwrap();
         assert_eq!(back, vec![e]);
         let err: Event =
             serde_json::from_str(r#"{"type":"error","frame":13,"source":"a.ply","message":"m"}"#)

@@ -124,15 +124,28 @@ pub fn write_point_cloud_ply(
     }
 }
 
+/// The file name of frame `index` with extension `ext`: `frame_0012.ply`.
+/// `synth` and `run --out` both name their files so, and natural order
+/// ([`crate::input::natural_cmp`]) keeps them in order past 9999.
+pub fn frame_file_name(index: usize, ext: &str) -> String {
+    format!("frame_{index:04}.{ext}")
+}
+
 /// Reads a skeleton file written by [`write_skeleton`] or edited by hand or
 /// in a tool: ASCII PLY with a `vertex` element (x y z first among its
 /// scalar properties) and an `edge` element (two vertex indices), OBJ with
 /// `v` and `l` lines (a polyline `l a b c` gives edges a–b, b–c), or the
 /// JSON of a skeleton event (`nodes`, `edges`, optional `ids`). The format
 /// is chosen by the extension. Ids are `0..n` unless the file has them.
-pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| e.to_string())?;
-    let s = match SkeletonFormat::from_path(path) {
+pub fn read_skeleton(path: &std::path::Path) -> crate::Result<Skeleton> {
+    let text = std::fs::read_to_string(path).map_err(|e| crate::Error::io(path.display(), e))?;
+    parse_skeleton(&text, SkeletonFormat::from_path(path))
+        .map_err(|m| crate::Error::format(path.display(), m))
+}
+
+/// The skeleton in `text`, of `format` ([`read_skeleton`]).
+fn parse_skeleton(text: &str, format: Option<SkeletonFormat>) -> Result<Skeleton, String> {
+    let s = match format {
         Some(SkeletonFormat::Json) => {
             #[derive(serde::Deserialize)]
             struct J {
@@ -141,7 +154,7 @@ pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
                 #[serde(default)]
                 ids: Vec<u64>,
             }
-            let j: J = serde_json::from_str(&text).map_err(|e| e.to_string())?;
+            let j: J = serde_json::from_str(text).map_err(|e| e.to_string())?;
             let mut s = Skeleton::new(
                 j.nodes
                     .iter()
@@ -186,10 +199,10 @@ pub fn read_skeleton(path: &std::path::Path) -> Result<Skeleton, String> {
             }
             Skeleton::new(nodes, edges)
         }
-        Some(SkeletonFormat::Ply) => read_ascii_ply_skeleton(&text)?,
+        Some(SkeletonFormat::Ply) => read_ascii_ply_skeleton(text)?,
         None => return Err("unknown skeleton format (use .ply, .obj or .json)".into()),
     };
-    s.validate()?;
+    s.validate().map_err(|e| e.to_string())?;
     Ok(s)
 }
 

@@ -27,12 +27,15 @@ pub fn render(
     skeleton: Option<&Skeleton>,
     path: &Path,
     panel: u32,
-) -> Result<(), String> {
+) -> crate::Result<()> {
     let size = (3 * panel, panel);
     let svg = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("svg"));
-    let err = |e: String| format!("cannot draw {}: {e}", path.display());
+    let err = |message: String| crate::Error::Render {
+        path: path.display().to_string(),
+        message,
+    };
     if svg {
         let root = SVGBackend::new(path, size).into_drawing_area();
         draw(&root, points, truth, skeleton).map_err(err)?;

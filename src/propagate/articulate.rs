@@ -18,7 +18,8 @@ use rayon::prelude::*;
 
 /// Parameters of [`branches_followed`]; lengths are fractions of the
 /// bounding-box diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ArticulateParams {
     /// A point of the earlier frame belongs to its nearest node's branch
     /// when it lies within this many times the node's depth of it, plus

@@ -13,7 +13,7 @@
 //!   each frame's `final` skeleton is the combination of its forward and
 //!   backward skeletons ([`crate::register::combine`]); that backward
 //!   pass is a [`Closing`], which the store runs itself or, with
-//!   [`Merger::defer_closing`] (the pipeline), hands to another thread
+//!   [`SegmentStore::defer_closing`] (the pipeline), hands to another thread
 //!   while it propagates the next segment. A fixed number of
 //!   frames after each key frame the forward chain is rebuilt from its key
 //!   skeleton, so drift does not carry over from segment to segment.
@@ -67,96 +67,67 @@ pub enum Live {
     Error(ErrorEvent),
 }
 
-/// How the store propagates.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MergerParams {
-    /// Which mode the run is in.
-    pub mode: Mode,
-    /// Write initial skeletons as `stage:"initial"` events.
-    pub emit_initial: bool,
-    /// Skip the backward pass: final skeletons are the forward ones
-    /// (key frames keep their key skeleton).
-    pub forward_only: bool,
-    /// Registration and merging.
-    pub register: RegisterParams,
-    /// Tracking onto the frame's points after each registration.
-    pub track: TrackParams,
+/// The propagation's own settings (beyond the registration and the
+/// tracking, which [`SegmentParams`] holds beside them); lengths are
+/// fractions of the diagonal.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PropagateParams {
     /// A new key skeleton takes the id of a forward node within this
-    /// fraction of the diagonal (default 0.05).
+    /// distance.
     pub inherit: f64,
-    /// A new key skeleton whose curves lie within this fraction of the
-    /// diagonal of the propagated skeleton's, joined differently, is drawn
-    /// in the propagated skeleton's graph ([`conformed`]; default 0.08: the
-    /// handle's key skeletons join its loop with two forks or three from
-    /// pose to pose, up to 6.8% of the diagonal from the propagated
-    /// curves, and 0.06 let one such key flip the topology of half a
-    /// segment): the topology changes at a key frame only when the key
-    /// shows a part the propagation did not have. The same distance tells
-    /// whether the forward pass reached a closing key frame with the key's
-    /// skeleton (same topology, curves within it), and so whether the
-    /// forward graph serves the whole segment's final skeletons or the
-    /// key's graph takes over in its second half.
+    /// A new key skeleton whose curves lie within this distance of the
+    /// propagated skeleton's, joined differently, is drawn in the
+    /// propagated skeleton's graph ([`conformed`]), so the topology changes
+    /// at a key frame only when the key shows a part the propagation did
+    /// not have. The same distance tells whether the forward pass reached
+    /// a closing key frame with the key's skeleton (same topology, curves
+    /// within it), and so whether the forward graph serves the whole
+    /// segment's final skeletons or the key's graph takes over in its
+    /// second half.
     pub conform: f64,
     /// A branch only the backward pass knows is kept as far as its nodes
-    /// stay within this fraction of the diagonal of the frame's points
-    /// (default 0.04).
+    /// stay within this distance of the frame's points.
     pub support: f64,
     /// Whether each registered branch is checked against the key frame's
-    /// radii ([`better_fitting`]; default true): a branch is replaced by its
-    /// rigidly moved placement where that keeps the radii better and the
-    /// surface closes round it ([`crate::propagate::radius::MAX_OPENNESS`]). Off,
+    /// radii ([`better_fitting`]): a branch is replaced by its rigidly
+    /// moved placement where that keeps the radii better and the surface
+    /// closes round it ([`crate::propagate::radius::MAX_OPENNESS`]). Off,
     /// every step takes the paper's registration as it is.
     pub check_radii: bool,
     /// How each branch first follows the points round it from the frame
     /// the propagation comes from (the previous frame forward, the next
     /// one backward) by its own rigid motion
-    /// ([`crate::propagate::articulate::branches_followed`]; default
-    /// `Some(ArticulateParams::default())`; `None` skips it).
+    /// ([`crate::propagate::articulate::branches_followed`]; `None` skips
+    /// it).
     pub articulate: Option<ArticulateParams>,
-    /// Seed of the random choices.
-    pub seed: u64,
     /// The forward chain switches to a new key skeleton this many frames
-    /// after its key frame (default 8): late enough that key extraction
-    /// has usually finished, so the live path does not wait.
+    /// after its key frame: late enough that key extraction has usually
+    /// finished, so the live path does not wait.
     pub rebase_lag: usize,
-    /// Passes of [`smoothed_in_time`] over a segment's final skeletons
-    /// (default 1; 0 leaves them as the forward and backward passes give
-    /// them).
+    /// Passes of [`smoothed_in_time`] over a segment's final skeletons (0
+    /// leaves them as the forward and backward passes give them).
     pub time_smoothing: usize,
-    /// Laplacian steps (λ = 0.5, chain nodes only:
-    /// [`crate::geometry::graph_ops::smooth`]) on every propagated skeleton written:
-    /// each forward event (the chain itself goes on unsmoothed), and each
-    /// final one (after the combine of the forward and backward ones and
-    /// the merge's own steps; also forward-only finals and those the end
-    /// of the stream leaves open), default 2. Key frames' skeletons are
-    /// written as extracted (or as the user gave them). Where the two
-    /// were drawn on different graphs, or on a scan's noisy sections, the
-    /// chains kinked from node to node: on the real character
-    /// (`../shared/data/wuson_walk`) 6.7% of the final chain nodes turned
-    /// by more than 45°, 3.7% with these steps; on the walker's scan finals
-    /// 6.5 → 3.4%, forward 8.3 → 4.7%; a clean walker's finals 0.5 → 0.2%.
-    /// Final recall over 40 synthetic sequences: clean 99.69 → 99.63%,
-    /// scans 86.93 → 86.63% mean (a straightened curl of the octopus
-    /// leaves its bones).
+    /// Laplacian steps (λ = [`OUTPUT_LAMBDA`], chain nodes only:
+    /// [`crate::geometry::graph_ops::smooth`]) on every propagated
+    /// skeleton written: each forward event (the chain itself goes on
+    /// unsmoothed), and each final one (after the combine of the forward
+    /// and backward ones and the merge's own steps; also forward-only
+    /// finals and those the end of the stream leaves open). Key frames'
+    /// skeletons are written as extracted (or as the user gave them).
+    /// Where the two passes were drawn on different graphs, or on a scan's
+    /// noisy sections, the chains kinked from node to node.
     pub output_smoothing: usize,
 }
 
-impl Default for MergerParams {
-    /// The defaults documented on each field, in `Mode::Propagate`, no
-    /// initial events, with the backward pass, seed 1.
+impl Default for PropagateParams {
     fn default() -> Self {
-        MergerParams {
-            mode: Mode::Propagate,
-            emit_initial: false,
-            forward_only: false,
-            register: RegisterParams::default(),
-            track: TrackParams::default(),
+        PropagateParams {
             inherit: 0.05,
             conform: 0.08,
             support: 0.04,
             check_radii: true,
             articulate: Some(ArticulateParams::default()),
-            seed: 1,
             rebase_lag: 8,
             time_smoothing: 1,
             output_smoothing: 2,
@@ -164,17 +135,67 @@ impl Default for MergerParams {
     }
 }
 
-impl MergerParams {
+/// λ of the Laplacian steps on written skeletons
+/// ([`PropagateParams::output_smoothing`]).
+pub const OUTPUT_LAMBDA: f64 = 0.5;
+
+/// Everything the segment store needs: the run's mode and flags, and the
+/// parameters of the registration, the tracking and the propagation
+/// (gathered by [`crate::config::Config::segment_params`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentParams {
+    /// Which mode the run is in.
+    pub mode: Mode,
+    /// Write initial skeletons as `stage:"initial"` events.
+    pub emit_initial: bool,
+    /// Skip the backward pass: final skeletons are the forward ones
+    /// (key frames keep their key skeleton).
+    pub forward_only: bool,
+    /// Seed of the random choices.
+    pub seed: u64,
+    /// Registration and merging.
+    pub register: RegisterParams,
+    /// Tracking onto the frame's points after each registration.
+    pub track: TrackParams,
+    /// The propagation's own settings.
+    pub propagate: PropagateParams,
+}
+
+impl Default for SegmentParams {
+    /// `Mode::Propagate` with every stage's defaults, no initial events,
+    /// with the backward pass, seed 1.
+    fn default() -> Self {
+        SegmentParams {
+            mode: Mode::Propagate,
+            emit_initial: false,
+            forward_only: false,
+            seed: 1,
+            register: RegisterParams::default(),
+            track: TrackParams::default(),
+            propagate: PropagateParams::default(),
+        }
+    }
+}
+
+impl SegmentParams {
     /// How the propagation writes skeleton `s` (a forward or final one,
-    /// not a key skeleton): with [`Self::output_smoothing`]'s Laplacian
-    /// steps in `Mode::Propagate`, as it is otherwise.
+    /// not a key skeleton): with [`PropagateParams::output_smoothing`]'s
+    /// Laplacian steps in `Mode::Propagate`, as it is otherwise.
     fn shown(&self, s: &Skeleton) -> Skeleton {
         match self.mode {
-            Mode::Propagate => crate::geometry::graph_ops::smooth(s, 0.5, self.output_smoothing),
+            Mode::Propagate => crate::geometry::graph_ops::smooth(
+                s,
+                OUTPUT_LAMBDA,
+                self.propagate.output_smoothing,
+            ),
             _ => s.clone(),
         }
     }
 }
+
+/// The first id of the key skeletons of the modes that do not propagate
+/// (`initial`), apart from the ids of the live skeletons below it.
+pub const KEY_IDS: u64 = 1 << 40;
 
 /// A frame of the open segment.
 #[derive(Debug, Clone)]
@@ -185,8 +206,8 @@ struct Entry {
 }
 
 /// The segment store.
-pub struct Merger {
-    p: MergerParams,
+pub struct SegmentStore {
+    p: SegmentParams,
     /// The key frame that opened the current segment, with its skeleton.
     start: Option<(usize, Skeleton)>,
     /// Frames after it, waiting for their final events.
@@ -198,6 +219,11 @@ pub struct Merger {
     /// The key frame the chain descends from.
     chain_from: Option<usize>,
     next_id: u64,
+    /// The next id of a key skeleton in the modes that do not propagate
+    /// ([`KEY_IDS`] up): key skeletons close in frame order, live frames
+    /// come in frame order, and the two interleave by thread timing, so
+    /// they draw from separate counters.
+    next_key_id: u64,
     /// The radii of the key skeleton the chain descends from, by id
     /// ([`crate::propagate::radius::radii`] on its frame).
     radii: HashMap<u64, f64>,
@@ -213,10 +239,10 @@ pub struct Merger {
     closings: Vec<Closing>,
 }
 
-impl Merger {
+impl SegmentStore {
     /// An empty store.
-    pub fn new(p: MergerParams) -> Self {
-        Merger {
+    pub fn new(p: SegmentParams) -> Self {
+        SegmentStore {
             p,
             start: None,
             segment: Vec::new(),
@@ -224,6 +250,7 @@ impl Merger {
             chain: None,
             chain_from: None,
             next_id: 0,
+            next_key_id: KEY_IDS,
             radii: HashMap::new(),
             start_radii: HashMap::new(),
             chain_cloud: None,
@@ -284,7 +311,7 @@ impl Merger {
         };
         out.push(Self::event(&f, Stage::Forward, &self.p.shown(&forward)));
         self.segment.push(Entry { live: f, forward });
-        out.extend(self.close_ready());
+        out.extend(self.close_ready(false));
         out
     }
 
@@ -347,7 +374,7 @@ impl Merger {
             .iter()
             .find(|e| {
                 e.live.key
-                    && e.live.index + self.p.rebase_lag <= s
+                    && e.live.index + self.p.propagate.rebase_lag <= s
                     && !self.keys.contains_key(&e.live.index)
             })
             .map(|e| e.live.index)
@@ -360,7 +387,7 @@ impl Merger {
     /// skeleton arrived: the output does not depend on thread timing.)
     fn rebase(&mut self, s: usize) {
         let Some((k, key)) = &self.start else { return };
-        if *k + self.p.rebase_lag > s || self.chain_from.is_some_and(|c| c >= *k) {
+        if *k + self.p.propagate.rebase_lag > s || self.chain_from.is_some_and(|c| c >= *k) {
             return;
         }
         let mut chain = (*k, key.clone());
@@ -400,21 +427,36 @@ impl Merger {
     /// releases.
     pub fn key(&mut self, index: usize, skeleton: Skeleton) -> Vec<Event> {
         self.keys.insert(index, skeleton);
-        self.close_ready()
+        self.close_ready(false)
     }
 
     /// Closes every segment whose end key frame has both its live item and
-    /// its key skeleton.
-    fn close_ready(&mut self) -> Vec<Event> {
+    /// its key skeleton, and whose frames' forward skeletons are settled:
+    /// in `propagate` mode the forward chain must have been rebuilt from
+    /// the segment's opening key skeleton first ([`Self::rebase`]), unless
+    /// the stream has ended (`at_end`). A segment shorter than
+    /// [`PropagateParams::rebase_lag`] would otherwise get its final
+    /// skeletons from forward skeletons of the older chain or the rebuilt
+    /// one depending on when its closing key skeleton arrived: on thread
+    /// timing.
+    fn close_ready(&mut self, at_end: bool) -> Vec<Event> {
         let mut out = Vec::new();
-        while let Some(end) = self
-            .segment
-            .iter()
-            .position(|e| e.live.key && self.keys.contains_key(&e.live.index))
-        {
-            out.extend(self.close(end));
+        loop {
+            let settled = at_end
+                || self.p.mode != Mode::Propagate
+                || self
+                    .start
+                    .as_ref()
+                    .is_none_or(|(k1, _)| self.chain_from.is_some_and(|c| c >= *k1));
+            let end = self
+                .segment
+                .iter()
+                .position(|e| e.live.key && self.keys.contains_key(&e.live.index));
+            match end {
+                Some(end) if settled => out.extend(self.close(end)),
+                _ => return out,
+            }
         }
-        out
     }
 
     /// Closes the segment at entry `end`, a key frame whose skeleton is in:
@@ -439,15 +481,15 @@ impl Merger {
         } else if propagating {
             let diag = kf.diag;
             let forward = &self.segment[end].forward;
-            match conformed(forward, &key, self.p.conform * diag) {
+            match conformed(forward, &key, self.p.propagate.conform * diag) {
                 Some(same) => {
                     tracing::debug!(frame = k, "key skeleton drawn in the propagated graph");
                     key = same
                 }
                 None => {
                     let apart = || crate::register::hausdorff(forward, &key, CURVE_STEP * diag);
-                    agreed =
-                        forward.topology() == key.topology() && apart() <= self.p.conform * diag;
+                    agreed = forward.topology() == key.topology()
+                        && apart() <= self.p.propagate.conform * diag;
                     if !agreed {
                         tracing::debug!(
                             frame = k,
@@ -457,7 +499,12 @@ impl Merger {
                             "key skeleton taken as it is"
                         );
                     }
-                    inherit_ids(&mut key, forward, self.p.inherit * diag, &mut self.next_id);
+                    inherit_ids(
+                        &mut key,
+                        forward,
+                        self.p.propagate.inherit * diag,
+                        &mut self.next_id,
+                    );
                     if !agreed {
                         if let Some(extended) = extended_key(&key, forward, &kf, &self.p) {
                             tracing::debug!(
@@ -478,7 +525,8 @@ impl Merger {
                 }
             }
         } else {
-            self.fresh_ids(&mut key);
+            key.ids = (self.next_key_id..self.next_key_id + key.len() as u64).collect();
+            self.next_key_id += key.len() as u64;
         }
         let key_radii = if propagating {
             radii(&key, &kf.cloud)
@@ -524,7 +572,7 @@ impl Merger {
     /// End of the stream: whatever is still open becomes final with the
     /// skeletons at hand.
     pub fn finish(&mut self) -> Vec<Event> {
-        let mut out = self.close_ready();
+        let mut out = self.close_ready(true);
         for e in std::mem::take(&mut self.segment) {
             let s = match self.p.mode {
                 Mode::Propagate => self.p.shown(&e.forward),
@@ -546,7 +594,7 @@ impl Merger {
 /// skeletons, both key skeletons), so it can run on another thread while
 /// the store propagates the next segment.
 pub struct Closing {
-    p: MergerParams,
+    p: SegmentParams,
     /// The key frame that opened the segment, with its skeleton.
     start: Option<(usize, Skeleton)>,
     /// The segment's frames before its closing key frame.
@@ -627,7 +675,7 @@ impl Closing {
                 let e = &before[i];
                 let t = motion_to_prev(&later, e.live.index);
                 back = step_from(&p, &back, t, Some(&later.cloud), &e.live, true, &key_radii);
-                let support = p.support * e.live.diag;
+                let support = p.propagate.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.
                 let along = match start.as_ref().map(|(k1, _)| *k1) {
@@ -674,7 +722,7 @@ impl Closing {
             }
             let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
             on_forward.reverse();
-            for _ in 0..p.time_smoothing {
+            for _ in 0..p.propagate.time_smoothing {
                 finals = smoothed_segment(
                     start.as_ref(),
                     &before,
@@ -684,7 +732,7 @@ impl Closing {
                 );
             }
             for (e, s) in before.iter().zip(&finals) {
-                out.push(Merger::event(&e.live, Stage::Final, s));
+                out.push(SegmentStore::event(&e.live, Stage::Final, s));
             }
         } else {
             for e in &before {
@@ -693,10 +741,10 @@ impl Closing {
                 } else {
                     e.live.skeleton.clone()
                 };
-                out.push(Merger::event(&e.live, Stage::Final, &s));
+                out.push(SegmentStore::event(&e.live, Stage::Final, &s));
             }
         }
-        out.push(Merger::event(&kf, Stage::Final, &key));
+        out.push(SegmentStore::event(&kf, Stage::Final, &key));
         out
     }
 }
@@ -806,7 +854,7 @@ fn smoothed_segment(
 /// then tracking onto its points (`backward`: with the backward pass's
 /// rounds).
 fn step_from(
-    mp: &MergerParams,
+    mp: &SegmentParams,
     prev: &Skeleton,
     t: Option<Rigid>,
     cloud: Option<&Cloud>,
@@ -815,7 +863,7 @@ fn step_from(
     radii: &HashMap<u64, f64>,
 ) -> Skeleton {
     let onto = t.map_or_else(|| prev.clone(), |t| moved(prev, &t));
-    let followed = match (cloud, &mp.articulate) {
+    let followed = match (cloud, &mp.propagate.articulate) {
         (Some(c), Some(ap)) => {
             branches_followed(&onto, c, &t.unwrap_or_default(), &f.cloud, f.diag, ap)
         }
@@ -828,7 +876,7 @@ fn step_from(
         &mp.register,
         mp.seed ^ f.index as u64,
     );
-    if mp.check_radii {
+    if mp.propagate.check_radii {
         registered = better_fitting(&followed, &registered, radii, &f.cloud);
     }
     let mut p = mp.track;
@@ -842,19 +890,19 @@ fn step_from(
 /// fraction of the diagonal.
 const CURVE_STEP: f64 = 0.003;
 
-/// Whether every curve of `a` lies within `p.conform` of `b`'s (the
+/// Whether every curve of `a` lies within `p.propagate.conform` of `b`'s (the
 /// directed Hausdorff distance, [`crate::register::farthest_from`], with
 /// both sampled every [`CURVE_STEP`]; `diag` the frame's diagonal).
-fn curves_within(a: &Skeleton, b: &Skeleton, diag: f64, p: &MergerParams) -> bool {
-    crate::register::farthest_from(a, b, CURVE_STEP * diag) <= p.conform * diag
+fn curves_within(a: &Skeleton, b: &Skeleton, diag: f64, p: &SegmentParams) -> bool {
+    crate::register::farthest_from(a, b, CURVE_STEP * diag) <= p.propagate.conform * diag
 }
 
 /// The closing key skeleton `key` (with the ids it inherited from the
 /// forward pass) completed by the part of `forward` (the forward pass's
 /// skeleton of the same frame `kf`) it lacks, where that part is one the
 /// key extraction missed inside the body: the forward pass has more
-/// endpoints, every curve of the key lies within `p.conform` of the
-/// forward pass's, and the forward pass's nodes farther than `p.support`
+/// endpoints, every curve of the key lies within `p.propagate.conform` of the
+/// forward pass's, and the forward pass's nodes farther than `p.propagate.support`
 /// from the key's curves lie where the frame's surface closes round them
 /// (mean [`crate::propagate::radius::openness`] at most
 /// [`crate::propagate::radius::MAX_OPENNESS`]). Then the result has the forward
@@ -873,7 +921,7 @@ fn completed_key(
     key: &Skeleton,
     forward: &Skeleton,
     kf: &LiveFrame,
-    p: &MergerParams,
+    p: &SegmentParams,
 ) -> Option<Skeleton> {
     if forward.topology().endpoints <= key.topology().endpoints {
         return None;
@@ -888,7 +936,7 @@ fn completed_key(
         .filter(|x| {
             near_key
                 .nearest(x)
-                .is_none_or(|(_, d)| d > p.support * kf.diag)
+                .is_none_or(|(_, d)| d > p.propagate.support * kf.diag)
         })
         .collect();
     if extra.is_empty() {
@@ -918,8 +966,8 @@ fn completed_key(
 /// part the forward pass could not know (a branch that grew in) and joins
 /// the rest as the forward pass does, up to where its forks fall: the key
 /// has more endpoints, every curve of the forward pass lies within
-/// `p.conform` of the key's, and [`combine`] (weighted wholly towards the
-/// key, adding what the key frame's points support within `p.support`)
+/// `p.propagate.conform` of the key's, and [`combine`] (weighted wholly towards the
+/// key, adding what the key frame's points support within `p.propagate.support`)
 /// adds the key's extra endpoints (`conform` and `support` are fractions
 /// of the frame's diagonal `kf.diag`). Then the result has the forward pass's
 /// graph and ids, the new part attached to it, and the forward graph
@@ -934,7 +982,7 @@ fn extended_key(
     key: &Skeleton,
     forward: &Skeleton,
     kf: &LiveFrame,
-    p: &MergerParams,
+    p: &SegmentParams,
 ) -> Option<Skeleton> {
     let ends = key.topology().endpoints;
     if ends <= forward.topology().endpoints {
@@ -949,7 +997,7 @@ fn extended_key(
         1.0,
         &kf.cloud.tree,
         kf.diag,
-        Some(p.support * kf.diag),
+        Some(p.propagate.support * kf.diag),
         &p.register,
     );
     (extended.topology().endpoints == ends).then_some(extended)
@@ -1007,11 +1055,14 @@ fn motion_to_prev(later: &LiveFrame, earlier: usize) -> Option<Rigid> {
 mod tests {
     use super::*;
 
-    fn params(mode: Mode) -> MergerParams {
-        MergerParams {
+    fn params(mode: Mode) -> SegmentParams {
+        SegmentParams {
             mode,
-            rebase_lag: 2,
-            ..MergerParams::default()
+            propagate: PropagateParams {
+                rebase_lag: 2,
+                ..PropagateParams::default()
+            },
+            ..SegmentParams::default()
         }
     }
 
@@ -1147,7 +1198,7 @@ mod tests {
         // one: the deferring store's calls give no final of a closed
         // segment; its closings, run afterwards in order, give the same
         // final events as the inline store's.
-        let feed = |m: &mut Merger| {
+        let feed = |m: &mut SegmentStore| {
             let mut ev = Vec::new();
             let mut run = Vec::new();
             for (i, k) in [(0, true), (1, false), (2, false), (3, true), (4, false)] {
@@ -1161,10 +1212,10 @@ mod tests {
             run.extend(m.take_closings());
             (ev, run)
         };
-        let mut inline = Merger::new(params(Mode::Propagate));
+        let mut inline = SegmentStore::new(params(Mode::Propagate));
         let (ev, none) = feed(&mut inline);
         assert!(none.is_empty());
-        let mut deferring = Merger::new(params(Mode::Propagate));
+        let mut deferring = SegmentStore::new(params(Mode::Propagate));
         deferring.defer_closing();
         let (live_ev, closings) = feed(&mut deferring);
         // Key frame 0 closes a segment of its own, key frame 3 the frames
@@ -1188,7 +1239,7 @@ mod tests {
     #[test]
     fn segments_close_on_key_frames_and_every_frame_is_final_once() {
         for mode in [Mode::Initial, Mode::Propagate] {
-            let mut m = Merger::new(params(mode));
+            let mut m = SegmentStore::new(params(mode));
             let key = || line(15, 0.0);
             let mut all = Vec::new();
             all.extend(m.live(live(0, true)));
@@ -1211,7 +1262,7 @@ mod tests {
 
     #[test]
     fn ids_persist_through_propagation_and_key_frames() {
-        let mut m = Merger::new(params(Mode::Propagate));
+        let mut m = SegmentStore::new(params(Mode::Propagate));
         let mut all = Vec::new();
         all.extend(m.key(0, line(15, 0.0)));
         for t in 0..7 {

@@ -17,7 +17,8 @@ use crate::types::skeleton::Skeleton;
 use crate::types::{Point, Vector};
 
 /// Parameters of [`track`]; lengths are fractions of the diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TrackParams {
     /// Points of the frame's subsample that the skeleton is followed onto
     /// (default 6000: sections of 20k points are as good for about 30%

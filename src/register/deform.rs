@@ -25,7 +25,8 @@ use crate::types::{Point, Vector};
 use nalgebra::Matrix3;
 
 /// Parameters of [`deform`]; lengths are fractions of the diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DeformParams {
     /// Influence radius `r` of a graph node (default 0.12).
     pub radius: f64,

@@ -25,7 +25,8 @@ use crate::types::skeleton::Skeleton;
 use crate::types::{Point, Vector};
 
 /// Parameters of [`merge`].
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MergeParams {
     /// Gradient-descent sweeps over the points (default 10).
     pub sweeps: usize,

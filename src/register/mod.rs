@@ -21,7 +21,8 @@ use crate::types::Point;
 use rand::SeedableRng;
 
 /// Parameters of [`propagate`]; lengths are fractions of the diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RegisterParams {
     /// Correspondence search radius (default 0.08).
     pub radius: f64,

@@ -13,24 +13,27 @@
 //! beside it, so the live path never waits for one; the merger keeps the
 //! open segment (skeleton-sized), propagates forward and releases the live
 //! events; the closer runs each closed segment's backward pass and writes
-//! its final events, beside the forward pass of the next segment (on the
-//! merger, a segment's backward pass held up the live events of the ~15
-//! frames after its key frame: forward latency at 20 frames/s, walker of
-//! 20k points, 140 ms steady and up to 616 ms after each key frame; with
-//! the closer 157 ms mean, 317 ms at most); the writer prints them. Every
-//! input frame ends in exactly one `final` skeleton event or one `error`
-//! event; the writer ends the stream with a `summary` event.
+//! its final events, beside the forward pass of the next segment (so a
+//! backward pass does not hold up the live events of the frames after its
+//! key frame); the writer prints them. Every input frame ends in exactly
+//! one `final` skeleton event or one `error` event; the writer ends the
+//! stream with a `summary` event.
+//!
+//! The stages are the functions of [`crate::stream::stages`] and the
+//! segment store, which the synchronous [`crate::Skeletonizer`] runs on one
+//! thread: the two drivers give the same events (their interleaving of
+//! `forward` and `final` events aside).
 
-use crate::config::{Config, Mode};
-use crate::initial::{initial_skeleton, Initial};
+use crate::config::Config;
+use crate::error::{Error, Result};
 use crate::input::{FrameError, FrameReader};
-use crate::output::event::{write_event, ErrorEvent, Event, Stage, SummaryEvent};
-use crate::output::files::{write_skeleton, SkeletonFormat};
-use crate::propagate::segment::{Closing, Live, LiveFrame, Merger, MergerParams};
+use crate::output::event::{write_event, Event, Stage, SummaryEvent};
+use crate::output::files::{frame_file_name, write_skeleton, SkeletonFormat};
+use crate::propagate::segment::{Closing, Live, SegmentStore};
 use crate::stream::progress::Progress;
-use crate::types::skeleton::Skeleton;
-use crate::types::Frame;
-use crate::window::{slot_index, Window, WindowFrame, Windowed};
+use crate::stream::stages::{key_skeleton, KeySchedule, LiveExtractor};
+use crate::types::{Frame, Skeleton};
+use crate::window::{Window, WindowFrame, Windowed};
 use crossbeam_channel::{bounded, select, Receiver, Sender};
 use std::io::Write;
 use std::path::PathBuf;
@@ -45,6 +48,23 @@ pub struct Sink {
     pub files: Option<(PathBuf, SkeletonFormat)>,
     /// Whether to show progress on stderr.
     pub progress: bool,
+    /// The frame count, when known beforehand (a progress bar's total).
+    pub total: Option<u64>,
+}
+
+/// Process-wide actions the threaded driver may take for a long stream;
+/// both off by default, as a library embedded in another program should
+/// not touch the process (the `skelstream` binary turns both on).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Housekeeping {
+    /// Run the key extractor's thread and worker at the lowest scheduling
+    /// priority (nice +19, Linux), so that a key frame's long extraction
+    /// does not take the cores from the live path.
+    pub lower_key_priority: bool,
+    /// Hand the heap's free pages back to the system after each closed
+    /// segment (glibc's `malloc_trim`), so the resident size does not creep
+    /// up over a long stream.
+    pub trim_heap: bool,
 }
 
 /// Busy time of one stage.
@@ -132,19 +152,25 @@ fn spawn<'scope, T: Send + 'scope>(
     scope: &'scope std::thread::Scope<'scope, '_>,
     name: &str,
     f: impl FnOnce() -> T + Send + 'scope,
-) -> Result<std::thread::ScopedJoinHandle<'scope, T>, String> {
+) -> Result<std::thread::ScopedJoinHandle<'scope, T>> {
     std::thread::Builder::new()
         .name(name.into())
         .spawn_scoped(scope, f)
-        .map_err(|e| format!("cannot start the {name} thread: {e}"))
+        .map_err(|e| Error::Thread(format!("cannot start the {name} thread: {e}")))
 }
 
 /// Runs the stage graph over `reader` until the input ends, writing events
-/// to `sink`. Fails only when the output cannot be written.
-pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport, String> {
+/// to `sink`. Fails only when the output cannot be written or a stage
+/// thread cannot start.
+pub fn run(
+    reader: FrameReader,
+    config: &Config,
+    sink: Sink,
+    housekeeping: Housekeeping,
+) -> Result<RunReport> {
     let start = Instant::now();
     let cap = config.channel_capacity.max(1);
-    let (frame_tx, frame_rx) = bounded::<(Result<Frame, FrameError>, Instant)>(cap);
+    let (frame_tx, frame_rx) = bounded::<(std::result::Result<Frame, FrameError>, Instant)>(cap);
     let (win_tx, win_rx) = bounded::<Released>(cap);
     let (key_tx, key_rx) = bounded::<KeyJob>(2);
     let (keyed_tx, keyed_rx) = bounded::<(usize, Skeleton)>(cap);
@@ -163,28 +189,39 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
             spawn(scope, "window", move || {
                 on_own_workers(1, || window_stage(config, frame_rx, win_tx, key_tx))
             })?,
-            spawn(scope, "key", move || key_stage(config, key_rx, keyed_tx))?,
+            spawn(scope, "key", move || {
+                key_stage(config, key_rx, keyed_tx, housekeeping.lower_key_priority)
+            })?,
             spawn(scope, "initial", move || {
                 on_own_workers(2, || live_stage(config, win_rx, live_tx))
             })?,
             spawn(scope, "merger", move || {
                 on_own_workers(2, || {
-                    merge_stage(config, live_rx, keyed_rx, ev_tx, close_tx)
+                    merge_stage(
+                        config,
+                        live_rx,
+                        keyed_rx,
+                        ev_tx,
+                        close_tx,
+                        housekeeping.trim_heap,
+                    )
                 })
             })?,
             spawn(scope, "closer", move || {
-                on_own_workers(2, || close_stage(close_rx, closer_ev_tx))
+                on_own_workers(2, || {
+                    close_stage(close_rx, closer_ev_tx, housekeeping.trim_heap)
+                })
             })?,
         ];
         let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
         let (report, writer_time) = writer
             .join()
-            .map_err(|_| "the writer thread panicked".to_string())??;
+            .map_err(|_| Error::Thread("the writer thread panicked".into()))??;
         let mut times = Vec::new();
         for h in stages {
             times.push(
                 h.join()
-                    .map_err(|_| "a stage thread panicked".to_string())?,
+                    .map_err(|_| Error::Thread("a stage thread panicked".into()))?,
             );
         }
         times.push(writer_time);
@@ -195,7 +232,10 @@ pub fn run(reader: FrameReader, config: &Config, sink: Sink) -> Result<RunReport
     })
 }
 
-fn read_stage(reader: FrameReader, tx: Sender<(Result<Frame, FrameError>, Instant)>) -> StageTime {
+fn read_stage(
+    reader: FrameReader,
+    tx: Sender<(std::result::Result<Frame, FrameError>, Instant)>,
+) -> StageTime {
     let _span = tracing::info_span!("reader").entered();
     let mut time = StageTime::new("reader");
     let mut t = Instant::now();
@@ -218,30 +258,18 @@ fn read_stage(reader: FrameReader, tx: Sender<(Result<Frame, FrameError>, Instan
 /// frame of the stream.
 fn window_stage(
     config: &Config,
-    rx: Receiver<(Result<Frame, FrameError>, Instant)>,
+    rx: Receiver<(std::result::Result<Frame, FrameError>, Instant)>,
     tx: Sender<Released>,
     keys: Option<Sender<KeyJob>>,
 ) -> StageTime {
     let _span = tracing::info_span!("window").entered();
     let mut time = StageTime::new("window");
     let mut window = Window::new(config.window);
+    let mut schedule = KeySchedule::default();
     let mut arrivals = std::collections::VecDeque::new();
-    let mut key_due = false;
-    let mut last_key = None;
-    let mut release = |w: Windowed,
-                       key_due: &mut bool,
-                       last: bool,
-                       arrivals: &mut std::collections::VecDeque<Instant>| {
-        let index = slot_index(&w.center);
-        *key_due |= config.keys.scheduled(index);
-        let key = w.center.is_ok() && (*key_due || last);
-        if key {
-            *key_due = false;
-            last_key = Some(index);
-        }
+    let release = |w: Windowed, key: bool, arrivals: &mut std::collections::VecDeque<Instant>| {
         if let (true, Some(k), Ok(f)) = (key, &keys, &w.center) {
-            let user = config.keys.user.iter().any(|(u, _)| *u == index);
-            if !user && k.send(KeyJob { frame: f.clone() }).is_err() {
+            if !config.keys.is_user(f.frame.index) && k.send(KeyJob { frame: f.clone() }).is_err() {
                 return false;
             }
         }
@@ -259,24 +287,29 @@ fn window_stage(
         let released = window.push_read(item);
         time.add(t);
         for w in released {
-            if !release(w, &mut key_due, false, &mut arrivals) {
+            let key = schedule.is_key(&config.keys, &w, false);
+            if !release(w, key, &mut arrivals) {
                 return time;
             }
         }
     }
     let rest = window.finish();
-    let last_ok = rest.iter().rposition(|w| w.center.is_ok());
-    for (k, w) in rest.into_iter().enumerate() {
-        if !release(w, &mut key_due, Some(k) == last_ok, &mut arrivals) {
+    let keys = schedule.finish(&config.keys, &rest);
+    for (w, key) in rest.into_iter().zip(keys) {
+        if !release(w, key, &mut arrivals) {
             break;
         }
     }
-    tracing::debug!(?last_key, "window done");
     time
 }
 
 /// Complete skeletons of key frames (or the user's, which need no work).
-fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)>) -> StageTime {
+fn key_stage(
+    config: &Config,
+    rx: Receiver<KeyJob>,
+    tx: Sender<(usize, Skeleton)>,
+    lower: bool,
+) -> StageTime {
     let _span = tracing::info_span!("key").entered();
     let mut time = StageTime::new("key extractor");
     for (k, s) in &config.keys.user {
@@ -284,23 +317,26 @@ fn key_stage(config: &Config, rx: Receiver<KeyJob>, tx: Sender<(usize, Skeleton)
             return time;
         }
     }
-    // Its own single worker, at a lower scheduling priority: in the shared
-    // pool a key frame's long extraction would queue ahead of the live
-    // path's work, and at the same priority it would take half of a
-    // two-core machine from it.
-    lower_priority();
+    // Its own single worker (in the shared pool a key frame's long
+    // extraction would queue ahead of the live path's work), at a lower
+    // scheduling priority where asked.
+    if lower {
+        lower_priority();
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .thread_name(|_| "key-worker".into())
-        .start_handler(|_| lower_priority())
+        .start_handler(move |_| {
+            if lower {
+                lower_priority()
+            }
+        })
         .build()
         .ok();
     for job in rx {
         let t = Instant::now();
         let f = &job.frame.frame;
-        let extract = || {
-            crate::keyframe::l1_medial_skeleton(&f.points, &config.l1, config.seed ^ f.index as u64)
-        };
+        let extract = || key_skeleton(f, config);
         let s = match &pool {
             Some(p) => p.install(extract),
             None => extract(),
@@ -373,51 +409,10 @@ fn return_free_memory() {
 fn live_stage(config: &Config, rx: Receiver<Released>, tx: Sender<(Live, Instant)>) -> StageTime {
     let _span = tracing::info_span!("initial").entered();
     let mut time = StageTime::new("initial extractor");
-    let mut warm: Option<(usize, Initial)> = None;
-    let params = config.initial_params();
+    let mut extractor = LiveExtractor::default();
     for r in rx {
         let t = Instant::now();
-        let live = match &r.windowed.center {
-            Err(e) => Live::Error(ErrorEvent {
-                frame: e.index,
-                source: e.source.clone(),
-                message: e.message.clone(),
-            }),
-            Ok(f) => {
-                let seed = config.seed ^ f.frame.index as u64;
-                let skeleton = match config.mode {
-                    Mode::Initial | Mode::Propagate => {
-                        // The previous frame's samples, moved into this frame.
-                        let start = match (&warm, f.to_prev) {
-                            (Some((k, last)), Some((prev, a))) if *k == prev => {
-                                Some(last.warm_start(&a.transform))
-                            }
-                            _ => None,
-                        };
-                        let mut out = initial_skeleton(&r.windowed, start.as_ref(), &params, seed);
-                        let skeleton = std::mem::take(&mut out.skeleton);
-                        warm = Some((f.frame.index, out));
-                        skeleton
-                    }
-                    _ => extract_one(&f.frame, config),
-                };
-                Live::Frame(LiveFrame {
-                    index: f.frame.index,
-                    key: r.key,
-                    points: f.frame.points.len(),
-                    warnings: f.frame.warnings.clone(),
-                    skeleton,
-                    to_prev: f.to_prev.map(|(k, a)| (k, a.transform)),
-                    diag: f.diag,
-                    // Only propagation tracks skeletons onto the points.
-                    cloud: Arc::new(if config.mode == Mode::Propagate {
-                        crate::propagate::track::Cloud::new(&f.frame.points, &config.track)
-                    } else {
-                        crate::propagate::track::Cloud::new(&[], &config.track)
-                    }),
-                })
-            }
-        };
+        let live = extractor.step(config, &r.windowed, r.key);
         time.add(t);
         if tx.send((live, r.arrived)).is_err() {
             break;
@@ -440,18 +435,11 @@ fn merge_stage(
     keys: Receiver<(usize, Skeleton)>,
     tx: Sender<Outgoing>,
     closer: Sender<Handover>,
+    trim_heap: bool,
 ) -> StageTime {
     let _span = tracing::info_span!("merger").entered();
     let mut time = StageTime::new("merger");
-    let mut merger = Merger::new(MergerParams {
-        mode: config.mode,
-        emit_initial: config.emit_initial,
-        forward_only: config.forward_only,
-        register: config.register,
-        track: config.track,
-        seed: config.seed,
-        ..MergerParams::default()
-    });
+    let mut merger = SegmentStore::new(config.segment_params());
     merger.defer_closing();
     let mut arrived: std::collections::HashMap<usize, Instant> = std::collections::HashMap::new();
     let (mut live_open, mut keys_open) = (true, true);
@@ -475,7 +463,7 @@ fn merge_stage(
         })
     };
     // Hands the segments closed so far to the closer.
-    let hand_over = |merger: &mut Merger,
+    let hand_over = |merger: &mut SegmentStore,
                      arrived: &mut std::collections::HashMap<usize, Instant>| {
         merger.take_closings().into_iter().all(|c| {
             let at = c
@@ -531,7 +519,7 @@ fn merge_stage(
         if !send(events, &mut arrived) || !hand_over(&mut merger, &mut arrived) {
             return time;
         }
-        if finals >= TRIM_AFTER_FINALS {
+        if trim_heap && finals >= TRIM_AFTER_FINALS {
             let t = Instant::now();
             return_free_memory();
             tracing::debug!(us = t.elapsed().as_micros() as u64, "heap trimmed");
@@ -546,7 +534,7 @@ fn merge_stage(
 /// Runs each closed segment's backward pass ([`Closing::run`]) and writes
 /// its final events, segment after segment, beside the live forward pass;
 /// then hands the segment's freed memory back ([`return_free_memory`]).
-fn close_stage(rx: Receiver<Handover>, tx: Sender<Outgoing>) -> StageTime {
+fn close_stage(rx: Receiver<Handover>, tx: Sender<Outgoing>, trim_heap: bool) -> StageTime {
     let _span = tracing::info_span!("closer").entered();
     let mut time = StageTime::new("closer");
     for (closing, arrived) in rx {
@@ -563,34 +551,20 @@ fn close_stage(rx: Receiver<Handover>, tx: Sender<Outgoing>) -> StageTime {
                 return time;
             }
         }
-        return_free_memory();
+        if trim_heap {
+            return_free_memory();
+        }
     }
     time
-}
-
-/// The skeleton of one frame by itself, with the per-frame extractor of
-/// `config.mode` (`independent` and `initial` both mean the complete
-/// L1-medial skeleton here). The random seed is `config.seed` mixed with
-/// the frame index.
-pub fn extract_one(frame: &Frame, config: &Config) -> Skeleton {
-    let seed = config.seed ^ frame.index as u64;
-    match config.mode {
-        Mode::Baseline => {
-            crate::compare::baseline::baseline_skeleton(&frame.points, &config.baseline, seed)
-        }
-        Mode::Independent | Mode::Initial | Mode::Propagate => {
-            crate::keyframe::l1_medial_skeleton(&frame.points, &config.l1, seed)
-        }
-    }
 }
 
 fn write_stage(
     rx: Receiver<Outgoing>,
     mut sink: Sink,
     start: Instant,
-) -> Result<(RunReport, StageTime), String> {
+) -> Result<(RunReport, StageTime)> {
     let mut time = StageTime::new("writer");
-    let mut progress = Progress::new(None, sink.progress);
+    let mut progress = Progress::new(sink.total, sink.progress);
     let (mut frames, mut errors) = (0usize, 0usize);
     // Frames' first events come in frame order (forward ones, or finals
     // where there are none): a frame's first event is one for a frame
@@ -598,10 +572,10 @@ fn write_stage(
     let mut newest: Option<usize> = None;
     let mut answered = 0usize;
     let mut latency = Duration::ZERO;
-    let out_err = |e: std::io::Error| format!("cannot write the event stream: {e}");
+    let out_err = |e: std::io::Error| Error::io("the event stream", e);
     if let Some((dir, _)) = &sink.files {
         std::fs::create_dir_all(dir)
-            .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+            .map_err(|e| Error::io(format!("cannot create {}", dir.display()), e))?;
     }
     for msg in rx {
         let t = Instant::now();
@@ -623,14 +597,13 @@ fn write_stage(
             Event::Skeleton(s) if s.stage == Stage::Final => {
                 frames += 1;
                 if let Some((dir, format)) = &sink.files {
-                    let path = dir.join(format!("frame_{:05}.{}", s.frame, format.extension()));
+                    let path = dir.join(frame_file_name(s.frame, format.extension()));
                     let mut f = std::io::BufWriter::new(
-                        std::fs::File::create(&path)
-                            .map_err(|e| format!("cannot write {}: {e}", path.display()))?,
+                        std::fs::File::create(&path).map_err(|e| Error::io(path.display(), e))?,
                     );
                     write_skeleton(&mut f, &s.skeleton(), *format)
                         .and_then(|_| f.flush())
-                        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                        .map_err(|e| Error::io(path.display(), e))?;
                 }
                 progress.frame_done(false, lat);
             }

@@ -3,7 +3,10 @@
 /// Which extractor `skelstream run` uses. (The variants' doc comments are
 /// also the CLI's `--help` text, so they name modules in plain text, not
 /// as doc links.)
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// The per-frame baseline (module `baseline`): L1-median
     /// contraction, clustering, minimum spanning tree, spur pruning. No

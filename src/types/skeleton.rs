@@ -182,7 +182,17 @@ impl Skeleton {
     /// Checks the structural invariants: edge indices in range, no
     /// self-loops or repeated edges, one id per node. Returns a description
     /// of the first violation.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> crate::Result<()> {
+        self.problem()
+            .map_or(Ok(()), |m| Err(crate::Error::format("skeleton", m)))
+    }
+
+    /// What makes the skeleton invalid, if anything ([`Self::validate`]).
+    fn problem(&self) -> Option<String> {
+        self.check().err()
+    }
+
+    fn check(&self) -> Result<(), String> {
         if self.ids.len() != self.nodes.len() {
             return Err(format!(
                 "{} ids for {} nodes",

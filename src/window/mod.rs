@@ -45,7 +45,8 @@ impl std::fmt::Debug for WindowFrame {
 }
 
 /// How the window prepares frames.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct WindowParams {
     /// Window radius `r` (default 2).
     pub radius: usize,

@@ -1,19 +1,29 @@
-//! The command line: `run`, `synth`, `eval`, `demo`.
-//!
-//! Exit codes: 0 success; 1 the run finished but some frames failed (each
-//! has an `error` event); 2 usage error or a failure that stopped the
-//! command (unreadable ground truth, output that cannot be written).
+//! The command line, thin over the library: `run`, `skeleton`, `render`,
+//! `eval`, `synth`, `demo`. Exit codes: [`EXIT_CODES`].
 
 use clap::{Args, Parser, Subcommand};
 use skelstream::config::{Config, Mode};
 use skelstream::input::{read_one_frame, FrameReader, ReadLimits};
 use skelstream::output::files::SkeletonFormat;
-use skelstream::stream::threads::{run, Sink};
+use skelstream::stream::threads::{run, Housekeeping, Sink};
+use skelstream::Error;
 use std::path::PathBuf;
+
+/// The exit codes, as `--help` lists them.
+const EXIT_CODES: &str = "Exit codes:
+  0  success (a closed stdout, as with `| head`, also ends quietly with 0)
+  1  the run finished but some frames failed (each has an `error` event)
+  2  usage error, or a failure that stopped the command (output not
+     writable, unreadable ground truth)
+  3  the run read no frame at all (empty directory or stdin, a folder
+     without frame files)";
+
+/// No frame was read ([`EXIT_CODES`]).
+const EXIT_NO_FRAME: i32 = 3;
 
 /// Temporally coherent curve skeletons from streams of animated point clouds.
 #[derive(Debug, Parser)]
-#[command(name = "skelstream", version, about, long_about = None)]
+#[command(name = "skelstream", version, about, long_about = None, after_help = EXIT_CODES)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -26,12 +36,14 @@ pub struct Cli {
 enum Command {
     /// Extract one skeleton per frame from files, directories or stdin (`-`);
     /// NDJSON events on stdout.
+    #[command(after_help = EXIT_CODES)]
     Run(RunArgs),
     /// Draw a frame's points and skeleton (three orthographic views,
     /// junctions red, endpoints green) to PNG or SVG.
     Render(RenderArgs),
-    /// One frame's complete L1-medial skeleton, written to a file (PLY with
-    /// edges, OBJ or JSON by its extension) or as JSON on stdout.
+    /// One frame's complete skeleton (the key-frame extractor), written to a
+    /// file (PLY with edges, OBJ or JSON by its extension) or as JSON on
+    /// stdout (no `-o`, or `-o -`).
     Skeleton(SkeletonArgs),
     /// Score skeleton events against a ground-truth rig (gt.json): coverage,
     /// precision, recall at 3%, jitter, connected, topo_flips, id_drift,
@@ -41,6 +53,9 @@ enum Command {
     /// DIR/frames/frame_0000.ply ... and DIR/gt.json (`-` as DIR writes the
     /// frames to stdout as one concatenated PLY stream).
     Synth(SynthArgs),
+    /// Print the whole configuration of a mode as JSON: every setting by the
+    /// path that `--set PATH=VALUE` takes, with its default.
+    Config(ConfigArgs),
     /// On built-in data: synthesize a short sequence in a temporary folder,
     /// run it, score it, and print the metrics and where the outputs are.
     Demo(DemoArgs),
@@ -55,6 +70,16 @@ struct SynthArgs {
     dir: String,
     #[command(flatten)]
     options: skelstream::lab::synth::SynthOptions,
+}
+
+#[derive(Debug, Args)]
+struct ConfigArgs {
+    /// The mode whose preset to print.
+    #[arg(long, value_enum, default_value_t = Config::default().mode)]
+    mode: Mode,
+    /// Settings to apply first, as `run --set` takes them.
+    #[arg(long, value_name = "PATH=VALUE")]
+    set: Vec<String>,
 }
 
 #[derive(Debug, Args)]
@@ -83,23 +108,24 @@ struct EvalArgs {
     /// Which stage's skeletons to score.
     #[arg(long, value_enum, default_value = "final")]
     stage: skelstream::output::event::Stage,
-    /// Also write every metric and the per-frame values to this JSON file.
+    /// Also write every metric and the per-frame values to this JSON file
+    /// (`-`: the JSON on stdout, the summary line on stderr).
     #[arg(long)]
-    json: Option<PathBuf>,
+    json: Option<String>,
 }
 
 #[derive(Debug, Args)]
 struct SkeletonArgs {
     /// The frame file (the first frame of it).
     frame: String,
-    /// Output file (.ply, .obj or .json); stdout (JSON) when absent.
+    /// Output file (.ply, .obj or .json); stdout (JSON) when absent or `-`.
     #[arg(short, long)]
-    output: Option<PathBuf>,
+    output: Option<String>,
     /// Extractor.
     #[arg(long, value_enum, default_value = "independent")]
     mode: Mode,
     /// Seed of every random choice.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = Config::default().seed)]
     seed: u64,
 }
 
@@ -107,12 +133,13 @@ struct SkeletonArgs {
 struct RenderArgs {
     /// The frame file.
     frame: String,
-    /// Output picture (.png or .svg).
+    /// Output picture (.png or .svg; `-` writes a PNG to stdout).
     #[arg(short, long)]
-    output: PathBuf,
-    /// Take the skeleton from this NDJSON event file instead of computing it.
+    output: String,
+    /// Take the skeleton from this NDJSON event file (`-` for stdin) instead
+    /// of computing it.
     #[arg(long)]
-    events: Option<PathBuf>,
+    events: Option<String>,
     /// With --events: the frame index whose skeleton to draw.
     #[arg(long, default_value_t = 0)]
     index: usize,
@@ -123,7 +150,7 @@ struct RenderArgs {
     #[arg(long, value_enum, default_value = "independent")]
     mode: Mode,
     /// Seed of every random choice.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = Config::default().seed)]
     seed: u64,
     /// Pixels per view (the picture is 3 views wide).
     #[arg(long, default_value_t = 500)]
@@ -148,7 +175,7 @@ struct RunArgs {
     /// `independent` (complete L1-medial skeleton of every frame alone),
     /// `baseline` (per-frame L1-median contraction + minimum spanning tree
     /// + spur pruning, no temporal coherence).
-    #[arg(long, value_enum, default_value = "propagate")]
+    #[arg(long, value_enum, default_value_t = Config::default().mode)]
     mode: Mode,
     /// Skip the backward pass: final skeletons are the forward ones.
     #[arg(long)]
@@ -160,14 +187,14 @@ struct RunArgs {
     #[arg(long, value_enum, default_value = "ply")]
     out_format: SkeletonFormat,
     /// Seed of every random choice.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = Config::default().seed)]
     seed: u64,
     /// Temporal window radius r (frame s sees frames s-r..s+r).
-    #[arg(long, default_value_t = 2)]
+    #[arg(long, default_value_t = Config::default().window.radius)]
     window: usize,
     /// A key frame every N frames (0: only --keys, user skeletons and the
     /// last frame).
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = Config::default().keys.every)]
     key_every: usize,
     /// Frames that are key frames, e.g. `--keys 0,45,90`.
     #[arg(long, value_delimiter = ',')]
@@ -189,15 +216,20 @@ struct RunArgs {
     stats: bool,
     /// Largest vertex count a frame may declare (at most 200,000,000:
     /// the neighbour graphs index a frame's links with 32 bits).
-    #[arg(long, default_value_t = ReadLimits::default().max_points,
+    #[arg(long, default_value_t = Config::default().limits.max_points,
           value_parser = clap::value_parser!(u64).range(1..=200_000_000))]
     max_points: u64,
     /// Fewest valid points a frame needs.
-    #[arg(long, default_value_t = ReadLimits::default().min_points)]
+    #[arg(long, default_value_t = Config::default().limits.min_points)]
     min_points: usize,
     /// Do not show a progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Any setting of the configuration by its path, e.g. `--set
+    /// keyframe.band=0.04` (repeatable; `skelstream config` lists them
+    /// all with their defaults). Applied after the other options.
+    #[arg(long, value_name = "PATH=VALUE")]
+    set: Vec<String>,
 }
 
 /// Sets up logging on stderr: `RUST_LOG` if set, else `info` (or `warn`
@@ -241,10 +273,13 @@ pub fn main() -> i32 {
         Command::Skeleton(a) => cmd_skeleton(a),
         Command::Eval(a) => cmd_eval(a),
         Command::Synth(a) => cmd_synth(a),
+        Command::Config(a) => cmd_config(a),
         Command::Demo(a) => cmd_demo(a),
     };
     match result {
         Ok(code) => code,
+        // The reader of stdout has gone (`| head`): it has what it wanted.
+        Err(e) if e.is_broken_pipe() => 0,
         Err(e) => {
             eprintln!("skelstream: {e}");
             2
@@ -252,32 +287,33 @@ pub fn main() -> i32 {
     }
 }
 
-fn cmd_run(a: RunArgs) -> Result<i32, String> {
+fn cmd_run(a: RunArgs) -> Result<i32, Error> {
     let mut config = Config {
         seed: a.seed,
-        mode: a.mode,
         limits: ReadLimits {
             max_points: a.max_points,
             min_points: a.min_points,
         },
         emit_initial: a.emit_initial,
-        ..Config::default()
+        forward_only: a.forward_only,
+        ..Config::for_mode(a.mode)
     };
     config.window.radius = a.window;
     config.initial.warm_start = !a.no_warm_start;
-    config.forward_only = a.forward_only;
     config.keys.every = a.key_every;
     config.keys.explicit = a.keys.clone();
     for spec in &a.key_skeleton {
         config.keys.user.push(load_key_skeleton(spec)?);
     }
+    config.set_all(a.set.iter().map(String::as_str))?;
     let reader = FrameReader::new(&a.inputs, config.limits);
     let sink = Sink {
         events: Box::new(std::io::BufWriter::new(std::io::stdout())),
         files: a.out.map(|d| (d, a.out_format)),
         progress: !a.quiet,
+        total: FrameReader::count_files(&a.inputs),
     };
-    let report = run(reader, &config, sink)?;
+    let report = run(reader, &config, sink, HOUSEKEEPING)?;
     tracing::info!(
         frames = report.frames,
         errors = report.errors,
@@ -287,28 +323,61 @@ fn cmd_run(a: RunArgs) -> Result<i32, String> {
     if a.stats {
         eprint!("{}", skelstream::stream::stats::format_report(&report));
     }
+    if report.frames == 0 {
+        eprintln!(
+            "skelstream: no frame was read: {}",
+            no_frame_hint(&a.inputs)
+        );
+        return Ok(EXIT_NO_FRAME);
+    }
     Ok(if report.errors > 0 { 1 } else { 0 })
 }
 
+/// Why `inputs` gave no frame, for a person: a folder without frame files
+/// (naming the `frames` folder inside it, where there is one), or an empty
+/// standard input.
+fn no_frame_hint(inputs: &[String]) -> String {
+    let mut why = Vec::new();
+    for input in inputs {
+        let p = std::path::Path::new(input);
+        if input == "-" {
+            why.push("standard input was empty".to_string());
+        } else if p.is_dir() {
+            let mut line = format!(
+                "{input} holds no frame files (.{})",
+                skelstream::input::FRAME_EXTENSIONS.join(" .")
+            );
+            let inner = p.join("frames");
+            if FrameReader::count_files(&[inner.display().to_string()]).unwrap_or(0) > 0 {
+                line += &format!("; did you mean {}?", inner.display());
+            }
+            why.push(line);
+        }
+    }
+    if why.is_empty() {
+        why.push(format!("{} named no frame", inputs.join(" ")));
+    }
+    why.join("; ")
+}
+
 /// Parses `FRAME=FILE` and reads the skeleton file.
-fn load_key_skeleton(spec: &str) -> Result<(usize, skelstream::types::Skeleton), String> {
+fn load_key_skeleton(spec: &str) -> Result<(usize, skelstream::types::Skeleton), Error> {
+    let what = format!("--key-skeleton {spec}");
     let (frame, file) = spec
         .split_once('=')
-        .ok_or_else(|| format!("--key-skeleton {spec}: expected FRAME=FILE"))?;
+        .ok_or_else(|| Error::format(&what, "expected FRAME=FILE"))?;
     let frame: usize = frame
         .trim()
         .parse()
-        .map_err(|_| format!("--key-skeleton {spec}: '{frame}' is not a frame index"))?;
-    let s = skelstream::output::files::read_skeleton(std::path::Path::new(file))
-        .map_err(|e| format!("--key-skeleton {file}: {e}"))?;
+        .map_err(|_| Error::format(&what, format!("'{frame}' is not a frame index")))?;
+    let s = skelstream::output::files::read_skeleton(std::path::Path::new(file))?;
     Ok((frame, s))
 }
 
-fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, String> {
+fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, Error> {
     let config = Config {
         seed: a.seed,
-        mode: a.mode,
-        ..Config::default()
+        ..Config::for_mode(a.mode)
     };
     let frame = read_one_frame(&a.frame, config.limits)?;
     let s = extract(&frame, &config);
@@ -322,21 +391,21 @@ fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, String> {
         t.components,
         t.loops
     );
-    match &a.output {
-        Some(path) => {
+    match a.output.as_deref() {
+        Some(path) if path != "-" => {
+            let path = std::path::Path::new(path);
             let format = SkeletonFormat::from_path(path)
-                .ok_or_else(|| format!("{}: use a .ply, .obj or .json file", path.display()))?;
-            let mut out = std::io::BufWriter::new(
-                std::fs::File::create(path).map_err(|e| format!("{}: {e}", path.display()))?,
-            );
+                .ok_or_else(|| Error::format(path.display(), "use a .ply, .obj or .json file"))?;
+            let file = std::fs::File::create(path).map_err(|e| Error::io(path.display(), e))?;
+            let mut out = std::io::BufWriter::new(file);
             skelstream::output::files::write_skeleton(&mut out, &s, format)
                 .and_then(|_| std::io::Write::flush(&mut out))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+                .map_err(|e| Error::io(path.display(), e))?;
         }
-        None => {
+        _ => {
             let mut out = std::io::stdout().lock();
             skelstream::output::files::write_skeleton(&mut out, &s, SkeletonFormat::Json)
-                .map_err(|e| format!("stdout: {e}"))?;
+                .map_err(|e| Error::io("stdout", e))?;
         }
     }
     Ok(0)
@@ -344,96 +413,111 @@ fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, String> {
 
 /// The skeleton of one frame by the extractor `mode`.
 fn extract(frame: &skelstream::types::Frame, config: &Config) -> skelstream::types::Skeleton {
-    skelstream::stream::threads::extract_one(frame, config)
+    skelstream::stream::stages::extract_one(frame, config)
 }
 
-fn cmd_render(a: RenderArgs) -> Result<i32, String> {
+/// The binary owns its process: it lowers the key extractor's priority and
+/// trims the heap after each segment (a library caller decides for
+/// itself).
+const HOUSEKEEPING: Housekeeping = Housekeeping {
+    lower_key_priority: true,
+    trim_heap: true,
+};
+
+fn cmd_render(a: RenderArgs) -> Result<i32, Error> {
     let config = Config {
         seed: a.seed,
-        mode: a.mode,
-        ..Config::default()
+        ..Config::for_mode(a.mode)
     };
     let frame = read_one_frame(&a.frame, config.limits)?;
     let skeleton = match &a.events {
-        Some(path) => {
-            let file = std::fs::File::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let events = skelstream::output::event::read_events(std::io::BufReader::new(file))
-                .map_err(|e| format!("{}: {e}", path.display()))?;
-            events
-                .iter()
-                .filter_map(|e| match e {
-                    skelstream::Event::Skeleton(s) if s.frame == a.index && s.stage == a.stage => {
-                        Some(s.skeleton())
-                    }
-                    _ => None,
-                })
-                .next_back()
-                .ok_or_else(|| {
-                    format!(
-                        "{}: no {:?} skeleton for frame {}",
-                        path.display(),
-                        a.stage,
-                        a.index
-                    )
-                })?
-        }
+        Some(path) => load_events(path)?
+            .iter()
+            .filter_map(|e| match e {
+                skelstream::Event::Skeleton(s) if s.frame == a.index && s.stage == a.stage => {
+                    Some(s.skeleton())
+                }
+                _ => None,
+            })
+            .next_back()
+            .ok_or_else(|| {
+                Error::format(
+                    path,
+                    format!("no {:?} skeleton for frame {}", a.stage, a.index),
+                )
+            })?,
         None => extract(&frame, &config),
     };
     let truth = match &a.truth {
         Some(path) => {
-            let gt = skelstream::lab::gt::GroundTruth::load(path).map_err(|e| e.to_string())?;
+            let gt = skelstream::lab::gt::GroundTruth::load(path)?;
             if a.index >= gt.frames.len() {
-                return Err(format!(
-                    "{}: no frame {} (it has {})",
+                return Err(Error::format(
                     path.display(),
-                    a.index,
-                    gt.frames.len()
+                    format!("no frame {} (it has {})", a.index, gt.frames.len()),
                 ));
             }
             gt.segments(a.index)
         }
         None => Vec::new(),
     };
-    skelstream::output::render::render(&frame.points, &truth, Some(&skeleton), &a.output, a.size)?;
-    eprintln!("wrote {}", a.output.display());
+    let to_stdout = a.output == "-";
+    let path = if to_stdout {
+        std::env::temp_dir().join(format!("skelstream-render-{}.png", std::process::id()))
+    } else {
+        PathBuf::from(&a.output)
+    };
+    skelstream::output::render::render(&frame.points, &truth, Some(&skeleton), &path, a.size)?;
+    if to_stdout {
+        let bytes = std::fs::read(&path).map_err(|e| Error::io(path.display(), e));
+        let _ = std::fs::remove_file(&path);
+        std::io::Write::write_all(&mut std::io::stdout().lock(), &bytes?)
+            .map_err(|e| Error::io("stdout", e))?;
+    } else {
+        eprintln!("wrote {}", path.display());
+    }
     Ok(0)
 }
 
 /// Reads an NDJSON event file (`-` for stdin).
-fn load_events(path: &str) -> Result<Vec<skelstream::Event>, String> {
-    let parse = |r: Box<dyn std::io::BufRead>| {
-        skelstream::output::event::read_events(r).map_err(|e| format!("{path}: {e}"))
-    };
+fn load_events(path: &str) -> Result<Vec<skelstream::Event>, Error> {
     if path == "-" {
-        parse(Box::new(std::io::stdin().lock()))
+        skelstream::output::event::read_events(std::io::stdin().lock(), "stdin")
     } else {
-        let f = std::fs::File::open(path).map_err(|e| format!("{path}: {e}"))?;
-        parse(Box::new(std::io::BufReader::new(f)))
+        let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        skelstream::output::event::read_events(std::io::BufReader::new(f), path)
     }
 }
 
-fn cmd_eval(a: EvalArgs) -> Result<i32, String> {
-    let gt = skelstream::GroundTruth::load(&a.gt).map_err(|e| e.to_string())?;
+fn cmd_eval(a: EvalArgs) -> Result<i32, Error> {
+    let gt = skelstream::GroundTruth::load(&a.gt)?;
     let events = load_events(&a.events)?;
     let report = skelstream::lab::eval::evaluate(&gt, &events, a.stage);
-    println!("{}", report.summary_line());
-    if let Some(path) = &a.json {
-        let text = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
-        std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = || serde_json::to_string_pretty(&report).map_err(|e| Error::format("report", e));
+    match a.json.as_deref() {
+        Some("-") => {
+            eprintln!("{}", report.summary_line());
+            println!("{}", text()?);
+        }
+        Some(path) => {
+            println!("{}", report.summary_line());
+            std::fs::write(path, text()?).map_err(|e| Error::io(path, e))?;
+        }
+        None => println!("{}", report.summary_line()),
     }
     Ok(0)
 }
 
-fn cmd_synth(a: SynthArgs) -> Result<i32, String> {
+fn cmd_synth(a: SynthArgs) -> Result<i32, Error> {
     if a.dir == "-" {
         let mut out = std::io::BufWriter::new(std::io::stdout().lock());
         skelstream::lab::synth::write_stream(a.shape, &a.options, &mut out)
-            .map_err(|e| format!("stdout: {e}"))?;
+            .map_err(|e| Error::io("stdout", e))?;
         return Ok(0);
     }
     let dir = PathBuf::from(&a.dir);
     let gt = skelstream::lab::synth::write_sequence(a.shape, &a.options, &dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
+        .map_err(|e| Error::io(dir.display(), e))?;
     eprintln!(
         "wrote {} frames of {} ({} joints) to {}",
         gt.frames.len(),
@@ -444,7 +528,14 @@ fn cmd_synth(a: SynthArgs) -> Result<i32, String> {
     Ok(0)
 }
 
-fn cmd_demo(a: DemoArgs) -> Result<i32, String> {
+fn cmd_config(a: ConfigArgs) -> Result<i32, Error> {
+    let mut config = Config::for_mode(a.mode);
+    config.set_all(a.set.iter().map(String::as_str))?;
+    println!("{}", config.to_json());
+    Ok(0)
+}
+
+fn cmd_demo(a: DemoArgs) -> Result<i32, Error> {
     let dir = a.dir.unwrap_or_else(|| {
         std::env::temp_dir().join(format!("skelstream-demo-{}", std::process::id()))
     });
@@ -460,26 +551,25 @@ fn cmd_demo(a: DemoArgs) -> Result<i32, String> {
         dir.display()
     );
     let gt = skelstream::lab::synth::write_sequence(a.shape, &options, &dir)
-        .map_err(|e| format!("{}: {e}", dir.display()))?;
+        .map_err(|e| Error::io(dir.display(), e))?;
     let frames_dir = dir.join("frames");
     let events_path = dir.join("events.ndjson");
     let config = Config::default();
-    let events = std::fs::File::create(&events_path)
-        .map_err(|e| format!("{}: {e}", events_path.display()))?;
+    let events =
+        std::fs::File::create(&events_path).map_err(|e| Error::io(events_path.display(), e))?;
+    let inputs = [frames_dir.display().to_string()];
     let sink = Sink {
         events: Box::new(std::io::BufWriter::new(events)),
         files: Some((dir.join("skeletons"), SkeletonFormat::Ply)),
         progress: true,
+        total: FrameReader::count_files(&inputs),
     };
-    let reader = FrameReader::new(&[frames_dir.display().to_string()], config.limits);
-    let report = run(reader, &config, sink)?;
+    let reader = FrameReader::new(&inputs, config.limits);
+    let report = run(reader, &config, sink, HOUSEKEEPING)?;
     let events = load_events(&events_path.display().to_string())?;
     let score = skelstream::lab::eval::evaluate(&gt, &events, skelstream::Stage::Final);
     let picture = dir.join("frame_0000.png");
-    let first = read_one_frame(
-        &frames_dir.join("frame_0000.ply").display().to_string(),
-        config.limits,
-    )?;
+    let first = read_one_frame(&frames_dir.display().to_string(), config.limits)?;
     let skeleton = events.iter().find_map(|e| match e {
         skelstream::Event::Skeleton(s) if s.frame == 0 && s.stage == skelstream::Stage::Final => {
             Some(s.skeleton())

@@ -374,7 +374,8 @@ pub fn write_sequence(shape: Shape, opts: &SynthOptions, dir: &Path) -> io::Resu
         }
     }
     for t in 0..opts.frames {
-        let file = std::fs::File::create(frames.join(format!("frame_{t:04}.ply")))?;
+        let file =
+            std::fs::File::create(frames.join(crate::output::files::frame_file_name(t, "ply")))?;
         let mut out = BufWriter::new(file);
         write_point_cloud_ply(&mut out, &synth.frame_points(t), !opts.ascii)?;
         out.flush()?;
