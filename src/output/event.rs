@@ -128,8 +128,11 @@ impl SkeletonEvent {
 /// Writes one event as a JSON line and flushes, so a reader of the stream
 /// sees it at once.
 pub fn write_event(out: &mut impl Write, event: &Event) -> io::Result<()> {
-    serde_json::to_writer(&mut *out, event).map_err(io::Error::other)?;
-    out.write_all(b"\n")?;
+    // Serialised first, so a failing writer's error (a closed pipe) comes
+    // back as it is, not wrapped in a serialisation error.
+    let mut line = serde_json::to_vec(event).map_err(io::Error::other)?;
+    line.push(b'\n');
+    out.write_all(&line)?;
     out.flush()
 }
 

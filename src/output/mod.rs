@@ -2,4 +2,5 @@
 
 pub mod event;
 pub mod files;
+pub mod glyphs;
 pub mod render;

@@ -19,14 +19,18 @@ impl Progress {
     /// seconds otherwise. `total` is the frame count when known.
     pub fn new(total: Option<u64>, enabled: bool) -> Self {
         let bar = (enabled && std::io::stderr().is_terminal()).then(|| {
-            let bar = match total {
-                Some(n) => ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr()),
-                None => ProgressBar::new_spinner(),
+            let (bar, template) = match total {
+                Some(n) => (
+                    ProgressBar::with_draw_target(Some(n), ProgressDrawTarget::stderr()),
+                    "[{elapsed_precise}] {bar:30} {pos}/{len} frames  {msg}",
+                ),
+                None => (
+                    ProgressBar::new_spinner(),
+                    "{spinner} [{elapsed_precise}] {pos} frames  {msg}",
+                ),
             };
-            let style = ProgressStyle::with_template(
-                "{spinner} [{elapsed_precise}] {bar:30} {pos} frames  {per_sec}  {msg}",
-            )
-            .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let style = ProgressStyle::with_template(template)
+                .unwrap_or_else(|_| ProgressStyle::default_bar());
             bar.set_style(style);
             bar.enable_steady_tick(Duration::from_millis(200));
             bar
@@ -49,9 +53,9 @@ impl Progress {
         if let Some(bar) = &self.bar {
             bar.inc(1);
             let lat = latency.map_or(String::new(), |l| {
-                format!("latency {:.0} ms", l.as_secs_f64() * 1e3)
+                format!("  latency {:.0} ms", l.as_secs_f64() * 1e3)
             });
-            bar.set_message(format!("{} errors  {lat}", self.errors));
+            bar.set_message(format!("{rate:.1} frames/s  {} errors{lat}", self.errors));
         } else if self.last_log.elapsed() >= Duration::from_secs(2) {
             self.last_log = Instant::now();
             tracing::info!(
@@ -63,10 +67,17 @@ impl Progress {
         }
     }
 
-    /// Clears the bar.
+    /// Replaces the bar by a closing line: frames, errors, time and rate.
     pub fn finish(&self) {
         if let Some(bar) = &self.bar {
             bar.finish_and_clear();
+            let seconds = self.start.elapsed().as_secs_f64();
+            eprintln!(
+                "{} frames ({} errors) in {seconds:.1} s, {:.1} frames/s",
+                self.done,
+                self.errors,
+                self.done as f64 / seconds.max(1e-9)
+            );
         }
     }
 }

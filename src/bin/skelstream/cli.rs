@@ -348,7 +348,9 @@ fn no_frame_hint(inputs: &[String]) -> String {
                 skelstream::input::FRAME_EXTENSIONS.join(" .")
             );
             let inner = p.join("frames");
-            if FrameReader::count_files(&[inner.display().to_string()]).unwrap_or(0) > 0 {
+            if inner.is_dir()
+                && FrameReader::count_files(&[inner.display().to_string()]).unwrap_or(0) > 0
+            {
                 line += &format!("; did you mean {}?", inner.display());
             }
             why.push(line);
@@ -467,7 +469,24 @@ fn cmd_render(a: RenderArgs) -> Result<i32, Error> {
     } else {
         PathBuf::from(&a.output)
     };
-    skelstream::output::render::render(&frame.points, &truth, Some(&skeleton), &path, a.size)?;
+    let caption = match &a.events {
+        Some(events) => format!(
+            "frame {}  {:?}  {}",
+            a.index,
+            a.stage,
+            std::path::Path::new(events)
+                .file_name()
+                .map_or(String::new(), |n| n.to_string_lossy().into_owned())
+        ),
+        None => format!("{}  {:?}", a.frame, a.mode),
+    };
+    let row = skelstream::output::render::Row {
+        points: &frame.points,
+        truth: &truth,
+        skeleton: Some(&skeleton),
+        caption: &caption,
+    };
+    skelstream::output::render::render_sheet(&[row], &path, a.size)?;
     if to_stdout {
         let bytes = std::fs::read(&path).map_err(|e| Error::io(path.display(), e));
         let _ = std::fs::remove_file(&path);

@@ -14,6 +14,7 @@ use skelstream::Frame;
 use std::sync::Arc;
 use std::time::Instant;
 
+#[path = "../common/mod.rs"]
 mod common;
 
 fn main() {

@@ -25,6 +25,7 @@ use skelstream::output::event::{Event, Stage};
 use skelstream::{Frame, Skeletonizer};
 use std::time::Instant;
 
+#[path = "../common/mod.rs"]
 mod common;
 use common::env_or;
 

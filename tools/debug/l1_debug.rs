@@ -15,6 +15,7 @@ use clap::ValueEnum;
 use skelstream::keyframe::level_set_skeleton;
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 
+#[path = "../common/mod.rs"]
 mod common;
 
 fn main() {

@@ -16,6 +16,7 @@ use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::Frame;
 use std::time::Instant;
 
+#[path = "../common/mod.rs"]
 mod common;
 
 fn main() {

@@ -11,6 +11,7 @@
 use std::process::Command;
 use std::time::Instant;
 
+#[path = "../common/mod.rs"]
 mod common;
 
 fn main() {

@@ -1,4 +1,4 @@
-//! What the examples share (each uses some of it).
+//! What the developer tools share (each uses some of it).
 #![allow(dead_code)]
 
 use std::path::PathBuf;

@@ -9,6 +9,7 @@
 use std::process::{Command, Stdio};
 use std::time::Instant;
 
+#[path = "../common/mod.rs"]
 mod common;
 
 fn main() {
