@@ -8,17 +8,17 @@
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
-    /// The per-frame baseline (module `baseline`): L1-median
+    /// The per-frame baseline (module `compare::baseline`): L1-median
     /// contraction, clustering, minimum spanning tree, spur pruning. No
     /// temporal coherence.
     Baseline,
-    /// The complete L1-medial skeleton of every frame on its own
-    /// (module `l1_medial`, Huang et al. 2013) with one parameter set: the
-    /// paper's per-frame comparison (its Figure 2, top row).
+    /// The complete key-frame skeleton of every frame on its own (module
+    /// `keyframe`) with one parameter set: the paper's per-frame
+    /// comparison (its Figure 2, top row). No ids across frames.
     Independent,
     /// Spatio-temporal initial skeletons (module `initial`, eq. 2) for
     /// every frame, live as `forward` events; key frames get the complete
-    /// L1-medial skeleton beside the live path. `final` events (the initial
+    /// key-frame skeleton beside the live path. `final` events (the initial
     /// skeleton, the key skeleton on key frames) follow when the next key
     /// frame or the end of the stream closes the segment.
     Initial,

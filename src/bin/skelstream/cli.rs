@@ -172,7 +172,7 @@ struct RunArgs {
     /// by registration onto spatio-temporal initial skeletons, forward
     /// live, revised backward when a segment closes), `initial`
     /// (spatio-temporal initial skeletons only; key frames complete),
-    /// `independent` (complete L1-medial skeleton of every frame alone),
+    /// `independent` (the complete key-frame skeleton of every frame alone),
     /// `baseline` (per-frame L1-median contraction + minimum spanning tree
     /// + spur pruning, no temporal coherence).
     #[arg(long, value_enum, default_value_t = Config::default().mode)]
