@@ -8,6 +8,7 @@
 //! configuration gives the same skeleton whatever the input's units.
 
 use crate::compare::baseline::BaselineParams;
+use crate::compare::contraction::ContractionParams;
 use crate::initial::InitialParams;
 use crate::input::ReadLimits;
 use crate::keyframe::KeyframeParams;
@@ -23,6 +24,18 @@ pub use crate::types::Mode;
 /// second at 30 frames/s, short enough that the propagation does not
 /// drift far from its key skeletons.
 pub const KEY_EVERY: usize = 30;
+
+/// Which extractor gives the key frames' complete skeletons.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum KeyExtractor {
+    /// Level sets of the distance along the surface, centred on
+    /// cross-sections ([`crate::keyframe`]).
+    LevelSets,
+    /// Huang et al.'s L1-medial contraction, the paper's
+    /// ([`crate::compare::contraction`]), for comparison.
+    Contraction,
+}
 
 /// Which frames are key frames.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -84,8 +97,13 @@ pub struct Config {
     pub window: WindowParams,
     /// Key frames.
     pub keys: KeyPolicy,
+    /// Which extractor gives key skeletons (default
+    /// [`KeyExtractor::LevelSets`]).
+    pub key_extractor: KeyExtractor,
     /// The key-frame skeleton (key frames, `--mode independent`).
     pub keyframe: KeyframeParams,
+    /// The legacy contraction, with [`KeyExtractor::Contraction`].
+    pub contraction: ContractionParams,
     /// The spatio-temporal initial skeletons.
     pub initial: InitialParams,
     /// Registration and merging of the propagation.
@@ -128,7 +146,9 @@ impl Config {
             limits: ReadLimits::default(),
             window: WindowParams::default(),
             keys: KeyPolicy::default(),
+            key_extractor: KeyExtractor::LevelSets,
             keyframe: KeyframeParams::default(),
+            contraction: ContractionParams::default(),
             initial: match mode {
                 Mode::Initial => InitialParams::steady(),
                 _ => InitialParams::default(),

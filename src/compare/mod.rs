@@ -1,3 +1,4 @@
 //! Extractors kept as points of comparison, not used by the propagation.
 
 pub mod baseline;
+pub mod contraction;

@@ -24,3 +24,17 @@ pub fn line(n: usize, y: f64) -> Skeleton {
         (0..n - 1).map(|k| [k, k + 1]).collect(),
     )
 }
+
+/// A chain of `n` nodes from the origin to `len` along x, bent towards y
+/// by `bend` at its far end (`y = bend · u²`, `u` in 0..1).
+pub fn bent(n: usize, bend: f64, len: f64) -> Skeleton {
+    Skeleton::new(
+        (0..n)
+            .map(|k| {
+                let u = k as f64 / (n - 1) as f64;
+                Point::new(u * len, bend * u * u, 0.0)
+            })
+            .collect(),
+        (0..n - 1).map(|k| [k, k + 1]).collect(),
+    )
+}

@@ -4,6 +4,10 @@
 //! frame's points.
 
 pub mod articulate;
+pub mod backward;
+pub mod combine;
+pub mod keys;
 pub mod radius;
 pub mod segment;
+pub mod step;
 pub mod track;

@@ -5,7 +5,7 @@
 //! The segment store ([`crate::propagate::segment::SegmentStore`]) is the
 //! last stage; the drivers differ only in where each stage runs.
 
-use crate::config::{Config, KeyPolicy, Mode};
+use crate::config::{Config, KeyExtractor, KeyPolicy, Mode};
 use crate::initial::{initial_skeleton, Initial};
 use crate::output::event::ErrorEvent;
 use crate::propagate::segment::{Live, LiveFrame};
@@ -107,15 +107,20 @@ impl LiveExtractor {
     }
 }
 
-/// The complete skeleton of key frame `frame`
-/// ([`crate::keyframe::keyframe_skeleton`]); the seed is `config.seed`
-/// mixed with the frame index.
+/// The complete skeleton of key frame `frame` by the extractor
+/// `config.key_extractor`; the seed (which only the contraction uses) is
+/// `config.seed` mixed with the frame index.
 pub fn key_skeleton(frame: &Frame, config: &Config) -> Skeleton {
-    crate::keyframe::keyframe_skeleton(
-        &frame.points,
-        &config.keyframe,
-        config.seed ^ frame.index as u64,
-    )
+    match config.key_extractor {
+        KeyExtractor::LevelSets => {
+            crate::keyframe::keyframe_skeleton(&frame.points, &config.keyframe)
+        }
+        KeyExtractor::Contraction => crate::compare::contraction::contraction_skeleton(
+            &frame.points,
+            &config.contraction,
+            config.seed ^ frame.index as u64,
+        ),
+    }
 }
 
 /// The skeleton of one frame by itself, with the per-frame extractor of

@@ -41,7 +41,7 @@ fn main() {
             let mut ms: Vec<f64> = (0..runs)
                 .map(|_| {
                     let start = Instant::now();
-                    let s = keyframe_skeleton(&cloud, &KeyframeParams::default(), 1);
+                    let s = keyframe_skeleton(&cloud, &KeyframeParams::default());
                     std::hint::black_box(&s);
                     start.elapsed().as_secs_f64() * 1e3
                 })

@@ -4,7 +4,7 @@
 //! `cargo run --release --example l1_rounds SHAPE T OUTDIR`
 
 use clap::ValueEnum;
-use skelstream::keyframe::{contract, KeyframeParams};
+use skelstream::compare::contraction::{contract, ContractionParams};
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
 use skelstream::Skeleton;
 
@@ -24,7 +24,7 @@ fn main() {
     let pts = synth.frame_points(t);
     let diag = skelstream::types::frame::diagonal(&pts);
     let mut round = 0;
-    contract(&pts, &KeyframeParams::default(), 1, &mut |pieces, h| {
+    contract(&pts, &ContractionParams::default(), 1, &mut |pieces, h| {
         let mut edges = Vec::new();
         for c in &pieces.chains {
             edges.extend(c.windows(2).map(|w| [w[0], w[1]]));

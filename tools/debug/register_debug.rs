@@ -34,7 +34,7 @@ fn main() {
         .unwrap();
     let f0 = w0.center.as_ref().unwrap();
     let ft = wt.center.as_ref().unwrap();
-    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default(), 1);
+    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default());
     let init = initial_skeleton(wt, None, &InitialParams::default(), 2).skeleton;
     let diag = ft.diag;
     let kb = Branched::new(&key);

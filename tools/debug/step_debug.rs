@@ -71,7 +71,7 @@ fn main() {
     let f0 = at(from).center.as_ref().unwrap().clone();
     let wt = at(t);
     let ft = wt.center.as_ref().unwrap();
-    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default(), 1);
+    let key = keyframe_skeleton(&f0.frame.points, &KeyframeParams::default());
     println!("key on frame {from}:      {}", score(gt, from, &key));
     println!("key as is on {t}:     {}", score(gt, t, &key));
     let rigid = if from < t {
@@ -124,6 +124,6 @@ fn main() {
             .unwrap();
         }
     }
-    let own = keyframe_skeleton(&ft.frame.points, &KeyframeParams::default(), 1);
+    let own = keyframe_skeleton(&ft.frame.points, &KeyframeParams::default());
     println!("own key skeleton:   {}", score(gt, t, &own));
 }

@@ -11,8 +11,9 @@
 //! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
 //! the synthetic sequence's seed (default 1).
 
-use skelstream::keyframe::{keyframe_skeleton, Structure};
+use skelstream::config::KeyExtractor;
 use skelstream::lab::synth::{Shape, Synth, SynthOptions};
+use skelstream::stream::stages::key_skeleton;
 use skelstream::Frame;
 use std::time::Instant;
 
@@ -25,9 +26,9 @@ fn main() {
     let scan = args.iter().any(|a| a == "--scan");
     // SET="keyframe.band=0.04": parameter studies (any setting, as
     // `skelstream run --set` takes them).
-    let mut params = common::config_from_env(skelstream::Config::default()).keyframe;
+    let mut config = common::config_from_env(skelstream::Config::default());
     if args.iter().any(|a| a == "--contraction") {
-        params.structure = Structure::Contraction;
+        config.key_extractor = KeyExtractor::Contraction;
     }
     let only: Option<&String> = args
         .iter()
@@ -63,7 +64,8 @@ fn main() {
         for &t in &poses {
             let frame = Frame::new(t, "synth", synth.frame_points(t));
             let start = Instant::now();
-            let s = keyframe_skeleton(&frame.points, &params, 1);
+            // Index 0: the seed (the contraction's) is `config.seed` itself.
+            let s = key_skeleton(&Frame::new(0, "synth", frame.points.clone()), &config);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             let r = skelstream::lab::eval::evaluate_skeleton(gt, t, &s);
             let topo = s.topology();
