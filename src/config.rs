@@ -42,7 +42,7 @@ pub enum KeyExtractor {
 #[serde(default, deny_unknown_fields)]
 pub struct KeyPolicy {
     /// Every `every`-th frame (0, N, 2N, ...) is a key frame; 0 turns this
-    /// off (default [`KEY_EVERY`]).
+    /// off.
     pub every: usize,
     /// Frames named as key frames (`--keys 0,45,90`).
     pub explicit: Vec<usize>,
@@ -85,10 +85,10 @@ impl KeyPolicy {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Config {
-    /// Seed of every random choice (default 1). Same input and seed give
-    /// the same output.
+    /// Seed of every random choice. Same input and seed give the same
+    /// output.
     pub seed: u64,
-    /// Which extractor runs (default [`Mode::Propagate`]).
+    /// Which extractor runs ([`Mode`]).
     pub mode: Mode,
     /// Input limits.
     pub limits: ReadLimits,
@@ -97,8 +97,7 @@ pub struct Config {
     pub window: WindowParams,
     /// Key frames.
     pub keys: KeyPolicy,
-    /// Which extractor gives key skeletons (default
-    /// [`KeyExtractor::LevelSets`]).
+    /// Which extractor gives key skeletons ([`KeyExtractor`]).
     pub key_extractor: KeyExtractor,
     /// The key-frame skeleton (key frames, `--mode independent`).
     pub keyframe: KeyframeParams,
@@ -115,14 +114,12 @@ pub struct Config {
     pub propagate: PropagateParams,
     /// The baseline extractor (`--mode baseline`).
     pub baseline: BaselineParams,
-    /// Also write the initial skeletons as `stage:"initial"` events
-    /// (default false).
+    /// Also write the initial skeletons as `stage:"initial"` events.
     pub emit_initial: bool,
-    /// Skip the backward pass (default false): final skeletons are the
-    /// forward ones.
+    /// Skip the backward pass: final skeletons are the forward ones.
     pub forward_only: bool,
     /// Capacity of each channel between the threaded driver's stages, in
-    /// messages (default 4; does not change the output).
+    /// messages (does not change the output).
     pub channel_capacity: usize,
 }
 

@@ -35,7 +35,7 @@ fn score(synth: &Synth, t: usize, s: &Skeleton) -> (f64, f64) {
 }
 
 fn skeleton(points: &[Point]) -> Skeleton {
-    keyframe_skeleton(points, &KeyframeParams::default(), 1)
+    keyframe_skeleton(points, &KeyframeParams::default())
 }
 
 /// Clean frames, 20k points, poses [`POSES`] of seed 1: per shape the

@@ -14,15 +14,15 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BaselineParams {
-    /// Points sampled and contracted (default 1000).
+    /// Points sampled and contracted.
     pub samples: usize,
-    /// Fixed-point iterations of the L1 median (default 12).
+    /// Fixed-point iterations of the L1 median.
     pub iterations: usize,
-    /// Samples closer than this become one node (default 0.015).
+    /// Samples closer than this become one node.
     pub merge: f64,
-    /// Longest edge the spanning tree may use (default 0.08).
+    /// Longest edge the spanning tree may use.
     pub link: f64,
-    /// Endpoint branches shorter than this are pruned (default 0.05).
+    /// Endpoint branches shorter than this are pruned.
     pub spur: f64,
 }
 

@@ -57,15 +57,15 @@ impl Rigid {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct IcpParams {
-    /// Source points used (evenly strided), default 500.
+    /// Source points used (evenly strided).
     pub samples: usize,
-    /// Most iterations, default 10.
+    /// Most iterations.
     pub iterations: usize,
-    /// Fraction of correspondences kept, the closest ones (default 0.8):
-    /// the trim that makes ICP robust to parts that moved.
+    /// Fraction of correspondences kept, the closest ones: the trim that
+    /// makes ICP robust to parts that moved.
     pub keep: f64,
     /// Stop when the transform changes less than this fraction of the
-    /// diagonal (default 1e-5).
+    /// diagonal.
     pub tolerance: f64,
 }
 

@@ -622,8 +622,8 @@ pub fn section(
 /// half ring: Kåsa's circle shrinks towards the points there, and the
 /// centre with it), unless Taubin's centre lies more than Kåsa's radius
 /// from Kåsa's (a piece that is no arc: where two parts meet; without
-/// this test clean key frames lost 0.1-0.3% of the diagonal of precision
-/// on a few poses). What [`section`] fits.
+/// this test clean key frames lost precision on a few poses). What
+/// [`section`] fits.
 pub fn circle_fit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
     let kasa = circle_kasa(pts)?;
     if arc_sectors(pts, kasa) >= 12 {

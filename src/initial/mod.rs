@@ -31,32 +31,32 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct InitialParams {
-    /// Samples contracted (default 300).
+    /// Samples contracted.
     pub samples: usize,
-    /// Support radius `h` (default 0.08).
+    /// Support radius `h`.
     pub h: f64,
-    /// Contraction steps from a cold start (default 5; the first frame's
-    /// samples then settle further over the warm-started frames after it).
+    /// Contraction steps from a cold start (the first frame's samples then
+    /// settle further over the warm-started frames after it).
     pub iterations: usize,
     /// Contraction steps from a warm start.
     pub warm_iterations: usize,
     /// Start from the previous frame's contracted samples, moved by the
-    /// rigid motion between the frames (default true).
+    /// rigid motion between the frames.
     pub warm_start: bool,
-    /// Repulsion weight μ (default 0.35).
+    /// Repulsion weight μ.
     pub mu: f64,
     /// ω1, ω2: weights of the sample directionality σ_i and of the
-    /// spatio-temporal directionality σ̄_i in w_i (default 0.5, 0.5).
+    /// spatio-temporal directionality σ̄_i in w_i.
     pub omega: [f64; 2],
     /// Residual scale of φ_t: `σ` in `exp(−D²/2σ)` is this squared, with
-    /// `D` the ICP residual as a fraction of the diagonal (default 0.01:
-    /// frames 1% of the diagonal apart weigh e^-½).
+    /// `D` the ICP residual as a fraction of the diagonal: a frame whose
+    /// residual equals this scale weighs e^-½.
     pub similarity: f64,
-    /// Branch tracing on w_i (default threshold 0.7: the input points
-    /// around a tube's axis spread across it as well as along it, so σ̄_i
-    /// stays near 0.55 where σ_i reaches 0.9, and w_i near 0.72).
+    /// Branch tracing on w_i, with a lower threshold than tracing on σ_i
+    /// alone: the input points around a tube's axis spread across it as
+    /// well as along it, so σ̄_i, and with it w_i, stays well below σ_i.
     pub trace: TraceParams,
-    /// Node spacing of the output (default 0.012).
+    /// Node spacing of the output.
     pub spacing: f64,
     /// Tracing hysteresis, in units of w_i (which is in 0..1 and compared
     /// with `trace.sigma`): a warm-started sample that was on a traced
@@ -115,7 +115,7 @@ impl Default for InitialParams {
 
 /// Most contraction steps from a warm start in the propagation: the fourth
 /// step of [`InitialParams::steady`] does not show in the propagated
-/// skeletons and costs the live path about a quarter of its time.
+/// skeletons and costs the live path a sizeable share of its time.
 pub const PROPAGATION_WARM_ITERATIONS: usize = 3;
 
 impl InitialParams {
@@ -618,8 +618,7 @@ mod tests {
     }
 
     /// The jitter (eval's metric, fraction of the diagonal) of the initial
-    /// skeletons of 20 frames of the synthetic quadruped, r = 2
-    /// (measured: 1.32% with hysteresis 0.2, 1.92% without).
+    /// skeletons of 20 frames of the synthetic quadruped, r = 2.
     fn jitter_with(hysteresis: f64) -> f64 {
         use crate::lab::synth::{Shape, Synth, SynthOptions};
         use crate::output::event::{Event, SkeletonEvent, Stage};
@@ -728,14 +727,13 @@ mod tests {
             let adopted = initial_skeleton(&windows[1], Some(&lost), &adopting, 2);
             let whole = initial_skeleton(&windows[1], Some(&warm), &p, 2);
             // The other legs stay (the removal reaches into the other
-            // hind leg: measured 0.71-1 with adoption, 0.98-1 whole).
+            // hind leg, hence the looser bound).
             for f in (0..gt.joints.len()).filter(|&f| gt.joints[f].starts_with("foot_")) {
                 let a = bone_cover(gt, 1, f, &adopted.skeleton);
                 assert!(a > 0.6, "{name} removed: {} {a}", gt.joints[f]);
             }
-            // A leg the warm samples hold is not taken in twice: as many
-            // skeleton nodes along it with adoption as without (measured:
-            // the same count, 12-19).
+            // A leg the warm samples hold is not taken in twice: about as
+            // many skeleton nodes along it with adoption as without.
             let again = initial_skeleton(&windows[1], Some(&warm), &adopting, 2);
             let (once, twice) = (
                 bone_nodes(gt, 1, leaf, &whole.skeleton),
@@ -750,7 +748,8 @@ mod tests {
                 bone_cover(gt, 1, leaf, &kept.skeleton),
                 bone_cover(gt, 1, leaf, &adopted.skeleton),
             );
-            // Measured: whole 0.98-1, kept 0, adopted 0.71-1.
+            // The whole warm start holds the leg, the one without it misses
+            // it, and the cold start gives most of it back.
             assert!(whole > 0.9 && kept < 0.2, "{name}: {whole} {kept}");
             assert!(adopted > 0.5, "{name}: {adopted} with the cold start");
         }

@@ -20,13 +20,13 @@ use std::path::{Path, PathBuf};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ReadLimits {
-    /// Largest vertex count a frame may declare or hold (default
-    /// 50,000,000; the CLI takes at most 200,000,000, as the neighbour
-    /// graphs index a frame's links with 32 bits). A header declaring
-    /// more is refused before any allocation.
+    /// Largest vertex count a frame may declare or hold (the CLI takes at
+    /// most 200,000,000, as the neighbour graphs index a frame's links
+    /// with 32 bits). A header declaring more is refused before any
+    /// allocation.
     pub max_points: u64,
-    /// Fewest valid (finite) points a frame needs to be processed
-    /// (default 10); fewer is an error for that frame.
+    /// Fewest valid (finite) points a frame needs to be processed; fewer is
+    /// an error for that frame.
     pub min_points: usize,
 }
 

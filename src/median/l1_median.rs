@@ -176,10 +176,9 @@ fn canonical(v: Vector) -> Vector {
 /// isotropic (σ = 1/3), only its component along `dir` where it is a line
 /// (σ = 1), blended linearly between. Huang et al. apply `r` whole; its
 /// component across a forming branch then balances the L1 median's pull to
-/// the axis and samples stall on a ring around it (measured: at 40% of the
-/// tube radius with μ = 0.35). Keeping only the along-branch part preserves
-/// what the term is for — spreading samples along branches — and lets them
-/// reach the axis.
+/// the axis and samples stall on a ring around it, short of the axis.
+/// Keeping only the along-branch part preserves what the term is for —
+/// spreading samples along branches — and lets them reach the axis.
 pub fn along_branch(r: Vector, sigma: f64, dir: &Vector) -> Vector {
     let line = ((sigma - 1.0 / 3.0) * 1.5).clamp(0.0, 1.0);
     let along = *dir * r.dot(dir);

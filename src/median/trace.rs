@@ -9,17 +9,16 @@ use crate::types::{Point, Vector};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TraceParams {
-    /// Samples with directionality σ at least this are branch candidates
-    /// (default 0.9).
+    /// Samples with directionality σ at least this are branch candidates.
     pub sigma: f64,
-    /// Fewest samples a branch has (default 5).
+    /// Fewest samples a branch has.
     pub min_len: usize,
     /// Largest angle between the tracing direction and the step to the next
-    /// sample, in degrees (default 35).
+    /// sample, in degrees.
     pub max_angle_deg: f64,
     /// Free samples closer than this to a chain sample are absorbed by the
     /// chain (removed as redundant), which also sets the chain's spacing;
-    /// fraction of the diagonal (default 0.012).
+    /// fraction of the diagonal.
     pub absorb: f64,
 }
 

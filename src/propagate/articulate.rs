@@ -23,18 +23,18 @@ use rayon::prelude::*;
 pub struct ArticulateParams {
     /// A point of the earlier frame belongs to its nearest node's branch
     /// when it lies within this many times the node's depth of it, plus
-    /// `slack` (default 1.5).
+    /// `slack`.
     pub reach: f64,
-    /// Added to the reach (default 0.01).
+    /// Added to the reach.
     pub slack: f64,
-    /// Fewest points a branch needs to be followed (default 40).
+    /// Fewest points a branch needs to be followed.
     pub min_points: usize,
-    /// Largest move of a node a branch's motion may make (default 0.05);
-    /// a branch whose alignment would move a node farther stays.
+    /// Largest move of a node a branch's motion may make; a branch whose
+    /// alignment would move a node farther stays.
     pub max_move: f64,
-    /// The ICP of each branch (default 100 samples, which
-    /// [`crate::geometry::icp::strided`] makes 100–199 of the branch's points, 6
-    /// iterations, the closest 80% of matches kept).
+    /// The ICP of each branch; its samples are strided over the branch's
+    /// points ([`crate::geometry::icp::strided`]: at least as many as asked,
+    /// fewer than twice as many).
     pub icp: IcpParams,
 }
 

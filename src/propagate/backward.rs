@@ -195,9 +195,8 @@ fn added_ids(combined: &Skeleton, base: &Skeleton) -> std::collections::HashSet<
 /// final skeleton), and without those then cut off from `base`'s ids:
 /// what is left for `combine` to add is what the later frame had, so
 /// going back in time from the closing key frame an added part only
-/// shrinks. (Before, on the real character's scan, the number of
-/// added branches went 3, 0, 2, 1, 1, 2, 4, 3, 2 … over frames 14 back to
-/// 2: topo_flips 34.5%.)
+/// shrinks. Without this rule the added branches came and went from
+/// frame to frame, and the topology flipped with them.
 fn grown_no_further(
     s: &Skeleton,
     base: &Skeleton,
@@ -233,13 +232,11 @@ fn grown_no_further(
 /// which descends from the opening key (as the closing key does too when
 /// `agreed`), or else on the backward pass's, which descends from the
 /// closing key. Across the change from one graph to the other an id may
-/// name another body point, and averaging the two pulled nodes into
-/// zigzags (the real character in `../shared/data`, frame 15: 43% of the
-/// chain nodes turning by more than 45°; 14% now, 13% with no smoothing
-/// in time at all). (A segment shorter than the merger's `rebase_lag`
-/// has forward skeletons that still descend from the key before the
-/// opening one; its first frame is then smoothed with an opening key of
-/// another graph, as before this rule.)
+/// name another body point, and averaging the two pulls nodes into
+/// zigzags. (A segment shorter than the merger's `rebase_lag` has forward
+/// skeletons that still descend from the key before the opening one; its
+/// first frame is then smoothed with an opening key of another graph, as
+/// if without this rule.)
 fn smoothed_segment(
     start: Option<&(usize, Skeleton)>,
     before: &[Entry],

@@ -240,11 +240,11 @@ pub(crate) fn curves_within(a: &Skeleton, b: &Skeleton, diag: f64, p: &SegmentPa
 /// whose half shells are open: there a part the key lacks is often one the
 /// frame hides, and the forward pass's version of it one that drifted.
 ///
-/// What it mends: a clean octopus (seed 3) whose key skeleton of frame 30
-/// lacked the head; the finals took that key's graph for frames 16–44
-/// (recall 96.4%) and the next key's from 45: two changes of topology in
-/// 60 frames, 3.4%. With this, 0%; no other of 40 propagate_eval sequences
-/// changed.
+/// What it mends: a key skeleton that lacks a part of the body (an
+/// octopus's head) would otherwise give the finals its graph from the
+/// middle of the segment before it to the middle of the one after, and
+/// the next key's graph from there: two changes of topology where the
+/// body has none.
 pub(crate) fn completed_key(
     key: &Skeleton,
     forward: &Skeleton,
@@ -301,10 +301,10 @@ pub(crate) fn completed_key(
 /// graph and ids, the new part attached to it, and the forward graph
 /// serves the whole segment. `None` otherwise.
 ///
-/// What it mends: the grower (clean, seed 4), whose horn the finals got at
-/// frame 31 on the forward graph (a fork of its own where it joins the
-/// neck) and lost the fork again at 45, where the closing key's graph took
-/// over (its horn joined at the fork of the front legs): two changes of
+/// What it mends: a branch that grows in (the grower's horn) reached the
+/// finals on the forward graph, with a fork of its own where it joins the
+/// neck, and lost that fork again in mid-segment, where the closing key's
+/// graph took over (the key joined it at another fork): two changes of
 /// topology where the body has one.
 pub(crate) fn extended_key(
     key: &Skeleton,

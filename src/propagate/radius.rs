@@ -28,9 +28,8 @@ pub fn radii(s: &Skeleton, cloud: &Cloud) -> HashMap<u64, f64> {
 
 /// How one-sided the surface of `cloud` is around `x`: the length of the
 /// mean unit vector from `x` to the points within 1.5 times its depth.
-/// Near 0 where the surface closes round `x` (nodes on the axes of the
-/// clean synthetic shapes: 0.1–0.5), about 0.7 where it sees half a
-/// shell (a single-view scan), 1 where no point is that near.
+/// Near 0 where the surface closes round `x`, higher where it sees half
+/// a shell (a single-view scan), 1 where no point is that near.
 pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
     let d = cloud.depth(x);
     let mut sum = Vector::zeros();
@@ -51,18 +50,17 @@ pub fn openness(x: &Point, cloud: &Cloud) -> f64 {
 /// Branches whose surface is more open than this ([`openness`], mean over
 /// the branch) keep the registered placement: on half a shell, a node
 /// behind the axis is as far from the visible points as one on it, so the
-/// radius does not tell the better placement. (0.45: the clean synthetic
-/// branches have a median of 0.21, the scanned ones 0.67.)
+/// radius does not tell the better placement. The limit lies between the
+/// typical openness of clean synthetic branches and that of scanned ones.
 pub const MAX_OPENNESS: f64 = 0.45;
 
 /// On a surface more open than [`MAX_OPENNESS`], the rigid placement still
 /// replaces the registered one where it keeps the radii better by more
 /// than this fraction of the branch's mean radius: a branch
 /// the registration pulled off its part, out of the points, misfits even
-/// on half a shell. (Measured on the scans of five shapes × two seeds,
-/// `propagate_eval`: margins 0, 0.1, 0.25, 0.5, 1 and none gave seed-1
-/// mean recall 86.3, 87.0, 87.5, 87.0, 87.2 and 86.8%; 0.25 on both seeds
-/// 86.6 → 87.0%, topo_flips max 28.8 → 18.6%, clean unchanged.)
+/// on half a shell. Of the margins tried on the synthetic scans, this one
+/// gave the best recall with fewer topology flips, and left the clean
+/// sequences unchanged.
 pub const OPEN_MARGIN: f64 = 0.25;
 
 /// The placement of each branch of one skeleton that keeps its radii

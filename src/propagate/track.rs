@@ -20,32 +20,28 @@ use crate::types::{Point, Vector};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TrackParams {
-    /// Points of the frame's subsample that the skeleton is followed onto
-    /// (default 6000: sections of 20k points are as good for about 30%
-    /// more time; of 2000, twice as far off the axis).
+    /// Points of the frame's subsample that the skeleton is followed onto:
+    /// enough for sections as good as those of the whole frame, which only
+    /// cost more time; far fewer put the sections off the axis.
     pub points: usize,
-    /// Neighbours of a point in the cloud's graph (default 6: as good as
-    /// 10 for sections, in two thirds of the time).
+    /// Neighbours of a point in the cloud's graph: few, as a denser graph
+    /// gives the same sections for more time.
     pub neighbours: usize,
-    /// Rounds of [`follow`] a step of the live forward pass (default 1).
+    /// Rounds of [`follow`] a step of the live forward pass.
     pub rounds: usize,
     /// Rounds of [`follow`] a step of the backward pass, which gives the
-    /// final skeletons (default 1: with the registration checked by the
-    /// key's radii, a second round moved the final clean recall of five
-    /// shapes on two seeds from 98.99% to 99.09% mean, for a fifth of the
-    /// merger's time; before that check it took a handle from 94.5% to
-    /// 96.9%).
+    /// final skeletons: with the registration checked by the key's radii, a
+    /// second round gains little recall for a large share of the merger's
+    /// time.
     pub backward_rounds: usize,
-    /// Largest total move of a node (default 0.05).
+    /// Largest total move of a node.
     pub max_move: f64,
-    /// The deformation that moves the nodes without a section of their own
-    /// (default: [`DeformParams`] with graph nodes 0.02 apart and a single
-    /// Gauss–Newton iteration without relaxation; more gives the same
-    /// skeletons for three times the time).
+    /// The deformation that moves the nodes without a section of their own,
+    /// with few Gauss–Newton iterations and relaxations: more give the same
+    /// skeletons for much more time.
     pub fill: DeformParams,
-    /// The cross-sections (default: reach 3 depths, every chain node, no
-    /// second try: a propagated node is near its axis, and the retries
-    /// cost a third of the time for nothing).
+    /// The cross-sections, with no second try: a propagated node is near
+    /// its axis, and the retries would cost time for nothing.
     pub sections: crate::keyframe::recentre::RecentreParams,
 }
 
@@ -73,9 +69,8 @@ impl Default for TrackParams {
 
 /// The frame's surface as a skeleton is tracked onto it: an evenly strided
 /// subsample of the frame's points with its k-d tree and neighbour graph.
-/// Built once per frame (about 0.75 MB for the 6667 points of a 20k-point
-/// frame: points, tree, graph) and kept while the frame's segment is
-/// open, for the forward and the backward pass.
+/// Built once per frame (points, tree and graph) and kept while the
+/// frame's segment is open, for the forward and the backward pass.
 pub struct Cloud {
     /// Points (input units).
     pub points: Vec<Point>,

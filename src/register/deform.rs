@@ -28,21 +28,21 @@ use nalgebra::Matrix3;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct DeformParams {
-    /// Influence radius `r` of a graph node (default 0.12).
+    /// Influence radius `r` of a graph node.
     pub radius: f64,
-    /// Graph nodes are thinned to at least this spacing (default 0.035).
+    /// Graph nodes are thinned to at least this spacing.
     pub node_spacing: f64,
-    /// α_sh (default 1).
+    /// α_sh, the weight of E_shape in eq. (8).
     pub shape: f64,
-    /// α_f (default 1).
+    /// α_f, the weight of E_fit in eq. (8).
     pub fit: f64,
-    /// α_s (default 10).
+    /// α_s, the weight of E_smooth in eq. (8).
     pub smooth: f64,
-    /// α_r (default 100).
+    /// α_r, the weight of E_rigid in eq. (8).
     pub rigid: f64,
-    /// Gauss–Newton iterations per relaxation step (default 2).
+    /// Gauss–Newton iterations per relaxation step.
     pub iterations: usize,
-    /// Relaxation steps: α_s and α_r are halved after each (default 3).
+    /// Relaxation steps: α_s and α_r are halved after each.
     pub relaxations: usize,
 }
 

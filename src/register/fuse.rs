@@ -16,8 +16,7 @@
 //! lengths: in input units the direction term, which grows as the inverse
 //! fourth power of the edge length, outweighs the length term by orders of
 //! magnitude at the usual node spacing and the descent bends the skeleton
-//! off the axis (0.98% of the diagonal from the bones after a walker's
-//! segment instead of 0.30%). And a term `μ Σ‖m_i − m⁰_i‖²` holds each
+//! off the axis over a segment. And a term `μ Σ‖m_i − m⁰_i‖²` holds each
 //! point near its start: eq. 9 compares only edges, so without it nothing
 //! stops the merged skeleton from drifting as a whole.
 
@@ -28,15 +27,15 @@ use crate::types::{Point, Vector};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MergeParams {
-    /// Gradient-descent sweeps over the points (default 10).
+    /// Gradient-descent sweeps over the points.
     pub sweeps: usize,
     /// Largest move of a point in one update, a fraction of the mean edge
-    /// length (default 0.2).
+    /// length.
     pub step: f64,
-    /// Laplacian smoothing iterations afterwards (default 2, λ = 0.5).
+    /// Laplacian smoothing iterations afterwards (λ = 0.5).
     pub smoothing: usize,
     /// Weight `μ` of the term `μ Σ_i ‖m_i − m⁰_i‖²` holding every point
-    /// near its starting average (default 1; 0 is eq. 9 alone).
+    /// near its starting average (0 is eq. 9 alone).
     pub hold: f64,
 }
 

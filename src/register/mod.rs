@@ -24,35 +24,32 @@ use rand::SeedableRng;
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RegisterParams {
-    /// Correspondence search radius (default 0.08).
+    /// Correspondence search radius.
     pub radius: f64,
-    /// Branches correspond with more than this many pairs (default 4).
+    /// Branches correspond with more than this many pairs.
     pub min_pairs: usize,
-    /// Pairs from other branches added to a local TPS (default 4).
+    /// Pairs from other branches added to a local TPS.
     pub others: usize,
-    /// TPS regulariser λ (default 0.01).
+    /// TPS regulariser λ.
     pub lambda: f64,
-    /// Nodes farther than this from every match are anchored (default
-    /// 0.08).
+    /// Nodes farther than this from every match are anchored.
     pub anchor: f64,
-    /// Anchors are thinned to this spacing (default 0.05).
+    /// Anchors are thinned to this spacing.
     pub anchor_spacing: f64,
-    /// Weight of an anchor in the deformation's E_fit (default 0.2).
+    /// Weight of an anchor in the deformation's E_fit.
     pub anchor_weight: f64,
-    /// A stage moving a node farther than this is not applied (default
-    /// 0.02: about what a limb of the synthetic sequences moves between
-    /// two frames once the frame's rigid motion and each branch's own
-    /// ([`crate::propagate::articulate`]) are taken out; a larger warp comes from
-    /// correspondences with the wrong part of an incomplete initial
-    /// skeleton, and the tracking onto the frame's points that follows
-    /// does better without it. A fraction of the diagonal, so it is tuned
-    /// to motion of that speed; at twice the speed it still did better on
-    /// average. Measured against 0.1, 0.025 and 0.04: README.md, "Where
-    /// we depart from the paper".)
+    /// A stage moving a node farther than this is not applied. It is about
+    /// what a limb of the synthetic sequences moves between two frames once
+    /// the frame's rigid motion and each branch's own
+    /// ([`crate::propagate::articulate`]) are taken out: a larger warp comes
+    /// from correspondences with the wrong part of an incomplete initial
+    /// skeleton, and the tracking onto the frame's points that follows does
+    /// better without it. A fraction of the diagonal, so it is tuned to
+    /// motion of that speed.
     pub max_move: f64,
-    /// Fine alignment (default: [`DeformParams`] with one Gauss–Newton
-    /// iteration per relaxation step; two give the same skeletons once
-    /// they are tracked, for 5% more time in the whole pipeline).
+    /// Fine alignment, with few Gauss–Newton iterations per relaxation
+    /// step: more give the same skeletons once they are tracked, for more
+    /// time.
     pub deform: DeformParams,
     /// Merging.
     pub merge: MergeParams,

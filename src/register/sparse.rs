@@ -13,7 +13,7 @@ use faer::{Mat, Side};
 /// a list of entries that faer sums where they repeat (no hashing per
 /// entry). In embedded deformation a block is one node's 12 unknowns: its
 /// own terms and its share of every pair term land in its diagonal block,
-/// which as a list made two thirds of the entries.
+/// which as a list made most of the entries.
 #[derive(Debug, Clone, Default)]
 pub struct SymmetricBuilder {
     n: usize,
@@ -102,8 +102,8 @@ impl SymmetricBuilder {
 /// Sparse Cholesky solves that keep the symbolic factorization (the
 /// fill-reducing ordering and the elimination tree) of the last sparsity
 /// pattern: the Gauss–Newton steps of one embedded deformation solve
-/// systems of one pattern again and again, and the ordering is about
-/// half the cost of a factorization.
+/// systems of one pattern again and again, and the ordering is a large
+/// part of a factorization's cost.
 #[derive(Debug, Clone, Default)]
 pub struct Cholesky {
     /// The pattern (column pointers, row indices) and its factorization.

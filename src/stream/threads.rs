@@ -137,10 +137,8 @@ struct KeyJob {
 /// pool, their fine-grained parallel loops would queue behind each other
 /// and every frame would wait on the others' work. The initial extractor
 /// and the merger, the heaviest, get two each: on one worker the merger
-/// (forward and backward steps, about 30 ms of CPU a frame at 20k points)
-/// was the serial bottleneck and the two cores stood idle 20% of the time
-/// (`run` at 150 walker frames: 21.1 frames/s on one, 23.9–24.4 on two;
-/// the skeletons are the same).
+/// (forward and backward steps) was the serial bottleneck and left the
+/// cores idle part of the time (the skeletons are the same either way).
 fn on_own_workers<T: Send>(workers: usize, stage: impl FnOnce() -> T + Send) -> T {
     match rayon::ThreadPoolBuilder::new().num_threads(workers).build() {
         Ok(pool) => pool.install(stage),
@@ -357,15 +355,11 @@ fn key_stage(
 }
 
 /// Lowers the calling thread's scheduling priority to the lowest (nice
-/// +19) where the system allows it; elsewhere does nothing. At +10 a key
-/// frame's extraction still took enough of a two-core machine to delay
-/// the live events of the frames after it by ~30 ms (`--mode initial`
-/// paced at 30 frames/s, tests/streaming.rs: the margin before frame s+4
-/// is read fell from ~40 to 2–13 ms at key frames, and below zero in
-/// some runs); at +19 it falls to 18–29 ms. The key skeleton arrives later
-/// (pipeline_bench: 270–330 ms a key instead of ~200, about the 8-frame
-/// rebase lag at 24 frames/s, after which the merger waits for it), and
-/// the pipeline runs no slower (23.2–24.0 frames/s against 22.2–23.0).
+/// +19) where the system allows it; elsewhere does nothing. At a milder
+/// priority a key frame's extraction still took enough of a two-core
+/// machine to delay the live events of the frames after it. The key
+/// skeleton arrives later, near the end of the rebase lag (after which
+/// the merger waits for it), and the pipeline runs no slower.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     // SAFETY: `gettid` has no preconditions; `setpriority` on the calling

@@ -48,12 +48,11 @@ impl std::fmt::Debug for WindowFrame {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct WindowParams {
-    /// Window radius `r` (default 2).
+    /// Window radius `r`, in frames.
     pub radius: usize,
-    /// Points in each frame's coarse subsample (default 2000).
+    /// Points in each frame's coarse subsample.
     pub coarse_points: usize,
-    /// Radius of the coarse density weights, fraction of the diagonal
-    /// (default 0.08).
+    /// Radius of the coarse density weights, fraction of the diagonal.
     pub density_radius: f64,
     /// Rigid pre-alignment.
     pub icp: IcpParams,
