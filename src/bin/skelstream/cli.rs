@@ -131,8 +131,18 @@ struct SkeletonArgs {
 
 #[derive(Debug, Args)]
 struct RenderArgs {
-    /// The frame file.
+    /// The frame file; with `--sequence`, the folder of a sequence's frame
+    /// files (natural order: the n-th file is frame n).
     frame: String,
+    /// Draw a contact sheet of a run: one row per frame (`--rows`), each
+    /// with its skeleton from `--events` and its counts in the caption.
+    #[arg(long, requires = "events")]
+    sequence: bool,
+    /// With --sequence: the frames to draw, e.g. `--rows 0,15,30,45`
+    /// (default: the first key frame and three frames spread over the
+    /// rest).
+    #[arg(long, value_delimiter = ',')]
+    rows: Vec<usize>,
     /// Output picture (.png or .svg; `-` writes a PNG to stdout).
     #[arg(short, long)]
     output: String,
@@ -155,8 +165,8 @@ struct RenderArgs {
     /// Pixels per view (the picture is 3 views wide).
     #[arg(long, default_value_t = 500)]
     size: u32,
-    /// Also draw the ground-truth bones of frame `--index` from this
-    /// `gt.json` (orange, under the skeleton).
+    /// Also draw the ground-truth bones of the frame from this `gt.json`
+    /// (orange, under the skeleton).
     #[arg(long)]
     truth: Option<PathBuf>,
 }
@@ -427,6 +437,9 @@ const HOUSEKEEPING: Housekeeping = Housekeeping {
 };
 
 fn cmd_render(a: RenderArgs) -> Result<i32, Error> {
+    if a.sequence {
+        return cmd_render_sequence(a);
+    }
     let config = Config {
         seed: a.seed,
         ..Config::for_mode(a.mode)
@@ -496,6 +509,102 @@ fn cmd_render(a: RenderArgs) -> Result<i32, Error> {
         eprintln!("wrote {}", path.display());
     }
     Ok(0)
+}
+
+/// `render --sequence`: a contact sheet of a run's skeletons of stage
+/// `a.stage`, one row per frame, over the frames and, with `--truth`, the
+/// rig.
+fn cmd_render_sequence(a: RenderArgs) -> Result<i32, Error> {
+    let events_path = a.events.as_deref().unwrap_or("-");
+    let events = load_events(events_path)?;
+    let files = skelstream::input::list_frame_files(std::path::Path::new(&a.frame))
+        .map_err(|e| Error::io(&a.frame, e))?;
+    let mut shown: std::collections::BTreeMap<usize, (bool, skelstream::Skeleton)> =
+        Default::default();
+    for e in &events {
+        if let skelstream::Event::Skeleton(s) = e {
+            if s.stage == a.stage {
+                shown.insert(s.frame, (s.key, s.skeleton()));
+            }
+        }
+    }
+    if shown.is_empty() {
+        return Err(Error::format(events_path, format!("no {:?} skeletons", a.stage)));
+    }
+    let rows = if a.rows.is_empty() {
+        sheet_rows(&shown)
+    } else {
+        a.rows.clone()
+    };
+    let gt = match &a.truth {
+        Some(path) => Some(skelstream::lab::gt::GroundTruth::load(path)?),
+        None => None,
+    };
+    let mut frames = Vec::new();
+    for &t in &rows {
+        let file = files.get(t).ok_or_else(|| {
+            Error::format(&a.frame, format!("no frame {t} (it has {})", files.len()))
+        })?;
+        let frame = read_one_frame(&file.display().to_string(), Default::default())?;
+        let (key, skeleton) = shown.get(&t).cloned().ok_or_else(|| {
+            Error::format(events_path, format!("no {:?} skeleton for frame {t}", a.stage))
+        })?;
+        let truth = gt
+            .as_ref()
+            .filter(|g| t < g.frames.len())
+            .map_or(Vec::new(), |g| g.segments(t));
+        let topo = skeleton.topology();
+        let mut caption = format!(
+            "frame {t} {:?}{}  ends {} junctions {} loops {}",
+            a.stage,
+            if key { " key" } else { "" },
+            topo.endpoints,
+            topo.junctions,
+            topo.loops
+        );
+        if let Some(g) = gt.as_ref().filter(|g| t < g.frames.len()) {
+            let rig: f64 = truth.iter().map(|[p, q]| (p - q).norm()).sum();
+            caption += &format!(
+                "  rig leaves {}  length {:.2}x rig",
+                g.leaf_count(t),
+                skeleton.length() / rig.max(1e-12)
+            );
+        }
+        frames.push((frame, truth, skeleton, caption));
+    }
+    let sheet: Vec<skelstream::output::render::Row> = frames
+        .iter()
+        .map(|(f, truth, s, caption)| skelstream::output::render::Row {
+            points: &f.points,
+            truth,
+            skeleton: Some(s),
+            caption,
+        })
+        .collect();
+    let path = PathBuf::from(&a.output);
+    skelstream::output::render::render_sheet(&sheet, &path, a.size)?;
+    eprintln!("wrote {} ({} rows)", path.display(), sheet.len());
+    Ok(0)
+}
+
+/// The default rows of a contact sheet: the first key frame, then three
+/// frames spread evenly over the rest of the run.
+fn sheet_rows(shown: &std::collections::BTreeMap<usize, (bool, skelstream::Skeleton)>) -> Vec<usize> {
+    let frames: Vec<usize> = shown.keys().copied().collect();
+    let key = shown
+        .iter()
+        .find(|(_, (k, _))| *k)
+        .map_or(frames[0], |(t, _)| *t);
+    let rest: Vec<usize> = frames.iter().copied().filter(|&t| t != key).collect();
+    let mut rows = vec![key];
+    for q in 1..=3 {
+        if let Some(&t) = rest.get(rest.len() * q / 4) {
+            if !rows.contains(&t) {
+                rows.push(t);
+            }
+        }
+    }
+    rows
 }
 
 /// Reads an NDJSON event file (`-` for stdin).
