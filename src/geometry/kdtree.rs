@@ -93,6 +93,25 @@ impl PointTree {
     }
 }
 
+/// Each point's `k` nearest other points (with itself first: `k + 1`
+/// entries, nearest first) and the sampling spacing, the median distance
+/// to the `k`-th neighbour.
+pub(crate) fn nearest_with_spacing(
+    points: &[Point],
+    tree: &PointTree,
+    k: usize,
+) -> (Vec<Vec<(usize, f64)>>, f64) {
+    use rayon::prelude::*;
+    let knn: Vec<Vec<(usize, f64)>> = points
+        .par_iter()
+        .map(|p| tree.nearest_n(p, k + 1))
+        .collect();
+    let mut kth: Vec<f64> = knn.iter().filter_map(|n| n.last().map(|x| x.1)).collect();
+    kth.sort_by(f64::total_cmp);
+    let spacing = kth.get(kth.len() / 2).copied().unwrap_or(0.0);
+    (knn, spacing)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

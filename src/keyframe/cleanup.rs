@@ -3,7 +3,7 @@
 //! bumps and uncentred spurs pruned, limbs carried into their junctions,
 //! tips drawn into their end caps.
 
-use crate::keyframe::level_sets::Surface;
+use crate::keyframe::reeb_graph::Surface;
 use crate::keyframe::KeyframeParams;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;

@@ -6,15 +6,15 @@
 //! junctions. This extractor takes the branches from the surface's own
 //! structure and the geometry from its cross-sections (docs/departures.md):
 //!
-//! 1. **Level sets** ([`level_sets`]): a k-nearest-neighbour graph of the
-//!    points ([`crate::geometry::surface::NeighbourGraph`]: gaps wider than the sampling are not
+//! 1. **Level sets** ([`reeb_graph`]): a k-nearest-neighbour graph of the
+//!    points ([`crate::geometry::neighbour_graph::NeighbourGraph`]: gaps wider than the sampling are not
 //!    linked, outliers stay alone, pieces smaller than `p.min_piece` are
 //!    dropped); on each piece the graph distance from a far point (end of
 //!    a double sweep); bands `p.band` wide; every connected piece of a band
-//!    a node at its centroid ([`crate::geometry::surface::LevelSets`]). On a tube these pieces are
+//!    a node at its centroid ([`crate::geometry::level_sets::LevelSets`]). On a tube these pieces are
 //!    rings and the nodes follow the axis; the graph is a discrete Reeb
 //!    graph, a tree unless the shape has a handle.
-//! 2. **Graph** (`level_sets::Surface::level_set_graph`): the spanning forest that
+//! 2. **Graph** (`reeb_graph::Surface::level_set_graph`): the spanning forest that
 //!    keeps the strongest contacts between pieces (a touch between two
 //!    parts is where a false cycle is cut), plus the cycles that go round
 //!    a hole ([`crate::keyframe::bridge::surrounds_hole`]); links through the contact
@@ -50,14 +50,14 @@
 
 pub mod bridge;
 pub mod cleanup;
-pub mod level_sets;
 pub mod recentre;
+pub mod reeb_graph;
 
 use crate::keyframe::cleanup::{
     junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_trimmed,
     uncentred_spurs_pruned,
 };
-use crate::keyframe::level_sets::Surface;
+use crate::keyframe::reeb_graph::Surface;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
 

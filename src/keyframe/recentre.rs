@@ -4,7 +4,7 @@
 //! and what keeps a propagated skeleton there frame after frame.
 
 use crate::geometry::kdtree::PointTree;
-use crate::geometry::surface::NeighbourGraph;
+use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
 use rayon::prelude::*;
@@ -62,7 +62,7 @@ const TRIM: usize = 2;
 
 /// Every chain node (degree 2) of `s` moved to the centre of the surface's
 /// cross-section through it, perpendicular to the chain
-/// ([`crate::geometry::surface::section`]), where that section is a closed piece
+/// ([`crate::geometry::sections::section`]), where that section is a closed piece
 /// round the node; other nodes stay. Returns the moved skeleton (same
 /// graph and ids) and, per node, whether it was centred.
 ///
@@ -97,7 +97,7 @@ pub fn recentre(
             let first = p.reach * depth + 3.0 * g.spacing;
             let tries = if p.retry { 2 } else { 1 };
             for reach in [first, 2.0 * first].into_iter().take(tries) {
-                let slab = crate::geometry::surface::Slab {
+                let slab = crate::geometry::sections::Slab {
                     through: x,
                     normal: t,
                     half_width: half,
@@ -105,7 +105,7 @@ pub fn recentre(
                     depth,
                     trim_rounds: TRIM,
                 };
-                let Some(sec) = crate::geometry::surface::section(points, tree, g, &slab) else {
+                let Some(sec) = crate::geometry::sections::section(points, tree, g, &slab) else {
                     continue;
                 };
                 let round = sec.rms <= 0.2 * sec.radius + g.spacing;

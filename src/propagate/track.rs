@@ -10,7 +10,7 @@
 //! chains, so ids stay on their body point.
 
 use crate::geometry::kdtree::PointTree;
-use crate::geometry::surface::NeighbourGraph;
+use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::keyframe::recentre::CrossSections;
 use crate::register::deform::{deform, DeformParams, Fit};
 use crate::types::skeleton::Skeleton;

@@ -529,7 +529,10 @@ fn cmd_render_sequence(a: RenderArgs) -> Result<i32, Error> {
         }
     }
     if shown.is_empty() {
-        return Err(Error::format(events_path, format!("no {:?} skeletons", a.stage)));
+        return Err(Error::format(
+            events_path,
+            format!("no {:?} skeletons", a.stage),
+        ));
     }
     let rows = if a.rows.is_empty() {
         sheet_rows(&shown)
@@ -547,7 +550,10 @@ fn cmd_render_sequence(a: RenderArgs) -> Result<i32, Error> {
         })?;
         let frame = read_one_frame(&file.display().to_string(), Default::default())?;
         let (key, skeleton) = shown.get(&t).cloned().ok_or_else(|| {
-            Error::format(events_path, format!("no {:?} skeleton for frame {t}", a.stage))
+            Error::format(
+                events_path,
+                format!("no {:?} skeleton for frame {t}", a.stage),
+            )
         })?;
         let truth = gt
             .as_ref()
@@ -589,7 +595,9 @@ fn cmd_render_sequence(a: RenderArgs) -> Result<i32, Error> {
 
 /// The default rows of a contact sheet: the first key frame, then three
 /// frames spread evenly over the rest of the run.
-fn sheet_rows(shown: &std::collections::BTreeMap<usize, (bool, skelstream::Skeleton)>) -> Vec<usize> {
+fn sheet_rows(
+    shown: &std::collections::BTreeMap<usize, (bool, skelstream::Skeleton)>,
+) -> Vec<usize> {
     let frames: Vec<usize> = shown.keys().copied().collect();
     let key = shown
         .iter()

@@ -3,7 +3,8 @@
 //! skeleton before its clean-up.
 
 use crate::geometry::kdtree::PointTree;
-use crate::geometry::surface::{LevelSets, NeighbourGraph};
+use crate::geometry::level_sets::LevelSets;
+use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::keyframe::KeyframeParams;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
