@@ -115,8 +115,36 @@ pub struct Report {
     /// carrying ids) of the fraction of frame `t`'s distinct ids that frame
     /// `t-1` also has. `None` when there is no such frame.
     pub id_kept: Option<f64>,
+    /// The distance within which a GT bone sample counts as recalled
+    /// (fraction of diag; [`RECALL_RADIUS`] unless [`EvalOptions::tau`]
+    /// says otherwise).
+    pub tau: f64,
+    /// Mean over present frames of the independent cycles of the skeleton
+    /// (`|E| − |V| + components`; the rigs are trees but for their links).
+    pub loops: f64,
+    /// Mean over present frames of the skeleton's endpoints minus the
+    /// leaves of the scored rig (the tree of `parents` plus `links`):
+    /// spurs and split tips above 0, missing limbs below.
+    pub extra_ends: f64,
+    /// Mean over present frames of the skeleton's total edge length over
+    /// the scored rig's total bone length.
+    pub length: f64,
     /// One score per GT frame, in frame order.
     pub per_frame: Vec<FrameScore>,
+}
+
+/// How [`evaluate_with`] scores.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EvalOptions {
+    /// Recall radius, fraction of the diagonal (the real rigs, which are
+    /// not medial axes, are scored at 3 % and 6 %).
+    pub tau: f64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions { tau: RECALL_RADIUS }
+    }
 }
 
 /// Scores of one GT frame. Lengths are fractions of the diagonal; the pair
@@ -154,6 +182,11 @@ pub struct FrameScore {
     /// Fraction of this frame's distinct ids present in the previous frame;
     /// `None` without a present previous frame or without ids.
     pub id_kept: Option<f64>,
+    /// Endpoints minus the rig's leaves in this frame; `None` when absent.
+    pub extra_ends: Option<i64>,
+    /// Skeleton length over the rig's bone length in this frame; `None`
+    /// when absent or when the frame has no active bone.
+    pub length: Option<f64>,
 }
 
 /// Scores one skeleton `s` against frame `t` of `gt` alone (a one-frame
@@ -187,6 +220,11 @@ pub fn evaluate_skeleton(gt: &GroundTruth, t: usize, s: &Skeleton) -> Report {
 /// sums are taken sequentially in frame order, so the result does not depend
 /// on the thread count.
 pub fn evaluate(gt: &GroundTruth, events: &[Event], stage: Stage) -> Report {
+    evaluate_with(gt, events, stage, &EvalOptions::default())
+}
+
+/// [`evaluate`] with the options `o` (another recall radius).
+pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalOptions) -> Report {
     let n = gt.frames.len();
     let chosen = select(events, stage, n);
     let step = SAMPLE_STEP * gt.diag;
@@ -199,7 +237,7 @@ pub fn evaluate(gt: &GroundTruth, events: &[Event], stage: Stage) -> Report {
         let end = (start + CHUNK).min(n);
         let mut data: Vec<FrameData> = (start..end)
             .into_par_iter()
-            .map(|t| frame_data(gt, &sampler, t, chosen[t]))
+            .map(|t| frame_data(gt, &sampler, t, chosen[t], o.tau))
             .collect();
         let pairs: Vec<Option<PairScore>> = (0..data.len())
             .into_par_iter()
@@ -217,7 +255,7 @@ pub fn evaluate(gt: &GroundTruth, events: &[Event], stage: Stage) -> Report {
         }
         prev = data.pop();
     }
-    acc.report(stage, n, per_frame)
+    acc.report(stage, n, per_frame, o.tau)
 }
 
 impl Report {
@@ -236,9 +274,20 @@ impl Report {
             Some(k) if k.is_finite() => format!("{k:.3}"),
             _ => "-".to_string(),
         };
+        let recall = if (self.tau - RECALL_RADIUS).abs() < 1e-12 {
+            "recall".to_string()
+        } else {
+            format!("recall@{}", pct(self.tau, 0))
+        };
+        let num = |x: f64, signed: bool| match (x.is_finite(), signed) {
+            (false, _) => "-".to_string(),
+            (true, true) => format!("{x:+.2}"),
+            (true, false) => format!("{x:.2}"),
+        };
         format!(
-            "stage {stage}  frames {}  coverage {}  precision {}  recall {}  jitter {}  \
-             connected {}  topo_flips {}  id_drift {}  id_kept {kept}",
+            "stage {stage}  frames {}  coverage {}  precision {}  {recall} {}  jitter {}  \
+             connected {}  topo_flips {}  id_drift {}  id_kept {kept}  loops {}  \
+             extra_ends {}  length {}",
             self.frames,
             pct(self.coverage, 1),
             pct(self.precision, 2),
@@ -247,6 +296,9 @@ impl Report {
             pct(self.connected, 1),
             pct(self.topo_flips, 1),
             pct(self.id_drift.unwrap_or(f64::NAN), 2),
+            num(self.loops, false),
+            num(self.extra_ends, true),
+            num(self.length, false),
         )
     }
 }
@@ -366,6 +418,10 @@ struct FrameData {
     recall: f64,
     /// Topology counts (zero when absent).
     topo: Topology,
+    /// Endpoints minus the rig's leaves, when present.
+    extra_ends: Option<i64>,
+    /// Skeleton length over the rig's, when present and the rig has bones.
+    length: Option<f64>,
 }
 
 /// Single-frame scores of frame `t`.
@@ -374,6 +430,7 @@ fn frame_data(
     sampler: &BoneSampler,
     t: usize,
     event: Option<&SkeletonEvent>,
+    tau: f64,
 ) -> FrameData {
     let step = sampler.step;
     let samples = sampler.samples(gt, t);
@@ -393,6 +450,8 @@ fn frame_data(
             precision: None,
             recall: 0.0,
             topo: Topology::default(),
+            extra_ends: None,
+            length: None,
         };
     };
 
@@ -416,14 +475,17 @@ fn frame_data(
         .iter()
         .map(|s| curve.nearest(&s.at, &mut scratch) - s.at)
         .collect();
-    let radius = RECALL_RADIUS * gt.diag;
+    let radius = tau * gt.diag;
     let recall = if samples.is_empty() {
         1.0
     } else {
         offsets.iter().filter(|o| o.norm() <= radius).count() as f64 / samples.len() as f64
     };
     let topo = sk.topology();
+    let rig_length: f64 = gt.segments(t).iter().map(|[a, b]| (b - a).norm()).sum();
     FrameData {
+        extra_ends: Some(topo.endpoints as i64 - gt.leaf_count(t) as i64),
+        length: (rig_length > 0.0).then(|| sk.length() / rig_length),
         skel: Some(sk),
         samples,
         bone_start,
@@ -557,6 +619,9 @@ struct Totals {
     flips: usize,
     drift: (f64, usize),
     kept: (f64, usize),
+    loops: (f64, usize),
+    extra_ends: (f64, usize),
+    length: (f64, usize),
 }
 
 impl Totals {
@@ -573,6 +638,18 @@ impl Totals {
         self.recall += d.recall;
         if present && d.topo.components == 1 {
             self.connected += 1;
+        }
+        if present {
+            self.loops.0 += d.topo.loops as f64;
+            self.loops.1 += 1;
+        }
+        if let Some(x) = d.extra_ends {
+            self.extra_ends.0 += x as f64;
+            self.extra_ends.1 += 1;
+        }
+        if let Some(x) = d.length {
+            self.length.0 += x;
+            self.length.1 += 1;
         }
         let (mut jitter, mut id_drift, mut id_kept) = (None, None, None);
         if let Some(p) = p {
@@ -607,11 +684,13 @@ impl Totals {
             jitter,
             id_drift,
             id_kept,
+            extra_ends: d.extra_ends,
+            length: d.length,
         }
     }
 
     /// The whole-sequence report over `frames` GT frames.
-    fn report(&self, stage: Stage, frames: usize, per_frame: Vec<FrameScore>) -> Report {
+    fn report(&self, stage: Stage, frames: usize, per_frame: Vec<FrameScore>, tau: f64) -> Report {
         Report {
             stage,
             frames,
@@ -623,6 +702,10 @@ impl Totals {
             topo_flips: mean(self.flips as f64, self.pairs),
             id_drift: (self.drift.1 > 0).then(|| self.drift.0 / self.drift.1 as f64),
             id_kept: (self.kept.1 > 0).then(|| self.kept.0 / self.kept.1 as f64),
+            tau,
+            loops: mean(self.loops.0, self.loops.1),
+            extra_ends: mean(self.extra_ends.0, self.extra_ends.1),
+            length: mean(self.length.0, self.length.1),
             per_frame,
         }
     }
@@ -903,6 +986,43 @@ mod tests {
         );
         assert!(r.per_frame[0].jitter.is_none() && r.per_frame[1].jitter.is_some());
         assert!(r.per_frame[0].id_kept.is_none() && r.per_frame[1].id_kept == Some(1.0));
+    }
+
+    #[test]
+    fn structure_measures_count_loops_spurs_and_length() {
+        let gt = chain_gt(3);
+        // On the bones: a tree with the rig's two leaves and its length.
+        let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
+        assert_eq!((r.loops, r.extra_ends), (0.0, 0.0));
+        assert!((r.length - 1.0).abs() < 1e-12, "{}", r.length);
+        assert_eq!(r.per_frame[1].extra_ends, Some(0));
+        // A spur and a loop: one end more, one cycle, the extra length.
+        let mut s = on_bones(&gt, 0, 4, Vector::zeros());
+        let b = s.nodes[1];
+        s.nodes.push(b + Vector::new(0.0, -0.5, 0.0));
+        s.ids.push(77);
+        s.edges.push([1, s.nodes.len() - 1]);
+        s.edges.push([3, 4]);
+        let r = evaluate(&gt, &final_events(&[s.clone(), s.clone(), s]), Stage::Final);
+        assert_eq!(r.extra_ends, 1.0);
+        assert_eq!(r.loops, 1.0);
+        assert!(r.length > 1.2, "{}", r.length);
+        // A wider recall radius recalls a skeleton farther off.
+        let off: Vec<Skeleton> = (0..3)
+            .map(|t| on_bones(&gt, t, 4, Vector::new(0.0, 0.0, 0.08)))
+            .collect();
+        let narrow = evaluate(&gt, &final_events(&off), Stage::Final);
+        let wide = evaluate_with(
+            &gt,
+            &final_events(&off),
+            Stage::Final,
+            &EvalOptions { tau: 0.06 },
+        );
+        assert_eq!((narrow.recall, wide.recall), (0.0, 1.0));
+        assert!(wide.summary_line().contains("recall@6% 100.0%"));
+        assert!(narrow
+            .summary_line()
+            .contains("extra_ends +0.00  length 1.00"));
     }
 
     #[test]

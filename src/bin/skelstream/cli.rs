@@ -46,8 +46,9 @@ enum Command {
     /// stdout (no `-o`, or `-o -`).
     Skeleton(SkeletonArgs),
     /// Score skeleton events against a ground-truth rig (gt.json): coverage,
-    /// precision, recall at 3%, jitter, connected, topo_flips, id_drift,
-    /// id_kept. One summary line on stdout.
+    /// precision, recall at 3% (`--tau`), jitter, connected, topo_flips,
+    /// id_drift, id_kept, loops, extra_ends, length. One summary line on
+    /// stdout.
     Eval(EvalArgs),
     /// Synthesize an animated articulated shape with its ground-truth rig:
     /// DIR/frames/frame_0000.ply ... and DIR/gt.json (`-` as DIR writes the
@@ -112,6 +113,10 @@ struct EvalArgs {
     /// (`-`: the JSON on stdout, the summary line on stderr).
     #[arg(long)]
     json: Option<String>,
+    /// Recall radius, fraction of the rig's diagonal (e.g. 0.06; the real
+    /// characters' rigs are scored at 0.03 and 0.06).
+    #[arg(long, default_value_t = skelstream::lab::eval::RECALL_RADIUS)]
+    tau: f64,
 }
 
 #[derive(Debug, Args)]
@@ -628,7 +633,8 @@ fn load_events(path: &str) -> Result<Vec<skelstream::Event>, Error> {
 fn cmd_eval(a: EvalArgs) -> Result<i32, Error> {
     let gt = skelstream::GroundTruth::load(&a.gt)?;
     let events = load_events(&a.events)?;
-    let report = skelstream::lab::eval::evaluate(&gt, &events, a.stage);
+    let options = skelstream::lab::eval::EvalOptions { tau: a.tau };
+    let report = skelstream::lab::eval::evaluate_with(&gt, &events, a.stage, &options);
     let text = || serde_json::to_string_pretty(&report).map_err(|e| Error::format("report", e));
     match a.json.as_deref() {
         Some("-") => {
