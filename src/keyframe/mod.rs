@@ -52,6 +52,8 @@ pub mod bridge;
 pub mod cleanup;
 pub mod recentre;
 pub mod reeb_graph;
+pub mod solid;
+pub mod teasar;
 
 use crate::keyframe::cleanup::{
     junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_trimmed,
@@ -99,6 +101,10 @@ pub struct KeyframeParams {
     /// Junctions joined by a branch shorter than this many times their
     /// depth are merged (0 turns junction placement off).
     pub junction_merge: f64,
+    /// How a closed frame is made a solid ([`solid::SolidParams`]).
+    pub solid: solid::SolidParams,
+    /// Which parts of the solid become branches ([`teasar::TeasarParams`]).
+    pub teasar: teasar::TeasarParams,
 }
 
 impl Default for KeyframeParams {
@@ -114,15 +120,230 @@ impl Default for KeyframeParams {
             recentre: 3,
             min_centred: 0.2,
             junction_merge: 1.5,
+            solid: solid::SolidParams::default(),
+            teasar: teasar::TeasarParams::default(),
         }
     }
 }
 
 /// The key-frame skeleton of `points` (see the module documentation): the
-/// level-set skeleton, deterministic whatever the thread count. Node ids
+/// solid's skeleton where the surface closes round a body
+/// ([`solid_skeleton`]), the level-set skeleton where it does not (a
+/// single-view scan). Deterministic whatever the thread count; node ids
 /// are `0..n`.
 pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
-    level_set_skeleton(points, p, &mut |_, _| {})
+    solid_skeleton(points, p, &mut |_, _| {})
+        .unwrap_or_else(|| level_set_skeleton(points, p, &mut |_, _| {}))
+}
+
+/// The steps of the solid's skeleton, in the order of [`SOLID_STEPS`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolidStep {
+    /// The solid's medial paths from its deepest voxel to every part that
+    /// reaches out farther than the body is thick there
+    /// ([`teasar::medial_tree`]).
+    Thinned,
+    /// The tree's loops closed where the solid goes round a hole: a tip
+    /// that ends against a far part of the tree is joined to it when the
+    /// cycle that makes goes round a hole of the shape (a hand on a hip),
+    /// not where two parts merely touch.
+    LoopsClosed,
+    /// Endpoint branches that do not reach `spur` beyond the depth of
+    /// their junction, along the branch or in a straight line, pruned:
+    /// bumps and the outer corners of bent limbs, not limbs
+    /// ([`crate::geometry::graph_ops::prune_bumps`]).
+    SpursPruned,
+    /// Junctions joined by a branch shorter than `junction_merge` times
+    /// their depth merged ([`crate::geometry::graph_ops::merge_junctions`]):
+    /// limbs that meet a thick part a little apart fork from one place.
+    JunctionsMerged,
+    /// Resampled to nodes `spacing` apart and smoothed.
+    Smoothed,
+    /// Chain nodes moved to the centres of the surface's cross-sections,
+    /// `recentre` rounds (the voxels place them only to a voxel).
+    Centred,
+}
+
+impl SolidStep {
+    /// The step's name, for debug tools.
+    pub fn name(self) -> &'static str {
+        match self {
+            SolidStep::Thinned => "thinned",
+            SolidStep::LoopsClosed => "loops_closed",
+            SolidStep::SpursPruned => "spurs_pruned",
+            SolidStep::JunctionsMerged => "junctions_merged",
+            SolidStep::Smoothed => "smoothed",
+            SolidStep::Centred => "final",
+        }
+    }
+}
+
+/// The solid's skeleton, step by step.
+pub const SOLID_STEPS: [SolidStep; 6] = [
+    SolidStep::Thinned,
+    SolidStep::LoopsClosed,
+    SolidStep::SpursPruned,
+    SolidStep::JunctionsMerged,
+    SolidStep::Smoothed,
+    SolidStep::Centred,
+];
+
+/// A tip ends against another part of the tree when a node of it lies
+/// within this many times the depth of the tip's part (plus a voxel): the
+/// two sides of a cut loop end a part's width or two apart.
+const TOUCH_DEPTHS: f64 = 4.0;
+
+/// Two parts are one where the solid between them is at least this share of
+/// the tip part's depth deep all the way: fused (a hand on a hip), not
+/// touching (a hand against a knee, a limb against another).
+const FUSED_DEPTH: f64 = 0.5;
+
+/// Nodes from a tip along its branch over which the part's depth is taken.
+const TIP_DEPTH_STEPS: usize = 8;
+
+/// `s` (a tree, with `depth` by node id) with the loops the shape has: each
+/// tip joined to the nearest node of another part of the tree that it
+/// touches ([`TOUCH_DEPTHS`]) and is fused to ([`FUSED_DEPTH`]: two limbs
+/// that only come near or touch each other are not), where the cycle that
+/// closes is longer than
+/// `min_cycle` and goes round a hole of the points (`tree`;
+/// [`crate::keyframe::bridge::surrounds_hole`]).
+fn loops_closed(
+    s: &Skeleton,
+    depth: &[f64],
+    tree: &crate::geometry::kdtree::PointTree,
+    body: &solid::Solid,
+    diag: f64,
+    p: &KeyframeParams,
+) -> Skeleton {
+    let h = body.grid.h;
+    let mut out = s.clone();
+    let nodes = crate::geometry::kdtree::PointTree::new(&s.nodes);
+    let deg = s.degrees();
+    // The graph so far: a loop closed from one side is not closed again from
+    // the other.
+    let mut adj = s.adjacency();
+    for tip in (0..s.len()).filter(|&k| deg[k] == 1) {
+        // The part's depth a little way in (the tip itself is on the
+        // surface).
+        let (mut prev, mut cur, mut thick) = (tip, tip, 0.0f64);
+        for _ in 0..TIP_DEPTH_STEPS {
+            thick = thick.max(depth[s.ids[cur] as usize]);
+            let Some(&next) = adj[cur].iter().find(|&&n| n != prev) else {
+                break;
+            };
+            (prev, cur) = (cur, next);
+        }
+        let reach = TOUCH_DEPTHS * thick + h;
+        let mut near = Vec::new();
+        nodes.within(&s.nodes[tip], reach, |k, d2| near.push((d2, k)));
+        near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        for (_, k) in near {
+            let Some(path) =
+                crate::geometry::graph_ops::shortest_path(&s.nodes, &adj, tip, k, f64::INFINITY)
+            else {
+                continue;
+            };
+            let length: f64 = path
+                .windows(2)
+                .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+                .sum();
+            // From inside the tip's part (the tip is on the surface).
+            let bridge = body.shallowest_on_segment(&s.nodes[cur], &s.nodes[k]);
+            if length <= p.min_cycle * diag || bridge < FUSED_DEPTH * thick {
+                continue;
+            }
+            let cycle: Vec<Point> = path.iter().map(|&i| s.nodes[i]).collect();
+            if crate::keyframe::bridge::surrounds_hole(&cycle, tree, h, 0.3 * diag) {
+                out.edges.push([tip, k]);
+                adj[tip].push(k);
+                adj[k].push(tip);
+            }
+            break;
+        }
+    }
+    out
+}
+
+/// Most rounds of spur pruning (each takes at most one spur a junction).
+const MAX_PRUNE_ROUNDS: usize = 1000;
+
+/// The skeleton of the solid `points` enclose, by the [`SOLID_STEPS`]; `None`
+/// where the surface does not close ([`solid::Solid::closed`]).
+/// `observe(step name, skeleton)` sees it after every step.
+pub fn solid_skeleton(
+    points: &[Point],
+    p: &KeyframeParams,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Option<Skeleton> {
+    if points.len() < 4 {
+        return None;
+    }
+    let diag = crate::types::frame::diagonal(points);
+    let tree = crate::geometry::kdtree::PointTree::new(points);
+    let body = solid::Solid::new(points, &tree, &p.solid)?;
+    if !body.closed {
+        return None;
+    }
+    let mut s = Skeleton::default();
+    let mut depth: Vec<f64> = Vec::new();
+    for step in SOLID_STEPS {
+        match step {
+            SolidStep::Thinned => {
+                (s, depth) =
+                    teasar::medial_tree(&body.grid, &body.inside, &body.depth, diag, &p.teasar);
+            }
+            SolidStep::LoopsClosed => {
+                s = loops_closed(&s, &depth, &tree, &body, diag, p);
+            }
+            SolidStep::SpursPruned => {
+                for _ in 0..MAX_PRUNE_ROUNDS {
+                    let next = crate::geometry::graph_ops::prune_bumps(&s, p.spur * diag, |k| {
+                        depth[s.ids[k] as usize]
+                    });
+                    if next.len() == s.len() {
+                        break;
+                    }
+                    s = next;
+                }
+            }
+            SolidStep::JunctionsMerged if p.junction_merge > 0.0 => {
+                let d: Vec<f64> = s.ids.iter().map(|&id| depth[id as usize]).collect();
+                s = crate::geometry::graph_ops::merge_junctions(&s, &d, p.junction_merge);
+            }
+            SolidStep::JunctionsMerged => {}
+            SolidStep::Smoothed => {
+                s = crate::geometry::graph_ops::resample(&s, p.spacing * diag);
+                s = crate::geometry::graph_ops::smooth(&s, SMOOTHING_LAMBDA, SMOOTHING_STEPS);
+                s.ids = (0..s.len() as u64).collect();
+            }
+            SolidStep::Centred => {
+                let graph = crate::geometry::neighbour_graph::NeighbourGraph::new(
+                    points,
+                    &tree,
+                    p.neighbours,
+                    p.link,
+                );
+                let sections = crate::keyframe::recentre::CrossSections {
+                    points,
+                    tree: &tree,
+                    graph: &graph,
+                    diag,
+                };
+                for _ in 0..p.recentre {
+                    (s, _) =
+                        crate::keyframe::recentre::recentre(&s, &sections, &Default::default());
+                    s = crate::geometry::graph_ops::smooth(
+                        &s,
+                        SMOOTHING_LAMBDA,
+                        RECENTRE_SMOOTHING_STEPS,
+                    );
+                }
+            }
+        }
+        observe(step.name(), &s);
+    }
+    Some(s)
 }
 
 /// The level-set skeleton of `points`; `observe(stage, graph)` sees the

@@ -1244,7 +1244,8 @@ mod tests {
         assert_eq!(
             r.summary_line(),
             "stage final  frames 5  coverage 100.0%  precision 0.00%  recall 100.0%  \
-             jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  id_kept 1.000"
+             jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  id_kept 1.000  \
+             loops 0.00  extra_ends +0.00  length 1.00"
         );
         // Events without ids: identity metrics are undefined.
         let events: Vec<Event> = exact(&gt, 4)
@@ -1263,7 +1264,7 @@ mod tests {
             .collect();
         let r = evaluate(&gt, &events, Stage::Final);
         assert_eq!((r.id_drift, r.id_kept), (None, None));
-        assert!(r.summary_line().ends_with("id_drift -  id_kept -"));
+        assert!(r.summary_line().contains("id_drift -  id_kept -  loops"));
         let json = serde_json::to_string(&r).unwrap();
         assert!(
             json.starts_with(r#"{"stage":"final","frames":5,"#),

@@ -1,0 +1,226 @@
+//! The solid's skeleton as a tree of medial paths (TEASAR: Sato, Bitter,
+//! Kaufman and Wan, "TEASAR: tree-structure extraction algorithm for
+//! accurate and robust skeletons", 2000).
+//!
+//! From a root at the deepest voxel, every voxel of the solid gets its
+//! distance along the solid (the farthest are the tips of the limbs) and a
+//! path back to the root that keeps to the middle (a shortest path whose
+//! steps cost more the shallower they run: by the inverse depth squared
+//! rather than TEASAR's penalty field, which is flat inside thick parts). The farthest voxel
+//! not yet covered starts a branch, which runs back along its path until it
+//! meets the tree; every voxel within [`TeasarParams::scale`] × depth +
+//! [`TeasarParams::margin`] of the branch is then covered. So a part
+//! becomes a branch only where it reaches farther out than the body round
+//! its root is thick: thickness decides what is a limb and what a bump.
+
+use crate::geometry::dijkstra::Ordered;
+use crate::geometry::voxels::{Grid, NEIGHBOURS_26};
+use crate::types::skeleton::Skeleton;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+/// How branches are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TeasarParams {
+    /// A branch covers the voxels within this many times the depth of its
+    /// own voxels (plus `margin`): a part must reach out farther than that
+    /// from the tree to become a branch of its own.
+    pub scale: f64,
+    /// Added to every covering radius, a fraction of the diagonal: the
+    /// shortest limb that gets a branch.
+    pub margin: f64,
+    /// A step of a medial path costs its length times (deepest depth /
+    /// the step's depth) to this power: 0 gives straight paths, more keeps
+    /// them to the middle of every part.
+    pub exponent: f64,
+}
+
+impl Default for TeasarParams {
+    fn default() -> Self {
+        TeasarParams {
+            scale: 1.5,
+            margin: 0.03,
+            exponent: 2.0,
+        }
+    }
+}
+
+/// The branches of the solid `inside` (with `depth`, input units) as a
+/// tree of voxel paths: one node per path voxel at its centre, with its
+/// depth. `diag` scales [`TeasarParams::margin`].
+pub fn medial_tree(
+    grid: &Grid,
+    inside: &[bool],
+    depth: &[f64],
+    diag: f64,
+    p: &TeasarParams,
+) -> (Skeleton, Vec<f64>) {
+    let n = grid.len();
+    let Some(deepest_voxel) = (0..n)
+        .filter(|&i| inside[i])
+        .max_by(|&a, &b| depth[a].total_cmp(&depth[b]).then(b.cmp(&a)))
+    else {
+        return (Skeleton::default(), Vec::new());
+    };
+    let deepest = depth[deepest_voxel].max(1e-12);
+    let step_len: Vec<f64> = NEIGHBOURS_26
+        .iter()
+        .map(|d| grid.h * ((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64).sqrt())
+        .collect();
+    let root = deepest_voxel;
+    // Distance along the solid from the root, and the medial path back: a
+    // step costs its length times (deepest / depth)^exponent, so a path
+    // keeps to the deepest line of every part it runs through, thick or
+    // thin.
+    let reach = dijkstra(grid, inside, root, |_, len| len, &step_len);
+    let floor = grid.h * 0.5;
+    let penalty = |j: usize| (deepest / depth[j].max(floor)).powf(p.exponent);
+    let medial = dijkstra(grid, inside, root, |j, len| len * penalty(j), &step_len);
+    let mut covered = vec![false; n];
+    let mut node_of = vec![usize::MAX; n];
+    let mut s = Skeleton::default();
+    let mut depths = Vec::new();
+    let add_node = |i: usize, s: &mut Skeleton, depths: &mut Vec<f64>, node_of: &mut [usize]| {
+        node_of[i] = s.nodes.len();
+        s.nodes.push(grid.centre(i));
+        s.ids.push(s.ids.len() as u64);
+        depths.push(depth[i]);
+        node_of[i]
+    };
+    let margin = p.margin * diag;
+    add_node(root, &mut s, &mut depths, &mut node_of);
+    let mut order: Vec<usize> = (0..n).filter(|&i| reach.dist[i].is_finite()).collect();
+    order.sort_by(|&a, &b| reach.dist[b].total_cmp(&reach.dist[a]).then(a.cmp(&b)));
+    for &tip in &order {
+        if covered[tip] || node_of[tip] != usize::MAX {
+            continue;
+        }
+        // The branch: from the tip back along the medial path to the tree.
+        let mut path = vec![tip];
+        let mut cur = tip;
+        while node_of[cur] == usize::MAX {
+            let Some(prev) = medial.prev[cur] else { break };
+            path.push(prev);
+            cur = prev;
+        }
+        let joined = node_of[cur];
+        let mut last = (joined != usize::MAX).then_some(joined);
+        for &v in path.iter().rev().skip(usize::from(last.is_some())) {
+            let k = add_node(v, &mut s, &mut depths, &mut node_of);
+            if let Some(l) = last {
+                s.edges.push([l, k]);
+            }
+            last = Some(k);
+        }
+        for &v in &path {
+            cover(grid, inside, &mut covered, v, p.scale * depth[v] + margin);
+        }
+    }
+    (s, depths)
+}
+
+/// Marks the voxels of `inside` within `radius` (input units) of voxel `v`.
+fn cover(grid: &Grid, inside: &[bool], covered: &mut [bool], v: usize, radius: f64) {
+    let r = (radius / grid.h).floor() as i64;
+    let c = grid.coords(v);
+    let r2 = (radius / grid.h).powi(2);
+    let lo = |a: usize| (c[a] as i64 - r).max(0) as usize;
+    let hi = |a: usize| ((c[a] as i64 + r) as usize).min(grid.dims[a] - 1);
+    for z in lo(2)..=hi(2) {
+        for y in lo(1)..=hi(1) {
+            for x in lo(0)..=hi(0) {
+                let d2 = (x as f64 - c[0] as f64).powi(2)
+                    + (y as f64 - c[1] as f64).powi(2)
+                    + (z as f64 - c[2] as f64).powi(2);
+                let i = grid.index([x, y, z]);
+                if d2 <= r2 && inside[i] {
+                    covered[i] = true;
+                }
+            }
+        }
+    }
+}
+
+/// Shortest paths from `root` through the voxels of `inside`, by the
+/// steps' `cost(to, length)`.
+struct Paths {
+    dist: Vec<f64>,
+    prev: Vec<Option<usize>>,
+}
+
+fn dijkstra(
+    grid: &Grid,
+    inside: &[bool],
+    root: usize,
+    cost: impl Fn(usize, f64) -> f64,
+    step_len: &[f64],
+) -> Paths {
+    let n = grid.len();
+    let mut dist = vec![f64::INFINITY; n];
+    let mut prev = vec![None; n];
+    let mut heap = BinaryHeap::new();
+    dist[root] = 0.0;
+    heap.push((Reverse(Ordered(0.0)), root));
+    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
+        if d > dist[u] {
+            continue;
+        }
+        for (k, off) in NEIGHBOURS_26.iter().enumerate() {
+            let Some(v) = grid.offset(u, *off) else {
+                continue;
+            };
+            if !inside[v] {
+                continue;
+            }
+            let nd = d + cost(v, step_len[k]);
+            if nd < dist[v] {
+                dist[v] = nd;
+                prev[v] = Some(u);
+                heap.push((Reverse(Ordered(nd)), v));
+            }
+        }
+    }
+    Paths { dist, prev }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::types::Point;
+
+    /// A box 40 × 9 × 9 voxels with a side arm 9 long from its middle: a
+    /// tree of three branches, and no branch for a bump of one voxel.
+    #[test]
+    fn a_body_with_an_arm_has_three_branches_and_no_bump() {
+        let g = Grid::covering(&Point::origin(), &Point::new(44.0, 30.0, 12.0), 1.0, 1);
+        let inside: Vec<bool> = (0..g.len())
+            .map(|i| {
+                let [x, y, z] = g.coords(i);
+                let body = (2..42).contains(&x) && (2..11).contains(&y) && (2..11).contains(&z);
+                let arm = (20..24).contains(&x) && (11..26).contains(&y) && (5..9).contains(&z);
+                let bump = x == 10 && y == 1 && z == 6;
+                body || arm || bump
+            })
+            .collect();
+        let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
+        let depth: Vec<f64> = g
+            .squared_distance_to(&outside)
+            .iter()
+            .map(|d| d.sqrt())
+            .collect();
+        let p = TeasarParams {
+            margin: 0.04,
+            ..Default::default()
+        };
+        let (s, depths) = medial_tree(&g, &inside, &depth, 50.0, &p);
+        let t = s.topology();
+        assert_eq!((t.endpoints, t.loops, t.components), (3, 0, 1), "{t:?}");
+        assert_eq!(depths.len(), s.len());
+        // The arm's tip is near its end.
+        assert!(s
+            .nodes
+            .iter()
+            .any(|q| q.y > 22.0 && (q.x - 22.0).abs() < 3.0));
+    }
+}

@@ -1,0 +1,56 @@
+//! The volumetric key-frame skeleton of one frame, step by step: the
+//! solid's grid, whether it closed, and the graph after each of the
+//! `SOLID_STEPS` (a picture each with `--out=PREFIX`: `PREFIX_thinned.png`,
+//! ...).
+//!
+//! `cargo run --release --example solid_debug FRAME [--out=PREFIX]`;
+//! `SET="keyframe.medial_flux=0.4"` for any setting.
+
+#[path = "../common/mod.rs"]
+mod common;
+
+use skelstream::geometry::kdtree::PointTree;
+use skelstream::keyframe::solid::{sampling_spacing, Solid};
+
+fn main() {
+    let a: Vec<String> = std::env::args().collect();
+    let file = a.get(1).expect("a frame file");
+    let out = a.iter().find_map(|x| x.strip_prefix("--out="));
+    let p = common::config_from_env(skelstream::Config::default()).keyframe;
+    let frame = skelstream::input::read_one_frame(file, Default::default())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let pts = &frame.points;
+    let diag = frame.diagonal();
+    let tree = PointTree::new(pts);
+    let t = std::time::Instant::now();
+    let body = Solid::new(pts, &tree, &p.solid).expect("a frame with extent");
+    let inside = body.inside.iter().filter(|&&x| x).count();
+    println!(
+        "{} points, spacing {:.4} diag, voxel {:.4} diag, grid {:?}, {} inside, closed {}, {:.0} ms",
+        pts.len(),
+        sampling_spacing(pts, &tree) / diag,
+        body.grid.h / diag,
+        body.grid.dims,
+        inside,
+        body.closed,
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    let t = std::time::Instant::now();
+    let s = skelstream::keyframe::solid_skeleton(pts, &p, &mut |step, g| {
+        println!("{step:>13}: {:?}, {} nodes", g.topology(), g.len());
+        if let Some(prefix) = out {
+            let path = format!("{prefix}_{step}.png");
+            skelstream::output::render::render(pts, &[], Some(g), std::path::Path::new(&path), 400)
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+    });
+    println!(
+        "{} in {:.0} ms",
+        if s.is_some() {
+            "solid skeleton"
+        } else {
+            "open: level sets"
+        },
+        t.elapsed().as_secs_f64() * 1e3
+    );
+}
