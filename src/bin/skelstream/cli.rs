@@ -565,22 +565,25 @@ fn cmd_render_sequence(a: RenderArgs) -> Result<i32, Error> {
             .filter(|g| t < g.frames.len())
             .map_or(Vec::new(), |g| g.segments(t));
         let topo = skeleton.topology();
-        let mut caption = format!(
-            "frame {t} {:?}{}  ends {} junctions {} loops {}",
-            a.stage,
-            if key { " key" } else { "" },
-            topo.endpoints,
-            topo.junctions,
-            topo.loops
-        );
-        if let Some(g) = gt.as_ref().filter(|g| t < g.frames.len()) {
-            let rig: f64 = truth.iter().map(|[p, q]| (p - q).norm()).sum();
-            caption += &format!(
-                "  rig leaves {}  length {:.2}x rig",
-                g.leaf_count(t),
-                skeleton.length() / rig.max(1e-12)
-            );
-        }
+        let stage = format!("{:?}", a.stage).to_lowercase();
+        let key_mark = if key { " key" } else { "" };
+        let caption = match gt.as_ref().filter(|g| t < g.frames.len()) {
+            Some(g) => {
+                let rig: f64 = truth.iter().map(|[p, q]| (p - q).norm()).sum();
+                format!(
+                    "frame {t} {stage}{key_mark}  ends {} (rig {})  junctions {}  loops {}  length {:.2}x",
+                    topo.endpoints,
+                    g.leaf_count(t),
+                    topo.junctions,
+                    topo.loops,
+                    skeleton.length() / rig.max(1e-12)
+                )
+            }
+            None => format!(
+                "frame {t} {stage}{key_mark}  ends {}  junctions {}  loops {}",
+                topo.endpoints, topo.junctions, topo.loops
+            ),
+        };
         frames.push((frame, truth, skeleton, caption));
     }
     let sheet: Vec<skelstream::output::render::Row> = frames
