@@ -29,8 +29,12 @@ pub const KEY_EVERY: usize = 30;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum KeyExtractor {
+    /// The solid's medial tree where the surface closes round a body, the
+    /// level sets where it does not ([`crate::keyframe::keyframe_skeleton`]).
+    Auto,
     /// Level sets of the distance along the surface, centred on
-    /// cross-sections ([`crate::keyframe`]).
+    /// cross-sections, for every frame
+    /// ([`crate::keyframe::level_set_skeleton`]).
     LevelSets,
     /// Huang et al.'s L1-medial contraction, the paper's
     /// ([`crate::compare::contraction`]), for comparison.
@@ -97,7 +101,7 @@ pub struct Config {
     pub window: WindowParams,
     /// Key frames.
     pub keys: KeyPolicy,
-    /// Which extractor gives key skeletons ([`KeyExtractor`]).
+    /// Which extractor gives key skeletons (default [`KeyExtractor::Auto`]).
     pub key_extractor: KeyExtractor,
     /// The key-frame skeleton (key frames, `--mode independent`).
     pub keyframe: KeyframeParams,
@@ -143,7 +147,7 @@ impl Config {
             limits: ReadLimits::default(),
             window: WindowParams::default(),
             keys: KeyPolicy::default(),
-            key_extractor: KeyExtractor::LevelSets,
+            key_extractor: KeyExtractor::Auto,
             keyframe: KeyframeParams::default(),
             contraction: ContractionParams::default(),
             initial: match mode {

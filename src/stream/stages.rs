@@ -112,8 +112,9 @@ impl LiveExtractor {
 /// `config.seed` mixed with the frame index.
 pub fn key_skeleton(frame: &Frame, config: &Config) -> Skeleton {
     match config.key_extractor {
+        KeyExtractor::Auto => crate::keyframe::keyframe_skeleton(&frame.points, &config.keyframe),
         KeyExtractor::LevelSets => {
-            crate::keyframe::keyframe_skeleton(&frame.points, &config.keyframe)
+            crate::keyframe::level_set_skeleton(&frame.points, &config.keyframe, &mut |_, _| {})
         }
         KeyExtractor::Contraction => crate::compare::contraction::contraction_skeleton(
             &frame.points,

@@ -1,12 +1,13 @@
 //! Key-frame skeleton quality and speed on the synthetic shapes: for each
-//! shape and a few poses, the L1-medial skeleton of one frame scored
+//! shape and a few poses, the key-frame skeleton of one frame scored
 //! against the rig (precision, recall, components, loops, endpoints vs. the
 //! rig's leaves) with its time.
 //!
 //! `cargo run --release --example keyframe_eval [points] [SHAPE] [--scan]
-//! [--contraction] [--bones] [--bone=NAME] [--poses=0,13,27,41]`:
-//! `--contraction` runs Huang et
-//! al.'s contraction pipeline instead of the default level sets,
+//! [--contraction|--level-sets] [--bones] [--bone=NAME] [--poses=0,13,27,41]`:
+//! `--contraction` runs Huang et al.'s contraction and `--level-sets` the
+//! level sets on every frame instead of the default (the solid's medial
+//! tree where the surface closes),
 //! `--bones` prints the bones with missed samples (`name:hit/total`),
 //! `--bone=NAME` every sample of one bone with its distance. `SEED` sets
 //! the synthetic sequence's seed (default 1).
@@ -29,6 +30,8 @@ fn main() {
     let mut config = common::config_from_env(skelstream::Config::default());
     if args.iter().any(|a| a == "--contraction") {
         config.key_extractor = KeyExtractor::Contraction;
+    } else if args.iter().any(|a| a == "--level-sets") {
+        config.key_extractor = KeyExtractor::LevelSets;
     }
     let only: Option<&String> = args
         .iter()
