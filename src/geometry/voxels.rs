@@ -133,6 +133,14 @@ impl Grid {
         Some(self.index(n))
     }
 
+    /// The index steps to the 26 neighbours (in the order of
+    /// [`NEIGHBOURS_26`]): `i + delta` is the neighbour of a voxel `i` that
+    /// is not on the grid's outer layer.
+    pub fn neighbour_deltas(&self) -> [isize; 26] {
+        let (nx, ny) = (self.dims[0] as isize, self.dims[1] as isize);
+        NEIGHBOURS_26.map(|[x, y, z]| x as isize + nx * (y as isize + ny * z as isize))
+    }
+
     /// Whether voxel `i` lies on the grid's outer layer.
     pub fn on_border(&self, i: usize) -> bool {
         let c = self.coords(i);
@@ -149,13 +157,21 @@ impl Grid {
         for &i in &stack {
             reached[i] = true;
         }
+        let deltas = self.neighbour_deltas();
         while let Some(i) = stack.pop() {
-            for d in &NEIGHBOURS_26[..6] {
-                if let Some(j) = self.offset(i, *d) {
-                    if open[j] && !reached[j] {
-                        reached[j] = true;
-                        stack.push(j);
+            let border = self.on_border(i);
+            for (k, d) in NEIGHBOURS_26[..6].iter().enumerate() {
+                let j = if border {
+                    match self.offset(i, *d) {
+                        Some(j) => j,
+                        None => continue,
                     }
+                } else {
+                    i.wrapping_add_signed(deltas[k])
+                };
+                if open[j] && !reached[j] {
+                    reached[j] = true;
+                    stack.push(j);
                 }
             }
         }
@@ -188,10 +204,16 @@ impl Grid {
         let mut out = vec![0.0; n];
         let mut v = vec![0usize; n];
         let mut z = vec![0.0; n + 1];
-        for start in 0..self.len() {
-            if self.coords(start)[axis] != 0 {
-                continue;
-            }
+        // The first voxel of every line along `axis`.
+        let [nx, ny, nz] = self.dims;
+        let starts: Vec<usize> = match axis {
+            0 => (0..ny * nz).map(|k| k * nx).collect(),
+            1 => (0..nz)
+                .flat_map(|zz| (0..nx).map(move |x| x + nx * ny * zz))
+                .collect(),
+            _ => (0..nx * ny).collect(),
+        };
+        for start in starts {
             for (k, l) in line.iter_mut().enumerate() {
                 *l = f[start + k * stride];
             }

@@ -75,8 +75,16 @@ pub fn medial_tree(
     // thin.
     let reach = dijkstra(grid, inside, root, |_, len| len, &step_len);
     let floor = grid.h * 0.5;
-    let penalty = |j: usize| (deepest / depth[j].max(floor)).powf(p.exponent);
-    let medial = dijkstra(grid, inside, root, |j, len| len * penalty(j), &step_len);
+    let penalty: Vec<f64> = (0..n)
+        .map(|j| {
+            if inside[j] {
+                (deepest / depth[j].max(floor)).powf(p.exponent)
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let medial = dijkstra(grid, inside, root, |j, len| len * penalty[j], &step_len);
     let mut covered = vec![false; n];
     let mut node_of = vec![usize::MAX; n];
     let mut s = Skeleton::default();
@@ -120,21 +128,31 @@ pub fn medial_tree(
     (s, depths)
 }
 
-/// Marks the voxels of `inside` within `radius` (input units) of voxel `v`.
+/// Marks the voxels of `inside` within `radius` (input units) of voxel `v`,
+/// row by row over the ball's span.
 fn cover(grid: &Grid, inside: &[bool], covered: &mut [bool], v: usize, radius: f64) {
-    let r = (radius / grid.h).floor() as i64;
-    let c = grid.coords(v);
-    let r2 = (radius / grid.h).powi(2);
-    let lo = |a: usize| (c[a] as i64 - r).max(0) as usize;
-    let hi = |a: usize| ((c[a] as i64 + r) as usize).min(grid.dims[a] - 1);
-    for z in lo(2)..=hi(2) {
-        for y in lo(1)..=hi(1) {
-            for x in lo(0)..=hi(0) {
-                let d2 = (x as f64 - c[0] as f64).powi(2)
-                    + (y as f64 - c[1] as f64).powi(2)
-                    + (z as f64 - c[2] as f64).powi(2);
-                let i = grid.index([x, y, z]);
-                if d2 <= r2 && inside[i] {
+    let rv = radius / grid.h;
+    let r = rv.floor() as i64;
+    let r2 = rv * rv;
+    let c = grid.coords(v).map(|x| x as i64);
+    let dims = grid.dims.map(|d| d as i64);
+    for dz in -r..=r {
+        let z = c[2] + dz;
+        if z < 0 || z >= dims[2] {
+            continue;
+        }
+        for dy in -r..=r {
+            let y = c[1] + dy;
+            let rest = r2 - (dy * dy + dz * dz) as f64;
+            if y < 0 || y >= dims[1] || rest < 0.0 {
+                continue;
+            }
+            let span = rest.sqrt().floor() as i64;
+            let (x0, x1) = ((c[0] - span).max(0), (c[0] + span).min(dims[0] - 1));
+            let row = grid.index([0, y as usize, z as usize]);
+            for x in x0..=x1 {
+                let i = row + x as usize;
+                if inside[i] {
                     covered[i] = true;
                 }
             }

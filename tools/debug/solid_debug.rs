@@ -36,8 +36,15 @@ fn main() {
         t.elapsed().as_secs_f64() * 1e3
     );
     let t = std::time::Instant::now();
+    let mut last = std::time::Instant::now();
     let s = skelstream::keyframe::solid_skeleton(pts, &p, &mut |step, g| {
-        println!("{step:>13}: {:?}, {} nodes", g.topology(), g.len());
+        println!(
+            "{step:>16}: {:?}, {} nodes, {:.0} ms",
+            g.topology(),
+            g.len(),
+            last.elapsed().as_secs_f64() * 1e3
+        );
+        last = std::time::Instant::now();
         if let Some(prefix) = out {
             let path = format!("{prefix}_{step}.png");
             skelstream::output::render::render(pts, &[], Some(g), std::path::Path::new(&path), 400)
