@@ -86,34 +86,38 @@ pub fn medial_tree(
         .collect();
     let medial = dijkstra(grid, inside, root, |j, len| len * penalty[j], &step_len);
     let mut covered = vec![false; n];
-    let mut node_of = vec![usize::MAX; n];
+    // Per voxel: its tree node (u32: a frame's grid has far fewer voxels).
+    let mut node_of = vec![NONE; n];
     let mut s = Skeleton::default();
     let mut depths = Vec::new();
-    let add_node = |i: usize, s: &mut Skeleton, depths: &mut Vec<f64>, node_of: &mut [usize]| {
-        node_of[i] = s.nodes.len();
+    let add_node = |i: usize, s: &mut Skeleton, depths: &mut Vec<f64>, node_of: &mut [u32]| {
+        node_of[i] = s.nodes.len() as u32;
         s.nodes.push(grid.centre(i));
         s.ids.push(s.ids.len() as u64);
         depths.push(depth[i]);
-        node_of[i]
+        s.nodes.len() - 1
     };
     let margin = p.margin * diag;
     add_node(root, &mut s, &mut depths, &mut node_of);
     let mut order: Vec<usize> = (0..n).filter(|&i| reach.dist[i].is_finite()).collect();
     order.sort_by(|&a, &b| reach.dist[b].total_cmp(&reach.dist[a]).then(a.cmp(&b)));
     for &tip in &order {
-        if covered[tip] || node_of[tip] != usize::MAX {
+        if covered[tip] || node_of[tip] != NONE {
             continue;
         }
         // The branch: from the tip back along the medial path to the tree.
         let mut path = vec![tip];
         let mut cur = tip;
-        while node_of[cur] == usize::MAX {
-            let Some(prev) = medial.prev[cur] else { break };
-            path.push(prev);
-            cur = prev;
+        while node_of[cur] == NONE {
+            let prev = medial.prev[cur];
+            if prev == NONE {
+                break;
+            }
+            path.push(prev as usize);
+            cur = prev as usize;
         }
         let joined = node_of[cur];
-        let mut last = (joined != usize::MAX).then_some(joined);
+        let mut last = (joined != NONE).then_some(joined as usize);
         for &v in path.iter().rev().skip(usize::from(last.is_some())) {
             let k = add_node(v, &mut s, &mut depths, &mut node_of);
             if let Some(l) = last {
@@ -160,11 +164,15 @@ fn cover(grid: &Grid, inside: &[bool], covered: &mut [bool], v: usize, radius: f
     }
 }
 
+/// No voxel, no node.
+const NONE: u32 = u32::MAX;
+
 /// Shortest paths from `root` through the voxels of `inside`, by the
 /// steps' `cost(to, length)`.
 struct Paths {
     dist: Vec<f64>,
-    prev: Vec<Option<usize>>,
+    /// The voxel before on the path from the root ([`NONE`] for none).
+    prev: Vec<u32>,
 }
 
 fn dijkstra(
@@ -176,7 +184,7 @@ fn dijkstra(
 ) -> Paths {
     let n = grid.len();
     let mut dist = vec![f64::INFINITY; n];
-    let mut prev = vec![None; n];
+    let mut prev = vec![NONE; n];
     let mut heap = BinaryHeap::new();
     dist[root] = 0.0;
     heap.push((Reverse(Ordered(0.0)), root));
@@ -194,7 +202,7 @@ fn dijkstra(
             let nd = d + cost(v, step_len[k]);
             if nd < dist[v] {
                 dist[v] = nd;
-                prev[v] = Some(u);
+                prev[v] = u as u32;
                 heap.push((Reverse(Ordered(nd)), v));
             }
         }
