@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::io::{Read, Write};
+use std::io::Read;
 use std::process::{Command, Stdio};
 
 #[test]
@@ -80,30 +80,17 @@ fn a_dash_is_stdin_or_stdout_for_events_json_and_pictures() {
     let events = out.stdout;
     // eval --json -: the JSON on stdout, the summary line on stderr.
     let gt = format!("{d}/gt.json");
-    let mut child = Command::new(common::bin())
-        .args(["eval", &gt, "-", "--json", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&events).unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = common::run(&["eval", &gt, "-", "--json", "-"], &events);
     assert!(out.status.success());
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(report["frames"], 6);
     assert!(String::from_utf8_lossy(&out.stderr).contains("recall"));
     // render --events - -o -: events from stdin, a PNG on stdout.
     let frame = format!("{frames}/frame_0002.ply");
-    let mut child = Command::new(common::bin())
-        .args(["render", &frame, "--events", "-", "--index", "2", "-o", "-"])
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    child.stdin.take().unwrap().write_all(&events).unwrap();
-    let out = child.wait_with_output().unwrap();
+    let out = common::run(
+        &["render", &frame, "--events", "-", "--index", "2", "-o", "-"],
+        &events,
+    );
     assert!(
         out.status.success(),
         "{}",

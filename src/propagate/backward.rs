@@ -102,7 +102,16 @@ impl Closing {
                 }
                 let e = &before[i];
                 let t = motion_to_prev(&later, e.live.index);
-                back = step_from(&p, &back, t, Some(&later.cloud), &e.live, true, &key_radii);
+                back = step_from(
+                    &p,
+                    &back,
+                    t,
+                    Some(&later.cloud),
+                    &e.live,
+                    true,
+                    &key_radii,
+                    &mut |_, _| {},
+                );
                 let support = p.propagate.support * e.live.diag;
                 // How far along the segment the frame is: 0 at its opening
                 // key frame, 1 at the closing one.

@@ -343,6 +343,7 @@ impl SegmentStore {
                     f,
                     false,
                     &self.radii,
+                    &mut |_, _| {},
                 )
             }
             None => {
@@ -410,6 +411,7 @@ impl SegmentStore {
                 &e.live,
                 false,
                 &self.radii,
+                &mut |_, _| {},
             );
             rebuilt.push((e.live.index, f.clone()));
             chain = (e.live.index, f);

@@ -61,23 +61,10 @@ pub const PROPAGATION_STEPS: [Step; 5] = [
 /// backward), whose tracking cloud is `cloud`, onto live frame `f`: the
 /// [`PROPAGATION_STEPS`] in order, with `t` that frame's rigid motion onto
 /// `f` (none where it is unknown), `radii` the key frame's radii by id, and
-/// `backward` for the backward pass's tracking rounds.
-pub(crate) fn step_from(
-    mp: &SegmentParams,
-    prev: &Skeleton,
-    t: Option<Rigid>,
-    cloud: Option<&Cloud>,
-    f: &LiveFrame,
-    backward: bool,
-    radii: &HashMap<u64, f64>,
-) -> Skeleton {
-    step_observed(mp, prev, t, cloud, f, backward, radii, &mut |_, _| {})
-}
-
-/// One propagation step (see [`PROPAGATION_STEPS`]), with `observe(step,
-/// skeleton)` called after every step.
+/// `backward` for the backward pass's tracking rounds; `observe(step,
+/// skeleton)` sees the skeleton after every step.
 #[allow(clippy::too_many_arguments)]
-pub fn step_observed(
+pub fn step_from(
     mp: &SegmentParams,
     prev: &Skeleton,
     t: Option<Rigid>,
