@@ -1135,6 +1135,7 @@ mod tests {
                 frames: 5,
                 errors: 1,
                 seconds: 0.1,
+                interrupted: false,
             }),
         ];
         let r = evaluate(&gt, &events, Stage::Final);

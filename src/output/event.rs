@@ -71,6 +71,10 @@ pub struct SummaryEvent {
     pub errors: usize,
     /// Wall-clock time of the run.
     pub seconds: f64,
+    /// Whether the run was interrupted (a signal) before its input ended;
+    /// every frame read still has its `final` or `error` event.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interrupted: bool,
 }
 
 /// One line of the event stream.

@@ -145,6 +145,7 @@ impl Skeletonizer {
             frames: self.done,
             errors: self.errors,
             seconds: self.start.elapsed().as_secs_f64(),
+            interrupted: false,
         }));
         out
     }

@@ -35,9 +35,10 @@ use crate::stream::progress::Progress;
 use crate::stream::stages::{key_skeleton, KeySchedule, LiveExtractor};
 use crate::types::{Frame, Skeleton};
 use crate::window::{Window, WindowFrame, Windowed};
-use crossbeam_channel::{bounded, select, Receiver, Sender};
+use crossbeam_channel::{bounded, select, Receiver, RecvTimeoutError, Sender};
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -67,6 +68,9 @@ pub struct Housekeeping {
     /// up over a long stream.
     pub trim_heap: bool,
 }
+
+/// How often the window stage looks at the stop flag while no frame comes.
+const STOP_POLL: Duration = Duration::from_millis(50);
 
 /// Busy time of one stage.
 #[derive(Debug, Clone, PartialEq)]
@@ -112,6 +116,9 @@ pub struct RunReport {
     pub stages: Vec<StageTime>,
     /// Mean time from a frame's arrival to its first event, milliseconds.
     pub latency_ms: f64,
+    /// Whether the run was stopped by its `stop` flag before the input
+    /// ended.
+    pub interrupted: bool,
 }
 
 /// A message to the writer: an event and when its frame arrived.
@@ -161,11 +168,18 @@ fn spawn<'scope, T: Send + 'scope>(
 /// Runs the stage graph over `reader` until the input ends, writing events
 /// to `sink`. Fails only when the output cannot be written or a stage
 /// thread cannot start.
+///
+/// When `stop` becomes true (an interrupt), the reader stops at the next
+/// frame, the frames already read go through the stage graph as at the end
+/// of the stream (the last readable one closes the open segment as its key
+/// frame), every one of them gets its `final` or `error` event, and the
+/// `summary` says the run was interrupted.
 pub fn run(
     reader: FrameReader,
     config: &Config,
     sink: Sink,
     housekeeping: Housekeeping,
+    stop: Arc<AtomicBool>,
 ) -> Result<RunReport> {
     let start = Instant::now();
     let cap = config.channel_capacity.max(1);
@@ -181,12 +195,23 @@ pub fn run(
     let (close_tx, close_rx) = bounded::<Handover>(0);
     let closer_ev_tx = ev_tx.clone();
     let needs_keys = config.mode.uses_keys();
-    std::thread::scope(|scope| {
+    // The reader runs outside the scope: after an interrupt it may be
+    // blocked in a read that never returns, and the run does not wait for
+    // it.
+    let reader_stop = stop.clone();
+    let reader_thread = std::thread::Builder::new()
+        .name("reader".into())
+        .spawn(move || read_stage(reader, frame_tx, &reader_stop))
+        .map_err(|e| Error::Thread(format!("cannot start the reader thread: {e}")))?;
+    let window_stop = stop.clone();
+    let writer_stop = stop.clone();
+    let report: Result<RunReport> = std::thread::scope(|scope| {
         let key_tx = needs_keys.then_some(key_tx);
         let stages = [
-            spawn(scope, "reader", move || read_stage(reader, frame_tx))?,
             spawn(scope, "window", move || {
-                on_own_workers(1, || window_stage(config, frame_rx, win_tx, key_tx))
+                on_own_workers(1, || {
+                    window_stage(config, frame_rx, win_tx, key_tx, &window_stop)
+                })
             })?,
             spawn(scope, "key", move || {
                 key_stage(config, key_rx, keyed_tx, housekeeping.lower_key_priority)
@@ -212,7 +237,9 @@ pub fn run(
                 })
             })?,
         ];
-        let writer = spawn(scope, "writer", move || write_stage(ev_rx, sink, start))?;
+        let writer = spawn(scope, "writer", move || {
+            write_stage(ev_rx, sink, start, &writer_stop)
+        })?;
         let (report, writer_time) = writer
             .join()
             .map_err(|_| Error::Thread("the writer thread panicked".into()))??;
@@ -228,17 +255,28 @@ pub fn run(
             stages: times,
             ..report
         })
-    })
+    });
+    let mut report = report?;
+    if reader_thread.is_finished() {
+        if let Ok(t) = reader_thread.join() {
+            report.stages.insert(0, t);
+        }
+    }
+    Ok(report)
 }
 
 fn read_stage(
     reader: FrameReader,
     tx: Sender<(std::result::Result<Frame, FrameError>, Instant)>,
+    stop: &AtomicBool,
 ) -> StageTime {
     let _span = tracing::info_span!("reader").entered();
     let mut time = StageTime::new("reader");
     let mut t = Instant::now();
     for item in reader {
+        if stop.load(Ordering::SeqCst) {
+            break;
+        }
         if let Err(e) = &item {
             tracing::warn!(frame = e.index, source = %e.source, "{}", e.message);
         }
@@ -260,6 +298,7 @@ fn window_stage(
     rx: Receiver<(std::result::Result<Frame, FrameError>, Instant)>,
     tx: Sender<Released>,
     keys: Option<Sender<KeyJob>>,
+    stop: &AtomicBool,
 ) -> StageTime {
     let _span = tracing::info_span!("window").entered();
     let mut time = StageTime::new("window");
@@ -280,16 +319,34 @@ fn window_stage(
         })
         .is_ok()
     };
-    for (item, at) in rx {
-        let t = Instant::now();
-        arrivals.push_back(at);
-        let released = window.push_read(item);
-        time.add(t);
-        for w in released {
-            let key = schedule.is_key(&config.keys, &w, false);
-            if !release(w, key, &mut arrivals) {
-                return time;
+    // Frames as they come; on an interrupt, the frames already read (those
+    // waiting in the channel too), then the end of the stream.
+    loop {
+        let item = match rx.recv_timeout(STOP_POLL) {
+            Ok(item) => Some(item),
+            Err(RecvTimeoutError::Timeout) => None,
+            Err(RecvTimeoutError::Disconnected) => break,
+        };
+        let stopping = stop.load(Ordering::SeqCst);
+        let items: Vec<_> = if stopping {
+            item.into_iter().chain(rx.try_iter()).collect()
+        } else {
+            item.into_iter().collect()
+        };
+        for (item, at) in items {
+            let t = Instant::now();
+            arrivals.push_back(at);
+            let released = window.push_read(item);
+            time.add(t);
+            for w in released {
+                let key = schedule.is_key(&config.keys, &w, false);
+                if !release(w, key, &mut arrivals) {
+                    return time;
+                }
             }
+        }
+        if stopping {
+            break;
         }
     }
     let rest = window.finish();
@@ -557,6 +614,7 @@ fn write_stage(
     rx: Receiver<Outgoing>,
     mut sink: Sink,
     start: Instant,
+    stop: &AtomicBool,
 ) -> Result<(RunReport, StageTime)> {
     let mut time = StageTime::new("writer");
     let mut progress = Progress::new(sink.total, sink.progress);
@@ -613,10 +671,12 @@ fn write_stage(
     }
     progress.finish();
     let seconds = start.elapsed().as_secs_f64();
+    let interrupted = stop.load(Ordering::SeqCst);
     let summary = Event::Summary(SummaryEvent {
         frames,
         errors,
         seconds,
+        interrupted,
     });
     write_event(&mut sink.events, &summary).map_err(out_err)?;
     let report = RunReport {
@@ -625,6 +685,7 @@ fn write_stage(
         seconds,
         stages: Vec::new(),
         latency_ms: latency.as_secs_f64() * 1e3 / answered.max(1) as f64,
+        interrupted,
     };
     Ok((report, time))
 }

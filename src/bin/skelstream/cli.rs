@@ -16,7 +16,9 @@ const EXIT_CODES: &str = "Exit codes:
   2  usage error, or a failure that stopped the command (output not
      writable, unreadable ground truth)
   3  the run read no frame at all (empty directory or stdin, a folder
-     without frame files)";
+     without frame files)
+  130, 143  interrupted by SIGINT or SIGTERM: the frames read were all
+     finished (a second signal exits at once)";
 
 /// No frame was read ([`EXIT_CODES`]).
 const EXIT_NO_FRAME: i32 = 3;
@@ -328,7 +330,8 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
         progress: !a.quiet,
         total: FrameReader::count_files(&a.inputs),
     };
-    let report = run(reader, &config, sink, HOUSEKEEPING)?;
+    let interrupt = Interrupt::install()?;
+    let report = run(reader, &config, sink, HOUSEKEEPING, interrupt.stop.clone())?;
     tracing::info!(
         frames = report.frames,
         errors = report.errors,
@@ -337,6 +340,13 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
     );
     if a.stats {
         eprint!("{}", skelstream::stream::stats::format_report(&report));
+    }
+    if let Some(code) = interrupt.exit_code() {
+        eprintln!(
+            "skelstream: interrupted: {} frames read, each with its final or error event",
+            report.frames
+        );
+        return Ok(code);
     }
     if report.frames == 0 {
         eprintln!(
@@ -431,6 +441,48 @@ fn cmd_skeleton(a: SkeletonArgs) -> Result<i32, Error> {
 /// The skeleton of one frame by the extractor `mode`.
 fn extract(frame: &skelstream::types::Frame, config: &Config) -> skelstream::types::Skeleton {
     skelstream::stream::stages::extract_one(frame, config)
+}
+
+/// SIGINT and SIGTERM for `run`: the first stops reading and lets the run
+/// finish what it read (the stop flag of [`run`]); a second exits at once
+/// with the signal's conventional code.
+struct Interrupt {
+    /// Set by the first signal.
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+    /// The number of the signal that came.
+    signal: std::sync::Arc<std::sync::atomic::AtomicUsize>,
+}
+
+impl Interrupt {
+    fn install() -> Result<Self, Error> {
+        use signal_hook::consts::{SIGINT, SIGTERM};
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let signal = std::sync::Arc::new(std::sync::atomic::AtomicUsize::new(0));
+        let failed = |e: std::io::Error| Error::io("installing the signal handlers", e);
+        for sig in [SIGINT, SIGTERM] {
+            // The exit on a second signal first: it looks at the flag before
+            // the first signal's handler sets it.
+            signal_hook::flag::register_conditional_shutdown(sig, exit_code_of(sig), stop.clone())
+                .map_err(failed)?;
+            signal_hook::flag::register(sig, stop.clone()).map_err(failed)?;
+            signal_hook::flag::register_usize(sig, signal.clone(), sig as usize).map_err(failed)?;
+        }
+        Ok(Interrupt { stop, signal })
+    }
+
+    /// The exit code of an interrupted run (130 for SIGINT, 143 for
+    /// SIGTERM), `None` when no signal came.
+    fn exit_code(&self) -> Option<i32> {
+        use std::sync::atomic::Ordering;
+        self.stop
+            .load(Ordering::SeqCst)
+            .then(|| exit_code_of(self.signal.load(Ordering::SeqCst) as i32))
+    }
+}
+
+/// 128 + the signal's number, the shells' convention.
+fn exit_code_of(signal: i32) -> i32 {
+    128 + signal
 }
 
 /// The binary owns its process: it lowers the key extractor's priority and
@@ -710,7 +762,7 @@ fn cmd_demo(a: DemoArgs) -> Result<i32, Error> {
         total: FrameReader::count_files(&inputs),
     };
     let reader = FrameReader::new(&inputs, config.limits);
-    let report = run(reader, &config, sink, HOUSEKEEPING)?;
+    let report = run(reader, &config, sink, HOUSEKEEPING, Default::default())?;
     let events = load_events(&events_path.display().to_string())?;
     let score = skelstream::lab::eval::evaluate(&gt, &events, skelstream::Stage::Final);
     let picture = dir.join("frame_0000.png");
