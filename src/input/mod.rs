@@ -10,6 +10,7 @@
 mod bytes;
 mod ply;
 mod text;
+pub mod watch;
 
 use crate::types::{Frame, Point};
 use bytes::ByteReader;
@@ -134,6 +135,11 @@ fn format_of(path: &Path) -> Option<Format> {
 enum Input {
     Stdin,
     Path(PathBuf),
+    /// A folder being filled ([`watch`]).
+    Watch(Box<watch::Watcher>),
+    /// The bytes of one file, with its name (the extension gives the
+    /// format).
+    Bytes(String, Vec<u8>),
 }
 
 /// A frame as read, before checking: its points and warnings, or why it
@@ -199,6 +205,40 @@ impl FrameReader {
             next_index: 0,
             limits,
             stdin: Some(Box::new(std::io::stdin())),
+        }
+    }
+
+    /// A reader that follows the folder `dir` as another program fills it
+    /// ([`watch`]: frame files in natural order, each once complete), until
+    /// `stop` is set, `params.timeout` passes without a new frame, or the
+    /// folder holds [`watch::END_MARKER`].
+    pub fn watch(
+        dir: &Path,
+        params: watch::WatchParams,
+        stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+        limits: ReadLimits,
+    ) -> Self {
+        FrameReader {
+            queue: VecDeque::from([Input::Watch(Box::new(watch::Watcher::new(
+                dir, params, stop,
+            )))]),
+            stream: None,
+            next_index: 0,
+            limits,
+            stdin: None,
+        }
+    }
+
+    /// A reader of one file's bytes as if they had been read from a file
+    /// called `name` (its extension gives the format, as for a path): for
+    /// tests and fuzzing without files.
+    pub fn from_bytes(name: &str, bytes: Vec<u8>, limits: ReadLimits) -> Self {
+        FrameReader {
+            queue: VecDeque::from([Input::Bytes(name.to_string(), bytes)]),
+            stream: None,
+            next_index: 0,
+            limits,
+            stdin: None,
         }
     }
 
@@ -324,6 +364,22 @@ impl FrameReader {
                     Ok(f) => (name, Box::new(f), format_of(&p), false),
                     Err(e) => return Some(self.error(name, format!("cannot open: {e}"))),
                 }
+            }
+            Input::Watch(mut w) => {
+                let dir = w.dir().display().to_string();
+                return match w.next_file() {
+                    None => None,
+                    Some(Ok(file)) => {
+                        self.queue.push_front(Input::Watch(w));
+                        self.queue.push_front(Input::Path(file));
+                        None
+                    }
+                    Some(Err(message)) => Some(self.error(dir, message)),
+                };
+            }
+            Input::Bytes(name, bytes) => {
+                let format = format_of(Path::new(&name));
+                (name, Box::new(std::io::Cursor::new(bytes)), format, false)
             }
         };
         let mut reader = ByteReader::new(read);

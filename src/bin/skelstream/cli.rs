@@ -183,8 +183,19 @@ struct RunArgs {
     /// Frame files (.ply .xyz .obj .off), directories of them (natural
     /// order), or `-` for a stream of concatenated PLY or blank-line
     /// separated XYZ frames on stdin.
-    #[arg(required = true)]
+    #[arg(required_unless_present = "watch")]
     inputs: Vec<String>,
+    /// Follow this folder as a scanner fills it: frame files in natural
+    /// order as they appear, each read once its size and time have not
+    /// changed for 0.3 s (a file renamed into place too). Ends on Ctrl-C,
+    /// on --watch-timeout, or when a file named END appears (after every
+    /// frame before it).
+    #[arg(long, value_name = "DIR", conflicts_with = "inputs")]
+    watch: Option<PathBuf>,
+    /// With --watch: end when no new frame file has come for this many
+    /// seconds.
+    #[arg(long, value_name = "SECS", requires = "watch")]
+    watch_timeout: Option<f64>,
     /// Extractor: `propagate` (the paper's method: key skeletons propagated
     /// by registration onto spatio-temporal initial skeletons, forward
     /// live, revised backward when a segment closes), `initial`
@@ -323,14 +334,27 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
         config.keys.user.push(load_key_skeleton(spec)?);
     }
     config.set_all(a.set.iter().map(String::as_str))?;
-    let reader = FrameReader::new(&a.inputs, config.limits);
+    let interrupt = Interrupt::install()?;
+    let reader = match &a.watch {
+        Some(dir) => {
+            let params = skelstream::input::watch::WatchParams {
+                timeout: a.watch_timeout.map(std::time::Duration::from_secs_f64),
+                ..Default::default()
+            };
+            FrameReader::watch(dir, params, interrupt.stop.clone(), config.limits)
+        }
+        None => FrameReader::new(&a.inputs, config.limits),
+    };
     let sink = Sink {
         events: Box::new(std::io::BufWriter::new(std::io::stdout())),
         files: a.out.map(|d| (d, a.out_format)),
         progress: !a.quiet,
-        total: FrameReader::count_files(&a.inputs),
+        total: a
+            .watch
+            .is_none()
+            .then(|| FrameReader::count_files(&a.inputs))
+            .flatten(),
     };
-    let interrupt = Interrupt::install()?;
     let report = run(reader, &config, sink, HOUSEKEEPING, interrupt.stop.clone())?;
     tracing::info!(
         frames = report.frames,
@@ -349,10 +373,11 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
         return Ok(code);
     }
     if report.frames == 0 {
-        eprintln!(
-            "skelstream: no frame was read: {}",
-            no_frame_hint(&a.inputs)
-        );
+        let why = match &a.watch {
+            Some(dir) => format!("no frame file came to {}", dir.display()),
+            None => no_frame_hint(&a.inputs),
+        };
+        eprintln!("skelstream: no frame was read: {why}");
         return Ok(EXIT_NO_FRAME);
     }
     Ok(if report.errors > 0 { 1 } else { 0 })
