@@ -129,6 +129,18 @@ pub struct Report {
     /// Mean over present frames of the skeleton's total edge length over
     /// the scored rig's total bone length.
     pub length: f64,
+    /// Share of the first present frame's ids still present in the last
+    /// present frame: what the frame-to-frame `id_kept` compounds to over
+    /// the sequence. `None` without ids.
+    pub id_survival: Option<f64>,
+    /// Mean number of frames an id is present in, over every id of the
+    /// sequence. `None` without ids.
+    pub id_lifetime: Option<f64>,
+    /// For the `final` stage: the mean over frames with both of the share of
+    /// a frame's final ids that its `forward` skeleton already had (what a
+    /// live viewer keeps when the finals replace the live skeletons).
+    /// `None` for other stages or without forward events.
+    pub id_live_final: Option<f64>,
     /// One score per GT frame, in frame order.
     pub per_frame: Vec<FrameScore>,
 }
@@ -255,7 +267,54 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
         }
         prev = data.pop();
     }
-    acc.report(stage, n, per_frame, o.tau)
+    let mut r = acc.report(stage, n, per_frame, o.tau);
+    let ids = |c: &[Option<&SkeletonEvent>]| -> Vec<Option<std::collections::HashSet<u64>>> {
+        c.iter()
+            .map(|e| {
+                e.filter(|e| !e.nodes.is_empty())
+                    .map(|e| e.ids.iter().copied().filter(|&i| i != NO_ID).collect())
+            })
+            .collect()
+    };
+    let sets = ids(&chosen);
+    (r.id_survival, r.id_lifetime) = lasting(&sets);
+    if stage == Stage::Final {
+        let forward = ids(&select(events, Stage::Forward, n));
+        let shares: Vec<f64> = sets
+            .iter()
+            .zip(&forward)
+            .filter_map(|(f, l)| match (f, l) {
+                (Some(f), Some(l)) if !f.is_empty() => {
+                    Some(f.iter().filter(|i| l.contains(i)).count() as f64 / f.len() as f64)
+                }
+                _ => None,
+            })
+            .collect();
+        r.id_live_final =
+            (!shares.is_empty()).then(|| shares.iter().sum::<f64>() / shares.len() as f64);
+    }
+    r
+}
+
+/// `id_survival` and `id_lifetime` of a sequence of frames' id sets (`None`
+/// where a frame is absent).
+fn lasting(sets: &[Option<std::collections::HashSet<u64>>]) -> (Option<f64>, Option<f64>) {
+    let present: Vec<&std::collections::HashSet<u64>> = sets.iter().flatten().collect();
+    let (Some(first), Some(last)) = (present.first(), present.last()) else {
+        return (None, None);
+    };
+    if first.is_empty() {
+        return (None, None);
+    }
+    let survival = first.iter().filter(|i| last.contains(i)).count() as f64 / first.len() as f64;
+    let mut frames: HashMap<u64, usize> = HashMap::new();
+    for s in &present {
+        for &i in s.iter() {
+            *frames.entry(i).or_default() += 1;
+        }
+    }
+    let lifetime = frames.values().sum::<usize>() as f64 / frames.len().max(1) as f64;
+    (Some(survival), Some(lifetime))
 }
 
 impl Report {
@@ -284,10 +343,18 @@ impl Report {
             (true, true) => format!("{x:+.2}"),
             (true, false) => format!("{x:.2}"),
         };
+        let opt = |x: Option<f64>, d: usize| match x {
+            Some(v) if v.is_finite() => format!("{v:.d$}"),
+            _ => "-".to_string(),
+        };
+        let live = match self.stage {
+            Stage::Final => format!("  id_live_final {}", opt(self.id_live_final, 3)),
+            _ => String::new(),
+        };
         format!(
             "stage {stage}  frames {}  coverage {}  precision {}  {recall} {}  jitter {}  \
              connected {}  topo_flips {}  id_drift {}  id_kept {kept}  loops {}  \
-             extra_ends {}  length {}",
+             extra_ends {}  length {}  id_survival {}  id_lifetime {}{live}",
             self.frames,
             pct(self.coverage, 1),
             pct(self.precision, 2),
@@ -299,6 +366,8 @@ impl Report {
             num(self.loops, false),
             num(self.extra_ends, true),
             num(self.length, false),
+            opt(self.id_survival, 3),
+            opt(self.id_lifetime, 1),
         )
     }
 }
@@ -706,6 +775,9 @@ impl Totals {
             loops: mean(self.loops.0, self.loops.1),
             extra_ends: mean(self.extra_ends.0, self.extra_ends.1),
             length: mean(self.length.0, self.length.1),
+            id_survival: None,
+            id_lifetime: None,
+            id_live_final: None,
             per_frame,
         }
     }
@@ -1026,6 +1098,36 @@ mod tests {
     }
 
     #[test]
+    fn ids_that_last_and_ids_the_finals_keep() {
+        let gt = chain_gt(4);
+        let sks = exact(&gt, 4);
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        assert_eq!(r.id_survival, Some(1.0));
+        assert_eq!(r.id_lifetime, Some(4.0));
+        assert_eq!(r.id_live_final, None, "no forward events");
+        // Half the ids renamed in the last frame; the forward skeletons of
+        // frames 1 and 2 share no id with their finals.
+        let mut later = sks.clone();
+        let n = later[3].ids.len();
+        for id in later[3].ids.iter_mut().take(n / 2) {
+            *id += 10_000;
+        }
+        let mut events = final_events(&later);
+        for t in [1, 2] {
+            let mut f = sks[t].clone();
+            f.ids.iter_mut().for_each(|i| *i += 50_000);
+            events.push(event(t, Stage::Forward, &f));
+        }
+        events.push(event(0, Stage::Forward, &sks[0]));
+        let r = evaluate(&gt, &events, Stage::Final);
+        assert!((r.id_survival.unwrap() - (n - n / 2) as f64 / n as f64).abs() < 1e-12);
+        assert!(r.id_lifetime.unwrap() < 4.0);
+        // Frame 0 keeps all, frames 1 and 2 none.
+        assert!((r.id_live_final.unwrap() - 1.0 / 3.0).abs() < 1e-12);
+        assert!(r.summary_line().contains("id_live_final 0.333"));
+    }
+
+    #[test]
     fn inactive_joint_is_neither_wanted_nor_allowed() {
         let gt = chain_with_inactive(5);
         let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
@@ -1246,7 +1348,8 @@ mod tests {
             r.summary_line(),
             "stage final  frames 5  coverage 100.0%  precision 0.00%  recall 100.0%  \
              jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  id_kept 1.000  \
-             loops 0.00  extra_ends +0.00  length 1.00"
+             loops 0.00  extra_ends +0.00  length 1.00  id_survival 1.000  id_lifetime 5.0  \
+             id_live_final -"
         );
         // Events without ids: identity metrics are undefined.
         let events: Vec<Event> = exact(&gt, 4)
