@@ -5,6 +5,7 @@
 
 use crate::geometry::kdtree::PointTree;
 use crate::propagate::combine::combine;
+use crate::propagate::inherit::redrawn_with_ids;
 use crate::propagate::segment::{LiveFrame, SegmentParams};
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
@@ -21,7 +22,7 @@ pub enum KeyRule {
     Conformed,
     /// The key has the forward pass's topology and its curves lie within
     /// [`crate::propagate::segment::PropagateParams::conform`] of them: it
-    /// takes the forward pass's ids by position ([`inherit_ids`]), and the
+    /// takes the forward pass's ids by position ([`redrawn_with_ids`]), and the
     /// forward pass's graph serves the whole segment.
     Agreed,
     /// The key shows a part the forward pass could not know (more
@@ -82,6 +83,15 @@ pub fn reconciled(
 ) -> Reconciled {
     let diag = kf.diag;
     let tolerance = p.propagate.conform * diag;
+    // The forward chain started from this very key (the stream's first
+    // key frame): nothing to reconcile, its ids are the forward ones.
+    if key.nodes == forward.nodes && key.edges == forward.edges {
+        return Reconciled {
+            key: forward.clone(),
+            agreed: true,
+            rule: KeyRule::Agreed,
+        };
+    }
     let mut key = key;
     for rule in KEY_RULES {
         let done = |key: Skeleton, agreed: bool| Reconciled { key, agreed, rule };
@@ -90,8 +100,9 @@ pub fn reconciled(
                 if let Some(same) = conformed(forward, &key, tolerance) {
                     return done(same, true);
                 }
-                // Every later rule works on the key with the forward ids.
-                inherit_ids(&mut key, forward, p.propagate.inherit * diag, next_id);
+                // Every later rule works on the key redrawn with the
+                // forward ids.
+                key = redrawn_with_ids(&key, forward, p.propagate.inherit * diag, next_id);
             }
             KeyRule::Agreed => {
                 // Counts of ends and forks alone agree where a scan's
@@ -182,36 +193,6 @@ fn farthest(pts: &[Point], tree: &PointTree) -> f64 {
     pts.iter()
         .map(|p| tree.nearest(p).map_or(f64::INFINITY, |(_, d)| d))
         .fold(0.0, f64::max)
-}
-
-/// Gives `fresh` the ids of `old` where its nodes lie within `radius` of a
-/// node of `old` (nearest first, each old id used once); the others get new
-/// ids from `next`. How a new key skeleton inherits the identities of the
-/// propagated skeleton it replaces.
-pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut u64) {
-    let tree = PointTree::new(&old.nodes);
-    let mut cand: Vec<(f64, usize, usize)> = Vec::new();
-    for (i, p) in fresh.nodes.iter().enumerate() {
-        tree.within(p, radius, |j, d2| cand.push((d2, i, j)));
-    }
-    cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-    let mut ids = vec![None; fresh.len()];
-    let mut used = vec![false; old.len()];
-    for (_, i, j) in cand {
-        if ids[i].is_none() && !used[j] {
-            ids[i] = Some(old.ids[j]);
-            used[j] = true;
-        }
-    }
-    fresh.ids = ids
-        .into_iter()
-        .map(|id| {
-            id.unwrap_or_else(|| {
-                *next += 1;
-                *next - 1
-            })
-        })
-        .collect();
 }
 
 /// Spacing at which skeleton curves are sampled to compare them, a
@@ -334,7 +315,6 @@ pub(crate) fn extended_key(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lab::test_shapes::bent;
     use crate::types::Vector;
 
     /// A stem along x from 0 to 1 (nodes every 0.05), a branch to +y from
@@ -386,18 +366,5 @@ mod tests {
         // lacks: the key is news.
         assert!(conformed(&key, &key, 0.06).is_none());
         assert!(conformed(&forward, &forks(0.5, 0.5, true), 0.06).is_none());
-    }
-
-    #[test]
-    fn ids_are_inherited_by_position() {
-        let old = bent(11, 0.0, 1.0);
-        let mut fresh = bent(11, 0.01, 1.0);
-        fresh.nodes.push(Point::new(5.0, 5.0, 5.0));
-        fresh.ids.push(0);
-        let mut next = 1000;
-        inherit_ids(&mut fresh, &old, 0.05, &mut next);
-        assert_eq!(&fresh.ids[..11], &old.ids[..]);
-        assert_eq!(fresh.ids[11], 1000);
-        assert_eq!(next, 1001);
     }
 }

@@ -6,6 +6,7 @@
 pub mod articulate;
 pub mod backward;
 pub mod combine;
+pub mod inherit;
 pub mod keys;
 pub mod radius;
 pub mod segment;
