@@ -5,27 +5,27 @@
 //!
 //! A key skeleton is extracted afresh, with its own node spacing; matching
 //! its nodes one to one with the propagated ones ([`inherit_ids`]) leaves a
-//! propagated node without a partner wherever the two spacings differ, and
-//! that node's id ends at the key frame. [`redrawn_with_ids`] instead puts
-//! a node of the key at the place on its curves nearest to each propagated
-//! node: the key's curves and graph, the propagated pass's ids.
+//! propagated node without a partner wherever the propagation has bunched
+//! nodes together (a limb it shrank), and that node's id ends at the key
+//! frame. [`redrawn_with_ids`] instead puts a node of the key at the place
+//! on its curves nearest to each propagated node: the key's curves, graph
+//! and spacing, the propagated pass's ids.
 
 use crate::geometry::kdtree::PointTree;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
 
-/// Two nodes of a redrawn branch lie at least this many median edge
-/// lengths of the propagated skeleton apart along it (of nearer ones, the
-/// one nearer to the curve is kept).
+/// Two nodes of a redrawn branch lie at least this many of the key's
+/// median edge lengths apart along it: bunched places are pulled apart
+/// that far, not to the full spacing, so ids move along a branch little.
 pub const MIN_GAP: f64 = 0.6;
 
-/// A gap along a redrawn branch longer than this many median edge lengths
-/// of the propagated skeleton is filled with new nodes about one such
-/// length apart: the redrawn key keeps the propagation's node spacing.
+/// A gap along a redrawn branch longer than this many of the key's median
+/// edge lengths is filled with new nodes about one such length apart.
 pub const MAX_GAP: f64 = 1.5;
 
-/// Curve samples a median edge length: how finely a branch is sampled to
-/// find the place nearest to a propagated node.
+/// Curve samples a median edge length of the key: how finely a branch is
+/// sampled to find the place nearest to a propagated node.
 const SAMPLES_AN_EDGE: f64 = 4.0;
 
 /// Gives `fresh` the ids of `old` where its nodes lie within `radius` of a
@@ -89,11 +89,12 @@ fn matched(
 /// 2. Every other node of `old` within `radius` of the key's curves is
 ///    placed at the nearest point of them, on one of the key's branches.
 /// 3. Along each branch, the places keep their order and move apart as
-///    little as brings them [`MIN_GAP`] median edge lengths apart
-///    ([`spread`]); a branch takes as many as its length has room for at
-///    one median edge length apart, the nearest to the curve first;
-///    gaps longer than [`MAX_GAP`] get new nodes (lengths in median edges of
-///    `old`, or of `key` when `old` has no edges).
+///    little as brings them [`MIN_GAP`] of the key's median edge lengths
+///    apart ([`spread`]); a branch takes as many as its length has room
+///    for at one median edge length apart or as it has inner nodes, the
+///    nearest to the curve first
+///    (so a skeleton does not grow denser key after key); gaps longer than
+///    [`MAX_GAP`] get new nodes.
 /// 4. The new nodes take the ids of `old`'s nodes not carried over within
 ///    `radius`, nearest first; only what is left gets new ids.
 ///
@@ -182,11 +183,14 @@ pub fn redrawn_with_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut 
                 .then(a.1.total_cmp(&b.1))
                 .then(a.2.cmp(&b.2))
         });
-        // As many as the branch has room for at the propagation's spacing
-        // (so redrawing does not make a skeleton denser key after key), the
+        // As many as the branch has room for at the key's median spacing,
+        // or as it has inner nodes (so redrawing does not make a skeleton
+        // denser key after key), the
         // nearest to the curve first, spread apart in their order along it.
         let gap = MIN_GAP * spacing;
-        let fit = ((curve.length / spacing).round() as usize).saturating_sub(1);
+        let fit = ((curve.length / spacing).round() as usize)
+            .saturating_sub(1)
+            .max(b.len().saturating_sub(2));
         cands.truncate(fit);
         cands.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
         let wanted: Vec<f64> = cands.iter().map(|c| c.1).collect();

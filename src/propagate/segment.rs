@@ -75,8 +75,9 @@ pub enum Live {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PropagateParams {
-    /// A new key skeleton takes the id of a forward node within this
-    /// distance.
+    /// A new key skeleton takes the ids of the forward nodes within this
+    /// distance of its curves
+    /// ([`crate::propagate::inherit::redrawn_with_ids`]).
     pub inherit: f64,
     /// A new key skeleton whose curves lie within this distance of the
     /// propagated skeleton's, joined differently, is drawn in the
