@@ -283,6 +283,115 @@ pub fn spread(wanted: &[f64], gap: f64, length: f64) -> Vec<f64> {
     out
 }
 
+/// Key frames a retired id is remembered for ([`Retired`]).
+pub const RETIRED_KEYS: usize = 4;
+
+/// Ids a key frame retired, looked for at the [`RETIRED_KEYS`] key frames
+/// after it, so
+/// that a part one key skeleton lacks and a later one shows again (an ear,
+/// a tail the extractor finds in every other key) takes its old ids back
+/// instead of new ones. Each is remembered by the id of the nearest node
+/// that lived on (its anchor) and its offset from it, which is where it
+/// is looked for again. Skeleton-sized: at most the ids of
+/// [`RETIRED_KEYS`] key frames.
+#[derive(Debug, Clone, Default)]
+pub struct Retired {
+    entries: Vec<RetiredId>,
+}
+
+#[derive(Debug, Clone)]
+struct RetiredId {
+    id: u64,
+    anchor: u64,
+    offset: crate::types::Vector,
+    keys_left: usize,
+}
+
+impl Retired {
+    /// Ids remembered.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// Whether no id is remembered.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// At a key frame: the nodes of `key` with new ids (`>= first_new`)
+    /// take back remembered ids whose anchor is in `forward` (the forward
+    /// skeleton `key` replaces) and whose place (the anchor's node there
+    /// plus the offset) lies within `radius`, nearest first, one to one;
+    /// then what `forward` had and `key` has not is remembered, and every
+    /// older memory comes one key frame nearer its end.
+    pub fn revive_and_retire(
+        &mut self,
+        key: &mut Skeleton,
+        forward: &Skeleton,
+        radius: f64,
+        first_new: u64,
+    ) {
+        let at: std::collections::HashMap<u64, Point> = forward
+            .ids
+            .iter()
+            .copied()
+            .zip(forward.nodes.iter().copied())
+            .collect();
+        let places: Vec<(usize, Point)> = self
+            .entries
+            .iter()
+            .enumerate()
+            .filter_map(|(e, r)| at.get(&r.anchor).map(|p| (e, p + r.offset)))
+            .collect();
+        if !places.is_empty() {
+            let tree = PointTree::new(&places.iter().map(|(_, p)| *p).collect::<Vec<_>>());
+            let mut cand: Vec<(f64, usize, usize)> = Vec::new();
+            for (i, p) in key.nodes.iter().enumerate() {
+                if key.ids[i] >= first_new {
+                    tree.within(p, radius, |j, d2| cand.push((d2, i, j)));
+                }
+            }
+            cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+            let mut taken = vec![false; places.len()];
+            let mut given = vec![false; key.len()];
+            for (_, i, j) in cand {
+                if !given[i] && !taken[j] {
+                    key.ids[i] = self.entries[places[j].0].id;
+                    given[i] = true;
+                    taken[j] = true;
+                }
+            }
+        }
+        let kept: std::collections::HashSet<u64> = key.ids.iter().copied().collect();
+        self.entries.retain_mut(|r| {
+            r.keys_left -= 1;
+            r.keys_left > 0 && !kept.contains(&r.id)
+        });
+        // Anchors: the nodes of `forward` that live on in `key`.
+        let alive: Vec<usize> = (0..forward.len())
+            .filter(|&j| kept.contains(&forward.ids[j]))
+            .collect();
+        if alive.is_empty() {
+            return;
+        }
+        let tree = PointTree::new(&alive.iter().map(|&j| forward.nodes[j]).collect::<Vec<_>>());
+        for (j, p) in forward.nodes.iter().enumerate() {
+            if kept.contains(&forward.ids[j]) {
+                continue;
+            }
+            if let Some((a, _)) = tree.nearest(p) {
+                let anchor = alive[a];
+                self.entries.push(RetiredId {
+                    id: forward.ids[j],
+                    anchor: forward.ids[anchor],
+                    offset: p - forward.nodes[anchor],
+                    keys_left: RETIRED_KEYS,
+                });
+            }
+        }
+    }
+}
+
 /// The median edge length of `s` (0 without edges).
 fn median_edge(s: &Skeleton) -> f64 {
     let mut len: Vec<f64> = s
@@ -450,5 +559,48 @@ mod tests {
         assert_eq!(back.topology(), old.topology());
         assert_eq!(back.len(), old.len());
         assert!(ids_of(&back).is_subset(&ids_of(&out)));
+    }
+
+    #[test]
+    fn a_part_a_key_lacks_takes_its_ids_back_when_a_later_key_shows_it() {
+        // Forward: a line with a branch. Key 1 lacks the branch: its ids
+        // are retired. Key 2 shows it again, with new ids: they are the
+        // old ones again. After RETIRED_KEYS keys without it they are not.
+        let mut forward = line(21, 0.0);
+        for k in 1..=6 {
+            forward.nodes.push(Point::new(0.5, 0.05 * k as f64, 0.0));
+            let n = forward.nodes.len() - 1;
+            forward.edges.push([if k == 1 { 10 } else { n - 1 }, n]);
+        }
+        forward.ids = (0..forward.len() as u64).collect();
+        let branch: std::collections::HashSet<u64> = (21..27).collect();
+        let mut retired = Retired::default();
+        let mut next = 100;
+        let mut key1 = redrawn_with_ids(&line(21, 0.0), &forward, 0.03, &mut next);
+        retired.revive_and_retire(&mut key1, &forward, 0.03, 100);
+        assert!(ids_of(&key1).is_disjoint(&branch));
+        assert_eq!(retired.len(), 6);
+        let first_new = next;
+        let mut key2 = line(21, 0.0);
+        for k in 1..=6 {
+            key2.nodes
+                .push(Point::new(0.5, 0.05 * k as f64 + 0.004, 0.0));
+            let n = key2.nodes.len() - 1;
+            key2.edges.push([if k == 1 { 10 } else { n - 1 }, n]);
+        }
+        let mut key2 = redrawn_with_ids(&key2, &key1, 0.03, &mut next);
+        assert!(ids_of(&key2).is_disjoint(&branch));
+        retired.revive_and_retire(&mut key2, &key1, 0.03, first_new);
+        assert!(branch.is_subset(&ids_of(&key2)), "{:?}", key2.ids);
+        assert!(retired.is_empty());
+        // Looked for at the RETIRED_KEYS key frames after, then forgotten.
+        let mut gone = Retired::default();
+        let mut bare = key1.clone();
+        gone.revive_and_retire(&mut bare, &forward, 0.03, 100);
+        for _ in 0..RETIRED_KEYS {
+            let mut same = key1.clone();
+            gone.revive_and_retire(&mut same, &key1, 0.03, 100);
+        }
+        assert!(gone.is_empty());
     }
 }

@@ -25,6 +25,7 @@ use crate::geometry::icp::Rigid;
 use crate::output::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::propagate::articulate::ArticulateParams;
 use crate::propagate::backward::Closing;
+use crate::propagate::inherit::Retired;
 use crate::propagate::keys::reconciled;
 use crate::propagate::radius::radii;
 use crate::propagate::step::{motion_from, step_from};
@@ -222,6 +223,8 @@ pub struct SegmentStore {
     /// The key frame the chain descends from.
     chain_from: Option<usize>,
     next_id: u64,
+    /// Ids key frames retired, for a later key that shows their part again.
+    retired: Retired,
     /// The next id of a key skeleton in the modes that do not propagate
     /// ([`KEY_IDS`] up): key skeletons close in frame order, live frames
     /// come in frame order, and the two interleave by thread timing, so
@@ -253,6 +256,7 @@ impl SegmentStore {
             chain: None,
             chain_from: None,
             next_id: 0,
+            retired: Retired::default(),
             next_key_id: KEY_IDS,
             radii: HashMap::new(),
             start_radii: HashMap::new(),
@@ -478,7 +482,14 @@ impl SegmentStore {
         (key, agreed) = if key.is_empty() {
             (forward.clone(), true)
         } else if propagating {
-            let r = reconciled(key, forward, &kf, &self.p, &mut self.next_id);
+            let first_new = self.next_id;
+            let mut r = reconciled(key, forward, &kf, &self.p, &mut self.next_id);
+            self.retired.revive_and_retire(
+                &mut r.key,
+                forward,
+                self.p.propagate.inherit * kf.diag,
+                first_new,
+            );
             tracing::debug!(
                 frame = k,
                 rule = r.rule.name(),
