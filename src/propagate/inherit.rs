@@ -1,28 +1,20 @@
 //! The ids a new key skeleton inherits from the propagated skeleton it
-//! replaces: the key redrawn through the propagated nodes' places on its
-//! curves, so a key frame moves the body's points and does not rename
-//! them.
+//! replaces: its nodes take the propagated nodes' ids branch by branch, in
+//! their order along it, so a key frame moves the body's points and does
+//! not rename them.
 //!
 //! A key skeleton is extracted afresh, with its own node spacing; matching
-//! its nodes one to one with the propagated ones ([`inherit_ids`]) leaves a
-//! propagated node without a partner wherever the propagation has bunched
-//! nodes together (a limb it shrank), and that node's id ends at the key
-//! frame. [`redrawn_with_ids`] instead puts a node of the key at the place
-//! on its curves nearest to each propagated node: the key's curves, graph
-//! and spacing, the propagated pass's ids.
+//! its nodes one to one with the propagated ones by distance alone
+//! ([`inherit_ids`]) leaves a propagated node without a partner wherever
+//! the propagation has bunched nodes together (a limb it shrank), and that
+//! node's id ends at the key frame. [`with_inherited_ids`] instead finds
+//! each propagated node's place on the key's curves and gives the ids to
+//! each branch's nodes in the order of those places: the key's nodes,
+//! curves and graph unchanged, the propagated pass's ids.
 
 use crate::geometry::kdtree::PointTree;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
-
-/// Two nodes of a redrawn branch lie at least this many of the key's
-/// median edge lengths apart along it: bunched places are pulled apart
-/// that far, not to the full spacing, so ids move along a branch little.
-pub const MIN_GAP: f64 = 0.6;
-
-/// A gap along a redrawn branch longer than this many of the key's median
-/// edge lengths is filled with new nodes about one such length apart.
-pub const MAX_GAP: f64 = 1.5;
 
 /// Curve samples a median edge length of the key: how finely a branch is
 /// sampled to find the place nearest to a propagated node.
@@ -30,9 +22,8 @@ const SAMPLES_AN_EDGE: f64 = 4.0;
 
 /// Gives `fresh` the ids of `old` where its nodes lie within `radius` of a
 /// node of `old` (nearest first, each old id used once); the others get new
-/// ids from `next`. Node by node, without moving any: what the endpoints
-/// and junctions of a redrawn key take ([`redrawn_with_ids`]), and the
-/// whole key when it cannot be redrawn.
+/// ids from `next`. Node by node: what the endpoints and junctions of a key
+/// take ([`with_inherited_ids`]), and the whole key when it has no edges.
 pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut u64) {
     let all = vec![true; fresh.len()];
     let ids = matched(fresh, &all, old, &vec![true; old.len()], radius);
@@ -79,30 +70,24 @@ fn matched(
     ids
 }
 
-/// The key skeleton `key` redrawn with the ids of `old` (the propagated
-/// skeleton of the same frame), new ids from `next` for what only the key
-/// has.
+/// The key skeleton `key` with the ids of `old` (the propagated skeleton
+/// of the same frame), new ids from `next` for what only the key has.
 ///
-/// 1. The key's endpoints and junctions keep their places and take the ids
-///    of `old`'s nodes within `radius`, nearest first ([`inherit_ids`]'s
-///    matching): of the same kind (endpoint, junction) first, then of any.
-/// 2. Every other node of `old` within `radius` of the key's curves is
-///    placed at the nearest point of them, on one of the key's branches.
-/// 3. Along each branch, the places keep their order and move apart as
-///    little as brings them [`MIN_GAP`] of the key's median edge lengths
-///    apart ([`spread`]); a branch takes as many as its length has room
-///    for at one median edge length apart or as it has inner nodes, the
-///    nearest to the curve first
-///    (so a skeleton does not grow denser key after key); gaps longer than
-///    [`MAX_GAP`] get new nodes.
-/// 4. The new nodes take the ids of `old`'s nodes not carried over within
+/// 1. The key's endpoints and junctions take the ids of `old`'s nodes
+///    within `radius`, nearest first ([`inherit_ids`]'s matching): of the
+///    same kind (endpoint, junction) first, then of any.
+/// 2. Every other node of `old` within `radius` of the key's curves finds
+///    its place there: the nearest point, on one of the key's branches.
+/// 3. Each branch's inner nodes take the ids of the places on it, as many
+///    as it has nodes (the nearest to the curve first), in their order
+///    along it ([`in_order`]).
+/// 4. The nodes left take the ids of `old`'s nodes not carried over within
 ///    `radius`, nearest first; only what is left gets new ids.
 ///
-/// The result has the key's curves (every node on them) and graph
-/// (branch by branch); a node of `old` farther than `radius` from them (a
-/// part the key does not show) is not carried over. A key without edges
-/// is given ids node by node.
-pub fn redrawn_with_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut u64) -> Skeleton {
+/// Nodes, edges and curves are the key's; a node of `old` farther than
+/// `radius` from the key's curves (a part the key does not show) is not
+/// carried over. A key without edges is given ids node by node.
+pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut u64) -> Skeleton {
     let spacing = median_edge(key);
     if old.is_empty() || spacing <= 0.0 || radius <= 0.0 {
         let mut k = key.clone();
@@ -162,71 +147,32 @@ pub fn redrawn_with_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut 
             placed[c].push((d, s, old.ids[j]));
         }
     }
-    // 3. Each branch drawn through its places.
-    let mut out = Skeleton::default();
+    // 3. Each branch's inner nodes take the places' ids in order.
     let first_new = *next;
-    let mut index = vec![usize::MAX; key.len()];
-    let node = |out: &mut Skeleton, p: Point, id: u64| {
-        out.nodes.push(p);
-        out.ids.push(id);
-        out.nodes.len() - 1
-    };
-    for i in (0..key.len()).filter(|&i| is_end[i]) {
-        let id = end_ids[i].unwrap_or_else(|| take(next));
-        index[i] = node(&mut out, key.nodes[i], id);
-    }
+    let mut ids: Vec<Option<u64>> = end_ids;
     for (c, curve) in curves.iter().enumerate() {
         let b = &branches[c];
+        let inner = &b[1..b.len() - 1];
         let mut cands = std::mem::take(&mut placed[c]);
         cands.sort_by(|a, b| {
             a.0.total_cmp(&b.0)
                 .then(a.1.total_cmp(&b.1))
                 .then(a.2.cmp(&b.2))
         });
-        // As many as the branch has room for at the key's median spacing,
-        // or as it has inner nodes (so redrawing does not make a skeleton
-        // denser key after key), the
-        // nearest to the curve first, spread apart in their order along it.
-        let gap = MIN_GAP * spacing;
-        let fit = ((curve.length / spacing).round() as usize)
-            .saturating_sub(1)
-            .max(b.len().saturating_sub(2));
-        cands.truncate(fit);
+        cands.truncate(inner.len());
         cands.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
         let wanted: Vec<f64> = cands.iter().map(|c| c.1).collect();
-        let kept: Vec<(f64, u64)> = spread(&wanted, gap, curve.length)
-            .into_iter()
-            .zip(cands.iter().map(|c| c.2))
-            .collect();
-        let mut prev = (0.0, index[b[0]]);
-        let last = index[*b.last().expect("a branch has nodes")];
-        let stops = kept
-            .into_iter()
-            .map(|(s, id)| (s, Some(id)))
-            .chain(std::iter::once((curve.length, None)));
-        for (s, id) in stops {
-            let gap_len = s - prev.0;
-            if gap_len > MAX_GAP * spacing {
-                let parts = (gap_len / spacing).round().max(2.0) as usize;
-                let from = prev.0;
-                for k in 1..parts {
-                    let t = from + gap_len * k as f64 / parts as f64;
-                    let n = node(&mut out, curve.point(t), take(next));
-                    out.edges.push([prev.1, n]);
-                    prev = (t, n);
-                }
-            }
-            let n = match id {
-                Some(id) => node(&mut out, curve.point(s), id),
-                None => last,
-            };
-            if n != prev.1 {
-                out.edges.push([prev.1, n]);
-            }
-            prev = (s, n);
+        let slots = &curve.at[1..curve.at.len() - 1];
+        for (k, slot) in in_order(&wanted, slots).into_iter().enumerate() {
+            ids[inner[slot]] = Some(cands[k].2);
         }
     }
-    // 4. The new nodes of the gaps take the ids left over, node by node.
+    let mut out = key.clone();
+    out.ids = ids
+        .into_iter()
+        .map(|id| id.unwrap_or_else(|| take(next)))
+        .collect();
+    // 4. The nodes left with new ids take the ids left over, node by node.
     let carried: std::collections::HashSet<u64> = out
         .ids
         .iter()
@@ -243,41 +189,37 @@ pub fn redrawn_with_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut 
             out.ids[i] = id;
         }
     }
-    // A branch of a single edge between two ends that are joined twice
-    // (two parallel branches without inner nodes) would repeat an edge.
-    let mut seen = std::collections::HashSet::new();
-    out.edges
-        .retain(|&[a, b]| a != b && seen.insert((a.min(b), a.max(b))));
     out
 }
 
-/// Places along a curve of length `length`: `wanted` (ascending) moved as
-/// little as puts them `gap` apart and `gap` from either end, in the least
-/// squares sense. With `y_i = x_i − (i + 1)·gap` the constraints become
-/// `y` non-decreasing within `[0, length − (n + 1)·gap]`: the isotonic
-/// regression of `wanted_i − (i + 1)·gap` (pool adjacent violators),
-/// clamped to that range. Needs `(n + 1)·gap ≤ length`.
-pub fn spread(wanted: &[f64], gap: f64, length: f64) -> Vec<f64> {
-    let n = wanted.len();
-    let hi = (length - (n as f64 + 1.0) * gap).max(0.0);
-    // Blocks of pooled values: (mean, count).
-    let mut blocks: Vec<(f64, usize)> = Vec::with_capacity(n);
-    for (i, &w) in wanted.iter().enumerate() {
-        blocks.push((w - (i as f64 + 1.0) * gap, 1));
-        while blocks.len() > 1 && blocks[blocks.len() - 2].0 > blocks[blocks.len() - 1].0 {
-            let (m2, c2) = blocks.pop().expect("two blocks");
-            let (m1, c1) = blocks.pop().expect("two blocks");
-            blocks.push((
-                (m1 * c1 as f64 + m2 * c2 as f64) / (c1 + c2) as f64,
-                c1 + c2,
-            ));
+/// The order-keeping assignment of places `wanted` (ascending arc lengths)
+/// to `slots` (ascending arc lengths of a branch's inner nodes, at least as
+/// many): for each place, the slot it goes to, increasing, with the least
+/// sum of squared differences (dynamic programming over places and slots).
+pub fn in_order(wanted: &[f64], slots: &[f64]) -> Vec<usize> {
+    let (n, m) = (wanted.len(), slots.len());
+    if n == 0 || n > m {
+        return Vec::new();
+    }
+    // cost[i][j]: the best cost of the first i places in the first j slots.
+    let mut cost = vec![vec![f64::INFINITY; m + 1]; n + 1];
+    cost[0].iter_mut().for_each(|c| *c = 0.0);
+    for i in 1..=n {
+        for j in i..=m {
+            let skip = cost[i][j - 1];
+            let take = cost[i - 1][j - 1] + (wanted[i - 1] - slots[j - 1]).powi(2);
+            cost[i][j] = skip.min(take);
         }
     }
-    let mut out = Vec::with_capacity(n);
-    for (m, c) in blocks {
-        for _ in 0..c {
-            let i = out.len();
-            out.push(m.clamp(0.0, hi) + (i as f64 + 1.0) * gap);
+    let mut out = vec![0; n];
+    let (mut i, mut j) = (n, m);
+    while i > 0 {
+        if j > i && cost[i][j] == cost[i][j - 1] {
+            j -= 1;
+        } else {
+            out[i - 1] = j - 1;
+            i -= 1;
+            j -= 1;
         }
     }
     out
@@ -466,24 +408,15 @@ mod tests {
     }
 
     #[test]
-    fn places_spread_apart_in_order_and_as_little_as_needed() {
-        // Apart already: unchanged. Three bunched: pulled apart round
-        // their mean. Pressed to an end: pushed in.
-        assert_eq!(spread(&[1.0, 2.0, 3.0], 0.5, 5.0), vec![1.0, 2.0, 3.0]);
-        let x = spread(&[2.0, 2.1, 2.2], 0.5, 5.0);
-        for (a, b) in x.iter().zip([1.6, 2.1, 2.6]) {
-            assert!((a - b).abs() < 1e-12, "{x:?}");
-        }
-        let x = spread(&[0.0, 0.1], 0.5, 5.0);
-        assert!(
-            (x[0] - 0.5).abs() < 1e-12 && (x[1] - 1.0).abs() < 1e-12,
-            "{x:?}"
+    fn places_go_to_slots_in_order_and_near() {
+        assert_eq!(in_order(&[1.0, 2.0], &[0.9, 1.1, 2.1]), vec![0, 2]);
+        // Bunched places spread over the slots in order.
+        assert_eq!(
+            in_order(&[2.0, 2.1, 2.2], &[1.0, 2.0, 3.0, 4.0]),
+            vec![0, 1, 2]
         );
-        let x = spread(&[4.9, 5.0], 0.5, 5.0);
-        assert!(
-            (x[0] - 4.0).abs() < 1e-12 && (x[1] - 4.5).abs() < 1e-12,
-            "{x:?}"
-        );
+        assert_eq!(in_order(&[5.0], &[1.0, 2.0]), vec![1]);
+        assert!(in_order(&[1.0, 2.0], &[1.0]).is_empty());
     }
 
     #[test]
@@ -491,9 +424,9 @@ mod tests {
         // The old skeleton: 20 nodes 0.05 apart, then 10 bunched 0.01
         // apart at its tip (tracking shrank it). The key: the same line,
         // its tip 0.45 longer, 31 nodes 0.05 apart. Node by node the
-        // bunched ids compete for a few key nodes and most end; redrawn,
-        // every old id stays, in order along the curve, every node on the
-        // key's curve.
+        // bunched ids compete for a few key nodes and most end; inherited
+        // along the branch, every old id stays, in order along the curve,
+        // on the key's own nodes.
         let mut nodes: Vec<Point> = (0..20)
             .map(|k| Point::new(0.05 * k as f64, 0.0, 0.0))
             .collect();
@@ -510,7 +443,7 @@ mod tests {
         let mut by_node = key.clone();
         inherit_ids(&mut by_node, &old, 0.05, &mut next);
         assert!(ids_of(&old).difference(&ids_of(&by_node)).count() >= 5);
-        let out = redrawn_with_ids(&key, &old, 0.05, &mut next);
+        let out = with_inherited_ids(&key, &old, 0.05, &mut next);
         assert!(ids_of(&old).is_subset(&ids_of(&out)), "{:?}", out.ids);
         assert_eq!(out.topology(), key.topology());
         assert!(out
@@ -522,10 +455,7 @@ mod tests {
         order.sort_by(|a, b| a.0.total_cmp(&b.0));
         let old_order: Vec<u64> = order.iter().map(|o| o.1).filter(|&id| id < 30).collect();
         assert!(old_order.windows(2).all(|w| w[0] < w[1]), "{order:?}");
-        // Denser than the key only where the bunched ids were pulled
-        // apart to MIN_GAP key spacings, not beyond.
-        let most = (key.len() as f64 / MIN_GAP).ceil() as usize;
-        assert!(out.len() <= most, "{} nodes", out.len());
+        assert_eq!((&out.nodes, &out.edges), (&key.nodes, &key.edges));
     }
 
     #[test]
@@ -545,17 +475,13 @@ mod tests {
         }
         key.ids = (0..key.len() as u64).map(|i| 100 + i).collect();
         let mut next = 1000;
-        let out = redrawn_with_ids(&key, &old, 0.03, &mut next);
+        let out = with_inherited_ids(&key, &old, 0.03, &mut next);
         assert_eq!(out.topology(), key.topology());
         assert!(ids_of(&old).is_subset(&ids_of(&out)));
         let new = out.ids.iter().filter(|&&id| id >= 1000).count();
         assert!((7..=9).contains(&new), "{new} new");
-        // The new branch is filled at the old spacing (0.05).
-        for &[a, b] in &out.edges {
-            let l = (out.nodes[a] - out.nodes[b]).norm();
-            assert!(l <= 0.05 * MAX_GAP, "an edge of {l}");
-        }
-        let back = redrawn_with_ids(&old, &out, 0.03, &mut next);
+        assert_eq!((&out.nodes, &out.edges), (&key.nodes, &key.edges));
+        let back = with_inherited_ids(&old, &out, 0.03, &mut next);
         assert_eq!(back.topology(), old.topology());
         assert_eq!(back.len(), old.len());
         assert!(ids_of(&back).is_subset(&ids_of(&out)));
@@ -576,7 +502,7 @@ mod tests {
         let branch: std::collections::HashSet<u64> = (21..27).collect();
         let mut retired = Retired::default();
         let mut next = 100;
-        let mut key1 = redrawn_with_ids(&line(21, 0.0), &forward, 0.03, &mut next);
+        let mut key1 = with_inherited_ids(&line(21, 0.0), &forward, 0.03, &mut next);
         retired.revive_and_retire(&mut key1, &forward, 0.03, 100);
         assert!(ids_of(&key1).is_disjoint(&branch));
         assert_eq!(retired.len(), 6);
@@ -588,7 +514,7 @@ mod tests {
             let n = key2.nodes.len() - 1;
             key2.edges.push([if k == 1 { 10 } else { n - 1 }, n]);
         }
-        let mut key2 = redrawn_with_ids(&key2, &key1, 0.03, &mut next);
+        let mut key2 = with_inherited_ids(&key2, &key1, 0.03, &mut next);
         assert!(ids_of(&key2).is_disjoint(&branch));
         retired.revive_and_retire(&mut key2, &key1, 0.03, first_new);
         assert!(branch.is_subset(&ids_of(&key2)), "{:?}", key2.ids);

@@ -5,7 +5,7 @@
 
 use crate::geometry::kdtree::PointTree;
 use crate::propagate::combine::combine;
-use crate::propagate::inherit::redrawn_with_ids;
+use crate::propagate::inherit::with_inherited_ids;
 use crate::propagate::segment::{LiveFrame, SegmentParams};
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
@@ -22,7 +22,7 @@ pub enum KeyRule {
     Conformed,
     /// The key has the forward pass's topology and its curves lie within
     /// [`crate::propagate::segment::PropagateParams::conform`] of them: it
-    /// takes the forward pass's ids by position ([`redrawn_with_ids`]), and the
+    /// takes the forward pass's ids by position ([`with_inherited_ids`]), and the
     /// forward pass's graph serves the whole segment.
     Agreed,
     /// The key shows a part the forward pass could not know (more
@@ -102,7 +102,7 @@ pub fn reconciled(
                 }
                 // Every later rule works on the key redrawn with the
                 // forward ids.
-                key = redrawn_with_ids(&key, forward, p.propagate.inherit * diag, next_id);
+                key = with_inherited_ids(&key, forward, p.propagate.inherit * diag, next_id);
             }
             KeyRule::Agreed => {
                 // Counts of ends and forks alone agree where a scan's

@@ -78,7 +78,7 @@ pub enum Live {
 pub struct PropagateParams {
     /// A new key skeleton takes the ids of the forward nodes within this
     /// distance of its curves
-    /// ([`crate::propagate::inherit::redrawn_with_ids`]).
+    /// ([`crate::propagate::inherit::with_inherited_ids`]).
     pub inherit: f64,
     /// A new key skeleton whose curves lie within this distance of the
     /// propagated skeleton's, joined differently, is drawn in the
