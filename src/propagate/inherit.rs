@@ -273,6 +273,11 @@ pub fn in_order(wanted: &[f64], slots: &[f64]) -> Vec<usize> {
 /// Key frames a retired id is remembered for ([`Retired`]).
 pub const RETIRED_KEYS: usize = 4;
 
+/// A retired id is looked for within this many times the inherit distance
+/// (`propagate.inherit`) of its place: that place is a guess, an offset
+/// from an anchor node that does not turn with the part.
+pub const REVIVE_REACH: f64 = 2.0;
+
 /// Ids a key frame retired, looked for at the [`RETIRED_KEYS`] key frames
 /// after it, so
 /// that a part one key skeleton lacks and a later one shows again (an ear,

@@ -25,7 +25,7 @@ use crate::geometry::icp::Rigid;
 use crate::output::event::{ErrorEvent, Event, SkeletonEvent, Stage};
 use crate::propagate::articulate::ArticulateParams;
 use crate::propagate::backward::Closing;
-use crate::propagate::inherit::Retired;
+use crate::propagate::inherit::{Retired, REVIVE_REACH};
 use crate::propagate::keys::reconciled;
 use crate::propagate::radius::radii;
 use crate::propagate::step::{motion_from, step_from};
@@ -487,7 +487,7 @@ impl SegmentStore {
             self.retired.revive_and_retire(
                 &mut r.key,
                 forward,
-                self.p.propagate.inherit * kf.diag,
+                REVIVE_REACH * self.p.propagate.inherit * kf.diag,
                 first_new,
             );
             tracing::debug!(
