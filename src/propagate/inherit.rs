@@ -16,11 +16,6 @@ use crate::geometry::kdtree::PointTree;
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
 
-/// Nodes added an edge of the key, at most, to hold the ids of a branch
-/// the propagation sampled finer than the key: enough for a key twice as
-/// coarse, so a skeleton's spacing does not shrink key after key.
-pub const MAX_ADDED_AN_EDGE: usize = 1;
-
 /// Curve samples a median edge length of the key: how finely a branch is
 /// sampled to find the place nearest to a propagated node.
 const SAMPLES_AN_EDGE: f64 = 4.0;
@@ -83,16 +78,13 @@ fn matched(
 ///    same kind (endpoint, junction) first, then of any.
 /// 2. Every other node of `old` within `radius` of the key's curves finds
 ///    its place there: the nearest point, on one of the key's branches.
-/// 3. Each branch's inner nodes take the ids of the places on it in their
-///    order along it ([`in_order`]); where it has fewer inner nodes than
-///    places (the propagation sampled it finer), nodes are added on its
-///    longest edges, at most [`MAX_ADDED_AN_EDGE`] an edge (the places
-///    beyond that, the farthest from the curve, are not carried).
+/// 3. Each branch's inner nodes take the ids of the places on it, as many
+///    as it has nodes (the nearest to the curve first), in their order
+///    along it ([`in_order`]).
 /// 4. The nodes left take the ids of `old`'s nodes not carried over within
 ///    `radius`, nearest first; only what is left gets new ids.
 ///
-/// The curves are the key's (added nodes lie on its edges), and so are its
-/// nodes and graph but for those added; a node of `old` farther than
+/// Nodes, edges and curves are the key's; a node of `old` farther than
 /// `radius` from the key's curves (a part the key does not show) is not
 /// carried over. A key without edges is given ids node by node.
 pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut u64) -> Skeleton {
@@ -155,64 +147,27 @@ pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mu
             placed[c].push((d, s, old.ids[j]));
         }
     }
-    // 3. Each branch's inner nodes take the places' ids in order, with
-    // nodes added on its longest edges where it has fewer than places.
+    // 3. Each branch's inner nodes take the places' ids in order.
     let first_new = *next;
-    let mut out = key.clone();
     let mut ids: Vec<Option<u64>> = end_ids;
-    let edge_key = |a: usize, b: usize| (a.min(b), a.max(b));
-    let mut split = std::collections::HashSet::new();
-    let mut added_edges = Vec::new();
     for (c, curve) in curves.iter().enumerate() {
         let b = &branches[c];
-        let edges = b.len() - 1;
+        let inner = &b[1..b.len() - 1];
         let mut cands = std::mem::take(&mut placed[c]);
         cands.sort_by(|a, b| {
             a.0.total_cmp(&b.0)
                 .then(a.1.total_cmp(&b.1))
                 .then(a.2.cmp(&b.2))
         });
-        cands.truncate(b.len() - 2 + edges * MAX_ADDED_AN_EDGE);
+        cands.truncate(inner.len());
         cands.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
-        // The added nodes go to the edges longest once divided.
-        let mut parts = vec![0usize; edges];
-        for _ in 0..cands.len().saturating_sub(b.len() - 2) {
-            let length = |k: usize| (curve.at[k + 1] - curve.at[k]) / (parts[k] + 1) as f64;
-            let k = (0..edges)
-                .max_by(|&x, &y| length(x).total_cmp(&length(y)).then(y.cmp(&x)))
-                .expect("a branch has an edge");
-            parts[k] += 1;
-        }
-        let mut chain = vec![b[0]];
-        let mut at = vec![0.0];
-        for k in 0..edges {
-            if parts[k] > 0 {
-                split.insert(edge_key(b[k], b[k + 1]));
-                let (p, q) = (key.nodes[b[k]], key.nodes[b[k + 1]]);
-                let mut prev = b[k];
-                for j in 1..=parts[k] {
-                    let u = j as f64 / (parts[k] + 1) as f64;
-                    out.nodes.push(p + (q - p) * u);
-                    ids.push(None);
-                    let n = out.nodes.len() - 1;
-                    added_edges.push([prev, n]);
-                    prev = n;
-                    chain.push(n);
-                    at.push(curve.at[k] + u * (curve.at[k + 1] - curve.at[k]));
-                }
-                added_edges.push([prev, b[k + 1]]);
-            }
-            chain.push(b[k + 1]);
-            at.push(curve.at[k + 1]);
-        }
         let wanted: Vec<f64> = cands.iter().map(|c| c.1).collect();
-        let slots = &at[1..at.len() - 1];
+        let slots = &curve.at[1..curve.at.len() - 1];
         for (k, slot) in in_order(&wanted, slots).into_iter().enumerate() {
-            ids[chain[slot + 1]] = Some(cands[k].2);
+            ids[inner[slot]] = Some(cands[k].2);
         }
     }
-    out.edges.retain(|&[a, b]| !split.contains(&edge_key(a, b)));
-    out.edges.extend(added_edges);
+    let mut out = key.clone();
     out.ids = ids
         .into_iter()
         .map(|id| id.unwrap_or_else(|| take(next)))
@@ -506,31 +461,6 @@ mod tests {
         let old_order: Vec<u64> = order.iter().map(|o| o.1).filter(|&id| id < 30).collect();
         assert!(old_order.windows(2).all(|w| w[0] < w[1]), "{order:?}");
         assert_eq!((&out.nodes, &out.edges), (&key.nodes, &key.edges));
-    }
-
-    #[test]
-    fn a_coarser_key_gets_nodes_on_its_edges_for_the_finer_ids() {
-        // Old: 30 nodes 0.05 apart. Key: the same line with 16 nodes. The
-        // key keeps its nodes and gets one more on most edges; every old
-        // id stays, in order, and every node lies on the key's line.
-        let old = line(30, 0.0);
-        let length = old.nodes[29].x;
-        let key = Skeleton::new(
-            (0..16)
-                .map(|k| Point::new(length * k as f64 / 15.0, 0.002, 0.0))
-                .collect(),
-            (0..15).map(|k| [k, k + 1]).collect(),
-        );
-        let mut next = 1000;
-        let out = with_inherited_ids(&key, &old, 0.05, &mut next);
-        assert!(ids_of(&old).is_subset(&ids_of(&out)), "{:?}", out.ids);
-        assert_eq!(&out.nodes[..16], &key.nodes[..]);
-        assert!(out.nodes.iter().all(|p| (p.y - 0.002).abs() < 1e-12));
-        assert_eq!(out.topology(), key.topology());
-        let mut order: Vec<(f64, u64)> =
-            out.nodes.iter().map(|p| p.x).zip(out.ids.clone()).collect();
-        order.sort_by(|a, b| a.0.total_cmp(&b.0));
-        assert!(order.windows(2).all(|w| w[0].1 < w[1].1), "{order:?}");
     }
 
     #[test]
