@@ -100,8 +100,7 @@ pub fn reconciled(
                 if let Some(same) = conformed(forward, &key, tolerance) {
                     return done(same, true);
                 }
-                // Every later rule works on the key redrawn with the
-                // forward ids.
+                // Every later rule works on the key with the forward ids.
                 key = with_inherited_ids(&key, forward, p.propagate.inherit * diag, next_id);
             }
             KeyRule::Agreed => {
