@@ -26,10 +26,10 @@ const SAMPLES_AN_EDGE: f64 = 4.0;
 /// take ([`with_inherited_ids`]), and the whole key when it has no edges.
 pub fn inherit_ids(fresh: &mut Skeleton, old: &Skeleton, radius: f64, next: &mut u64) {
     let all = vec![true; fresh.len()];
-    let ids = matched(fresh, &all, old, &vec![true; old.len()], radius);
-    fresh.ids = ids
+    let partners = matched(fresh, &all, old, &vec![true; old.len()], radius);
+    fresh.ids = partners
         .into_iter()
-        .map(|id| id.unwrap_or_else(|| take(next)))
+        .map(|j| j.map_or_else(|| take(next), |j| old.ids[j]))
         .collect();
 }
 
@@ -39,7 +39,7 @@ fn take(next: &mut u64) -> u64 {
     *next - 1
 }
 
-/// For each node of `fresh` with `want[i]`, the id of the node of `old`
+/// For each node of `fresh` with `want[i]`, the index of the node of `old`
 /// (with `free[j]`) nearest to it within `radius`: pairs nearest first,
 /// each node of either side in one pair at most.
 fn matched(
@@ -48,7 +48,7 @@ fn matched(
     old: &Skeleton,
     free: &[bool],
     radius: f64,
-) -> Vec<Option<u64>> {
+) -> Vec<Option<usize>> {
     let tree = PointTree::new(&old.nodes);
     let mut cand: Vec<(f64, usize, usize)> = Vec::new();
     for (i, p) in fresh.nodes.iter().enumerate().filter(|(i, _)| want[*i]) {
@@ -59,15 +59,15 @@ fn matched(
         });
     }
     cand.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
-    let mut ids = vec![None; fresh.len()];
+    let mut partner = vec![None; fresh.len()];
     let mut used = vec![false; old.len()];
     for (_, i, j) in cand {
-        if ids[i].is_none() && !used[j] {
-            ids[i] = Some(old.ids[j]);
+        if partner[i].is_none() && !used[j] {
+            partner[i] = Some(j);
             used[j] = true;
         }
     }
-    ids
+    partner
 }
 
 /// The key skeleton `key` with the ids of `old` (the propagated skeleton
@@ -116,13 +116,13 @@ pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mu
         let free: Vec<bool> = (0..old.len())
             .map(|j| !old_used[j] && class.is_none_or(|c| c == 2 || kind(old_deg[j]) == c))
             .collect();
-        for (i, id) in matched(key, &want, old, &free, radius)
+        for (i, partner) in matched(key, &want, old, &free, radius)
             .into_iter()
             .enumerate()
         {
-            if let Some(id) = id {
-                end_ids[i] = Some(id);
-                old_used[old.ids.iter().position(|&x| x == id).expect("an old id")] = true;
+            if let Some(j) = partner {
+                end_ids[i] = Some(old.ids[j]);
+                old_used[j] = true;
             }
         }
     }
@@ -181,12 +181,12 @@ pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mu
         .collect();
     let new: Vec<bool> = out.ids.iter().map(|&id| id >= first_new).collect();
     let left: Vec<bool> = old.ids.iter().map(|id| !carried.contains(id)).collect();
-    for (i, id) in matched(&out, &new, old, &left, radius)
+    for (i, partner) in matched(&out, &new, old, &left, radius)
         .into_iter()
         .enumerate()
     {
-        if let Some(id) = id {
-            out.ids[i] = id;
+        if let Some(j) = partner {
+            out.ids[i] = old.ids[j];
         }
     }
     out
