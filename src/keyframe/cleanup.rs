@@ -14,18 +14,16 @@ use rayon::prelude::*;
 /// distance to the nearest points, so a tip off the surface or in a hole
 /// counts as deep too). On a walker scan frame its limbs' tips lay
 /// 0.1–0.6% deep, the branches inside its half shells ended 1–1.1% deep;
-/// over the synthetic scans (`keyframe_eval --scan`, seeds 1–2) 0.8% left
-/// more stray ends (octopus 2.4 → 3.1 a frame, grower 0.1 → 0.9) for no
-/// more than 0.2 points of recall.
+/// a deeper bound left more stray ends on the synthetic scans for hardly
+/// any recall (docs/results.md, "Moved from doc comments").
 pub const SPUR_TIP_DEPTH: f64 = 0.004;
 
 /// The longest endpoint branch [`KeyframeParams::min_centred`] prunes, as a
 /// fraction of the diagonal: the branches inside the synthetic scans'
 /// half shells are 0.11–0.15 long; a limb seen in pieces, whose sections
 /// fail where the pieces are bridged, is longer (an octopus's arm: 0.2
-/// and more). Of 0.1, 0.15, 0.2 and no limit (`keyframe_eval --scan`,
-/// seeds 1–2), 0.15 removed most of the stray ends for the least recall
-/// (no limit: octopus 80.7 → 79.5%, one frame 3 points lower).
+/// and more). Of the lengths tried, 0.15 removed most of the stray ends
+/// for the least recall (docs/results.md, "Moved from doc comments").
 pub const SPUR_MAX_LENGTH: f64 = 0.15;
 
 /// `s` without the endpoint branches that no cross-section closes round:

@@ -11,12 +11,11 @@ fn main() {
 /// (a frame's points, trees and neighbour lists: 128 KiB and up) get their
 /// own mappings, returned to the system when freed: by default glibc raises
 /// that threshold each time such a block is freed, after which frame-sized
-/// blocks come from the heaps and fragment them (peak memory 47 → 56 MiB
-/// from 300 to 3000 frames; with this, 38 → 40). And the small blocks of
-/// the stage threads share two heaps instead of one a thread: the frames'
-/// small allocations, made on one thread and freed on another, left every
-/// heap partly used (`memory_bench`: 65.5 → 71.9 MiB with a heap a thread,
-/// 62.2 → 66.8 MiB with two, at the same speed).
+/// blocks come from the heaps and fragment them, and peak memory grew
+/// with the stream's length. And the small blocks of the stage threads
+/// share two heaps instead of one a thread: the frames' small allocations,
+/// made on one thread and freed on another, left every heap partly used
+/// (the measurements: docs/results.md, "Memory").
 fn bounded_heap() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: mallopt only sets allocator parameters; it is called once,
