@@ -29,6 +29,7 @@ use crate::error::{Error, Result};
 use crate::input::{FrameError, FrameReader};
 use crate::output::event::{write_event, Event, Stage, SummaryEvent};
 use crate::output::files::{frame_file_name, write_skeleton, SkeletonFormat};
+use crate::output::live::hub::Hub;
 use crate::propagate::backward::Closing;
 use crate::propagate::segment::{Live, SegmentStore};
 use crate::stream::progress::Progress;
@@ -52,6 +53,9 @@ pub struct Sink {
     pub progress: bool,
     /// The frame count, when known beforehand (a progress bar's total).
     pub total: Option<u64>,
+    /// A live view to publish to: each frame's points as it is read, and
+    /// every event as it is written.
+    pub live: Option<Arc<Hub>>,
 }
 
 /// Process-wide actions the threaded driver may take for a long stream;
@@ -199,9 +203,10 @@ pub fn run(
     // blocked in a read that never returns, and the run does not wait for
     // it.
     let reader_stop = stop.clone();
+    let reader_live = sink.live.clone();
     let reader_thread = std::thread::Builder::new()
         .name("reader".into())
-        .spawn(move || read_stage(reader, frame_tx, &reader_stop))
+        .spawn(move || read_stage(reader, frame_tx, reader_live.as_deref(), &reader_stop))
         .map_err(|e| Error::Thread(format!("cannot start the reader thread: {e}")))?;
     let window_stop = stop.clone();
     let writer_stop = stop.clone();
@@ -268,6 +273,7 @@ pub fn run(
 fn read_stage(
     reader: FrameReader,
     tx: Sender<(std::result::Result<Frame, FrameError>, Instant)>,
+    live: Option<&Hub>,
     stop: &AtomicBool,
 ) -> StageTime {
     let _span = tracing::info_span!("reader").entered();
@@ -277,8 +283,10 @@ fn read_stage(
         if stop.load(Ordering::SeqCst) {
             break;
         }
-        if let Err(e) = &item {
-            tracing::warn!(frame = e.index, source = %e.source, "{}", e.message);
+        match (&item, live) {
+            (Err(e), _) => tracing::warn!(frame = e.index, source = %e.source, "{}", e.message),
+            (Ok(frame), Some(hub)) => hub.publish_points(frame.index, &frame.points),
+            (Ok(_), None) => {}
         }
         time.add(t);
         if tx.send((item, Instant::now())).is_err() {
@@ -633,6 +641,9 @@ fn write_stage(
     for msg in rx {
         let t = Instant::now();
         write_event(&mut sink.events, &msg.event).map_err(out_err)?;
+        if let Some(hub) = &sink.live {
+            hub.publish_event(&msg.event);
+        }
         let frame = match &msg.event {
             Event::Skeleton(s) => Some(s.frame),
             Event::Error(e) => Some(e.frame),
@@ -679,6 +690,9 @@ fn write_stage(
         interrupted,
     });
     write_event(&mut sink.events, &summary).map_err(out_err)?;
+    if let Some(hub) = &sink.live {
+        hub.publish_event(&summary);
+    }
     let report = RunReport {
         frames,
         errors,

@@ -1,5 +1,5 @@
 //! The command line, thin over the library: `run`, `skeleton`, `render`,
-//! `eval`, `synth`, `demo`. Exit codes: [`EXIT_CODES`].
+//! `eval`, `synth`, `view`, `demo`. Exit codes: [`EXIT_CODES`].
 
 use clap::{Args, Parser, Subcommand};
 use skelstream::config::{Config, Mode};
@@ -59,6 +59,9 @@ enum Command {
     /// Print the whole configuration of a mode as JSON: every setting by the
     /// path that `--set PATH=VALUE` takes, with its default.
     Config(ConfigArgs),
+    /// A finished run in the live view's page: its events and frames served
+    /// at an address until Ctrl-C (`run --serve` shows a run as it goes).
+    View(crate::live::ViewArgs),
     /// On built-in data: synthesize a short sequence in a temporary folder,
     /// run it, score it, and print the metrics and where the outputs are.
     Demo(DemoArgs),
@@ -258,6 +261,8 @@ struct RunArgs {
     /// all with their defaults). Applied after the other options.
     #[arg(long, value_name = "PATH=VALUE")]
     set: Vec<String>,
+    #[command(flatten)]
+    serve: crate::live::ServeArgs,
 }
 
 /// Sets up logging on stderr: `RUST_LOG` if set, else `info` (or `warn`
@@ -302,6 +307,7 @@ pub fn main() -> i32 {
         Command::Eval(a) => cmd_eval(a),
         Command::Synth(a) => cmd_synth(a),
         Command::Config(a) => cmd_config(a),
+        Command::View(a) => cmd_view(a),
         Command::Demo(a) => cmd_demo(a),
     };
     match result {
@@ -345,7 +351,9 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
         }
         None => FrameReader::new(&a.inputs, config.limits),
     };
+    let server = crate::live::start(&a.serve, Default::default())?;
     let sink = Sink {
+        live: server.as_ref().map(|s| s.hub()),
         events: Box::new(std::io::BufWriter::new(std::io::stdout())),
         files: a.out.map(|d| (d, a.out_format)),
         progress: !a.quiet,
@@ -356,6 +364,9 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
             .flatten(),
     };
     let report = run(reader, &config, sink, HOUSEKEEPING, interrupt.stop.clone())?;
+    if let Some(server) = server {
+        crate::live::linger(server, Some(a.serve.serve_linger), &interrupt.stop);
+    }
     tracing::info!(
         frames = report.frames,
         errors = report.errors,
@@ -710,6 +721,12 @@ fn load_events(path: &str) -> Result<Vec<skelstream::Event>, Error> {
     }
 }
 
+fn cmd_view(a: crate::live::ViewArgs) -> Result<i32, Error> {
+    let events = load_events(a.events())?;
+    let interrupt = Interrupt::install()?;
+    crate::live::cmd_view(a, events, &interrupt.stop, Config::default().limits)
+}
+
 fn cmd_eval(a: EvalArgs) -> Result<i32, Error> {
     let gt = skelstream::GroundTruth::load(&a.gt)?;
     let events = load_events(&a.events)?;
@@ -785,6 +802,7 @@ fn cmd_demo(a: DemoArgs) -> Result<i32, Error> {
         files: Some((dir.join("skeletons"), SkeletonFormat::Ply)),
         progress: true,
         total: FrameReader::count_files(&inputs),
+        live: None,
     };
     let reader = FrameReader::new(&inputs, config.limits);
     let report = run(reader, &config, sink, HOUSEKEEPING, Default::default())?;

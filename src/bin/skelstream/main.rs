@@ -1,6 +1,7 @@
 //! The `skelstream` command line. See `skelstream --help` and README.md.
 
 mod cli;
+mod live;
 
 fn main() {
     bounded_heap();

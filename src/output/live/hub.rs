@@ -1,0 +1,300 @@
+//! The hub between a run and the browsers watching it: the messages of the
+//! last frames, kept for a page that connects late, and one bounded queue
+//! per connected page.
+//!
+//! [`Hub::publish`] never blocks: it hands each client its message with
+//! `try_send`, and a client whose queue is full misses it and is marked
+//! behind. The client's own thread, once it can write again, catches up
+//! from the kept frames ([`Hub::catch_up`]) instead of from the messages it
+//! missed, so a stalled page costs the run one failed `try_send` a message
+//! and no memory beyond its queue.
+
+use crate::output::event::{Event, Stage};
+use crate::types::Point;
+use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
+use std::collections::BTreeMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::Instant;
+
+/// One message of the event stream: a JSON object, shared by every client.
+pub type Message = Arc<str>;
+
+/// How much a hub keeps and queues.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct HubLimits {
+    /// Frames whose messages are kept for pages that connect or catch up
+    /// later (the newest ones); the page's frame slider spans at most these.
+    pub keep_frames: usize,
+    /// Messages queued for one client before it misses messages and has to
+    /// catch up.
+    pub client_queue: usize,
+    /// Pages connected at once; more are refused (HTTP 503).
+    pub max_clients: usize,
+    /// Points of a frame sent to the page (an even subsample).
+    pub points: usize,
+}
+
+/// Frames kept by default: a few hundred, as a page's slider needs, at
+/// about 50 kB of points each.
+pub const KEEP_FRAMES: usize = 300;
+/// A client's queue by default: a few seconds of a run's messages (about
+/// four a frame).
+pub const CLIENT_QUEUE: usize = 256;
+/// Pages at once by default.
+pub const MAX_CLIENTS: usize = 16;
+/// Points a frame sends by default: enough to see the body's shape, few
+/// enough for a browser to draw hundreds of frames.
+pub const LIVE_POINTS: usize = 3000;
+
+impl Default for HubLimits {
+    fn default() -> Self {
+        HubLimits {
+            keep_frames: KEEP_FRAMES,
+            client_queue: CLIENT_QUEUE,
+            max_clients: MAX_CLIENTS,
+            points: LIVE_POINTS,
+        }
+    }
+}
+
+/// The kept messages of one frame: its points and the newest message of
+/// each kind.
+#[derive(Debug, Default)]
+struct FrameMessages {
+    points: Option<Message>,
+    initial: Option<Message>,
+    forward: Option<Message>,
+    last: Option<Message>,
+}
+
+impl FrameMessages {
+    fn iter(&self) -> impl Iterator<Item = &Message> {
+        [&self.points, &self.initial, &self.forward, &self.last]
+            .into_iter()
+            .flatten()
+    }
+}
+
+/// Which slot of a frame a message fills.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Slot {
+    Points,
+    Initial,
+    Forward,
+    /// The frame's final skeleton or its error: the last word on it.
+    Last,
+}
+
+struct Client {
+    tx: Sender<Message>,
+    /// Shared with the client's [`Subscription`].
+    behind: Arc<AtomicBool>,
+}
+
+impl Client {
+    /// Whether the client's [`Subscription`] still exists (its thread has
+    /// not ended).
+    fn connected(&self) -> bool {
+        Arc::strong_count(&self.behind) > 1
+    }
+}
+
+#[derive(Default)]
+struct State {
+    frames: BTreeMap<usize, FrameMessages>,
+    summary: Option<Message>,
+    clients: Vec<Client>,
+    closed: bool,
+}
+
+/// What a client gets when it subscribes: the kept messages, then its
+/// queue of new ones.
+pub struct Subscription {
+    /// The kept messages, oldest frame first.
+    pub snapshot: Vec<Message>,
+    /// New messages, in the order they were published.
+    pub queue: Receiver<Message>,
+    /// Set when the client missed a message (its queue was full).
+    pub behind: Arc<AtomicBool>,
+}
+
+/// The shared state between a run (publishing) and the live view's clients
+/// (subscribing). Cheap to share: put it in an [`Arc`].
+pub struct Hub {
+    limits: HubLimits,
+    state: Mutex<State>,
+    /// The clock of the messages' `t`.
+    start: Instant,
+}
+
+impl Hub {
+    /// An empty hub.
+    pub fn new(limits: HubLimits) -> Self {
+        Hub {
+            limits,
+            state: Mutex::new(State::default()),
+            start: Instant::now(),
+        }
+    }
+
+    /// Its limits.
+    pub fn limits(&self) -> HubLimits {
+        self.limits
+    }
+
+    /// The state, also after a thread panicked while holding it (every
+    /// update leaves it whole).
+    fn state(&self) -> MutexGuard<'_, State> {
+        self.state.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Seconds since the hub was made, as a message's `t`.
+    fn now(&self) -> f64 {
+        self.start.elapsed().as_secs_f64()
+    }
+
+    /// Publishes a run's event: kept (a skeleton as its frame's newest of
+    /// its stage, an error as the frame's last word, the summary) and sent
+    /// to every client. The message is the event's JSON as on stdout with
+    /// one field more, `t`: when it was published, in seconds since the
+    /// hub was made (a page measures rates and latencies with it, also of
+    /// frames it receives late).
+    pub fn publish_event(&self, event: &Event) {
+        let Ok(json) = serde_json::to_string(event) else {
+            return;
+        };
+        let Some(json) = json.strip_suffix('}') else {
+            return;
+        };
+        let json = format!(r#"{json},"t":{:.4}}}"#, self.now());
+        let (frame, slot) = match event {
+            Event::Skeleton(s) => (
+                Some(s.frame),
+                match s.stage {
+                    Stage::Initial => Slot::Initial,
+                    Stage::Forward => Slot::Forward,
+                    Stage::Final => Slot::Last,
+                },
+            ),
+            Event::Error(e) => (Some(e.frame), Slot::Last),
+            Event::Summary(_) => (None, Slot::Last),
+        };
+        self.publish(frame, slot, json.into());
+    }
+
+    /// Publishes a frame's points as it arrives, `{"type":"points",
+    /// "frame":N,"t":T,"points":[[x,y,z],…]}`: an even subsample of at
+    /// most [`HubLimits::points`], in single precision (a picture needs no
+    /// more); `t` as in [`Hub::publish_event`].
+    pub fn publish_points(&self, frame: usize, points: &[Point]) {
+        let message = points_message(frame, self.now(), points, self.limits.points);
+        self.publish(Some(frame), Slot::Points, message.into());
+    }
+
+    fn publish(&self, frame: Option<usize>, slot: Slot, message: Message) {
+        let mut state = self.state();
+        if state.closed {
+            return;
+        }
+        match frame {
+            Some(f) => {
+                let kept = state.frames.entry(f).or_default();
+                let at = match slot {
+                    Slot::Points => &mut kept.points,
+                    Slot::Initial => &mut kept.initial,
+                    Slot::Forward => &mut kept.forward,
+                    Slot::Last => &mut kept.last,
+                };
+                *at = Some(message.clone());
+                while state.frames.len() > self.limits.keep_frames.max(1) {
+                    state.frames.pop_first();
+                }
+            }
+            None => state.summary = Some(message.clone()),
+        }
+        state.clients.retain(|c| c.connected() && match c.tx.try_send(message.clone()) {
+            Ok(()) => true,
+            Err(TrySendError::Full(_)) => {
+                c.behind.store(true, Ordering::SeqCst);
+                true
+            }
+            Err(TrySendError::Disconnected(_)) => false,
+        });
+    }
+
+    /// Subscribes a client: the kept messages and a queue of the new ones,
+    /// taken together so that none is missed or sent twice. `None` when
+    /// [`HubLimits::max_clients`] are connected or the hub is closed.
+    pub fn subscribe(&self) -> Option<Subscription> {
+        let mut state = self.state();
+        state.clients.retain(Client::connected);
+        if state.closed || state.clients.len() >= self.limits.max_clients {
+            return None;
+        }
+        let (tx, queue) = bounded(self.limits.client_queue.max(1));
+        let behind = Arc::new(AtomicBool::new(false));
+        state.clients.push(Client {
+            tx,
+            behind: behind.clone(),
+        });
+        Some(Subscription {
+            snapshot: snapshot(&state, &self.limits),
+            queue,
+            behind,
+        })
+    }
+
+    /// Catches a client up after it missed messages: empties its queue and
+    /// returns the kept messages in its place (a page takes a frame's
+    /// message again as an update of the same frame).
+    pub fn catch_up(&self, subscription: &Subscription) -> Vec<Message> {
+        let state = self.state();
+        while subscription.queue.try_recv().is_ok() {}
+        subscription.behind.store(false, Ordering::SeqCst);
+        snapshot(&state, &self.limits)
+    }
+
+    /// Ends publishing: every client's queue is closed after what it holds.
+    pub fn close(&self) {
+        let mut state = self.state();
+        state.closed = true;
+        state.clients.clear();
+    }
+
+    /// Clients connected now.
+    pub fn clients(&self) -> usize {
+        let mut state = self.state();
+        state.clients.retain(Client::connected);
+        state.clients.len()
+    }
+}
+
+/// The kept messages, oldest frame first, the summary last, after a
+/// `hello` that tells the page how many frames to keep.
+fn snapshot(state: &State, limits: &HubLimits) -> Vec<Message> {
+    let hello = format!(
+        r#"{{"type":"hello","keep_frames":{},"points":{}}}"#,
+        limits.keep_frames, limits.points
+    );
+    let mut out: Vec<Message> = std::iter::once(hello.into())
+        .chain(state.frames.values().flat_map(FrameMessages::iter).cloned())
+        .collect();
+    out.extend(state.summary.clone());
+    out
+}
+
+/// The points message of a frame: every `ceil(n / limit)`-th point.
+fn points_message(frame: usize, t: f64, points: &[Point], limit: usize) -> String {
+    use std::fmt::Write;
+    let stride = points.len().div_ceil(limit.max(1)).max(1);
+    let mut out = format!(r#"{{"type":"points","frame":{frame},"t":{t:.4},"points":["#);
+    for (k, p) in points.iter().step_by(stride).enumerate() {
+        if k > 0 {
+            out.push(',');
+        }
+        let _ = write!(out, "[{},{},{}]", p.x as f32, p.y as f32, p.z as f32);
+    }
+    out.push_str("]}");
+    out
+}

@@ -1,0 +1,290 @@
+// The skelstream live view: reads the run's event stream (/events, one JSON
+// object a message), keeps the newest frames, and draws one of them: its
+// points, and its final skeleton if it has one, else its forward one.
+
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+
+const COLOR = {
+  background: 0x15171a,
+  points: 0x8a8f98,
+  forward: 0xff8c1a, // the live skeleton: orange, dashed
+  final: 0x33b5ff,   // the final skeleton: blue, solid
+};
+const POINT_PX = 2;
+const NODE_PX = 4;
+const MARK_PX = 13;
+const PLAY_FPS = 15;
+// Frames over which frames/s and latency are averaged.
+const RATE_WINDOW = 30;
+
+// frame index -> { points, forward, final, error, arrived, latency }
+const frames = new Map();
+let keep = 300;
+let shown = null;
+let dirty = true;
+let playing = false;
+let lastStep = 0;
+let fitted = false;
+let summary = null;
+let connected = false;
+let catchUps = 0;
+const errors = [];
+const arrivals = [];
+const latencies = [];
+
+const $ = (id) => document.getElementById(id);
+const slider = $('slider');
+const follow = $('follow');
+
+// --- the scene ---------------------------------------------------------
+
+const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+renderer.setPixelRatio(window.devicePixelRatio);
+$('view').appendChild(renderer.domElement);
+const scene = new THREE.Scene();
+scene.background = new THREE.Color(COLOR.background);
+const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 1000);
+camera.up.set(0, 0, 1);
+const controls = new OrbitControls(camera, renderer.domElement);
+controls.addEventListener('change', () => { dirty = true; });
+
+function sprite(draw) {
+  const c = document.createElement('canvas');
+  c.width = c.height = 64;
+  const g = c.getContext('2d');
+  g.fillStyle = g.strokeStyle = '#fff';
+  draw(g);
+  const t = new THREE.CanvasTexture(c);
+  t.colorSpace = THREE.SRGBColorSpace;
+  return t;
+}
+const disc = sprite((g) => { g.beginPath(); g.arc(32, 32, 28, 0, 2 * Math.PI); g.fill(); });
+const ring = sprite((g) => { g.lineWidth = 12; g.beginPath(); g.arc(32, 32, 24, 0, 2 * Math.PI); g.stroke(); });
+
+const cloud = new THREE.Points(new THREE.BufferGeometry(),
+  new THREE.PointsMaterial({ color: COLOR.points, size: POINT_PX, sizeAttenuation: false }));
+const finalMaterial = new THREE.LineBasicMaterial({ color: COLOR.final });
+const forwardMaterial = new THREE.LineDashedMaterial({ color: COLOR.forward, dashSize: 1, gapSize: 0.5 });
+const bones = new THREE.LineSegments(new THREE.BufferGeometry(), finalMaterial);
+const nodeMaterial = (size, map) => new THREE.PointsMaterial({
+  size, map, vertexColors: true, sizeAttenuation: false, alphaTest: 0.5, depthTest: false,
+});
+const nodes = new THREE.Points(new THREE.BufferGeometry(), nodeMaterial(NODE_PX, disc));
+const junctions = new THREE.Points(new THREE.BufferGeometry(), nodeMaterial(MARK_PX, null));
+const ends = new THREE.Points(new THREE.BufferGeometry(), nodeMaterial(MARK_PX, ring));
+for (const o of [cloud, bones, nodes, junctions, ends]) scene.add(o);
+nodes.renderOrder = junctions.renderOrder = ends.renderOrder = 1;
+
+function resize() {
+  renderer.setSize(window.innerWidth, window.innerHeight);
+  camera.aspect = window.innerWidth / window.innerHeight;
+  camera.updateProjectionMatrix();
+  dirty = true;
+}
+window.addEventListener('resize', resize);
+resize();
+
+// A colour that follows an id: hues spread by the golden ratio.
+function idColor(id) {
+  return new THREE.Color().setHSL((id * 0.6180339887) % 1, 0.8, 0.6);
+}
+
+function fit(points) {
+  const box = new THREE.Box3().setFromBufferAttribute(new THREE.BufferAttribute(points, 3));
+  const centre = box.getCenter(new THREE.Vector3());
+  const size = box.getSize(new THREE.Vector3()).length() || 1;
+  controls.target.copy(centre);
+  camera.position.copy(centre).add(new THREE.Vector3(0.55, -1.5, 0.45).multiplyScalar(size * 1.1));
+  camera.near = size / 1000;
+  camera.far = size * 100;
+  camera.updateProjectionMatrix();
+  forwardMaterial.dashSize = size / 80;
+  forwardMaterial.gapSize = size / 160;
+  controls.update();
+  fitted = true;
+}
+
+function setPositions(object, flat) {
+  object.geometry.dispose();
+  object.geometry = new THREE.BufferGeometry();
+  object.geometry.setAttribute('position', new THREE.Float32BufferAttribute(flat, 3));
+}
+
+function setMarks(object, positions, colors) {
+  setPositions(object, positions);
+  object.geometry.setAttribute('color', new THREE.Float32BufferAttribute(colors, 3));
+}
+
+function drawSkeleton(s, stage) {
+  const degree = new Array(s.nodes.length).fill(0);
+  const line = [];
+  for (const [a, b] of s.edges) {
+    degree[a]++; degree[b]++;
+    line.push(...s.nodes[a], ...s.nodes[b]);
+  }
+  setPositions(bones, line);
+  bones.material = stage === 'final' ? finalMaterial : forwardMaterial;
+  if (stage !== 'final') bones.computeLineDistances();
+  const part = { nodes: [[], []], junctions: [[], []], ends: [[], []] };
+  s.nodes.forEach((p, i) => {
+    const kind = degree[i] > 2 ? 'junctions' : degree[i] === 1 ? 'ends' : 'nodes';
+    part[kind][0].push(...p);
+    part[kind][1].push(...idColor(s.ids[i] ?? i).toArray());
+  });
+  setMarks(nodes, ...part.nodes);
+  setMarks(junctions, ...part.junctions);
+  setMarks(ends, ...part.ends);
+}
+
+function draw() {
+  const f = frames.get(shown);
+  if (!f) return;
+  if (f.points) {
+    if (!fitted) fit(f.points);
+    setPositions(cloud, f.points);
+  }
+  const stage = f.final ? 'final' : f.forward ? 'forward' : null;
+  if (stage) drawSkeleton(f[stage], stage);
+  else for (const o of [bones, nodes, junctions, ends]) setPositions(o, []);
+  $('frame').textContent = `frame ${shown}` + (stage ? ` · ${stage}` : '')
+    + (f[stage]?.key ? ' · key' : '') + (f.error ? ' · error' : '');
+}
+
+// --- the frames ----------------------------------------------------------
+
+function entry(frame) {
+  let f = frames.get(frame);
+  if (!f) {
+    f = {};
+    frames.set(frame, f);
+    // Frames come in order: the first kept is the oldest.
+    while (frames.size > keep) frames.delete(frames.keys().next().value);
+  }
+  return f;
+}
+
+function newest() {
+  let n = null;
+  for (const k of frames.keys()) if (n === null || k > n) n = k;
+  return n;
+}
+
+function oldest() {
+  let n = null;
+  for (const k of frames.keys()) if (n === null || k < n) n = k;
+  return n;
+}
+
+function show(frame) {
+  if (frame !== null && frame !== shown) { shown = frame; dirty = true; }
+}
+
+// Rates and latencies are measured on the server's clock (each message's
+// `t`, seconds), so frames received late, on a catch-up, count as they came.
+function take(m) {
+  switch (m.type) {
+    case 'hello':
+      keep = m.keep_frames;
+      break;
+    case 'points': {
+      const f = entry(m.frame);
+      if (f.arrived === undefined) {
+        arrivals.push(m.t);
+        if (arrivals.length > RATE_WINDOW) arrivals.shift();
+      }
+      f.points = new Float32Array(m.points.flat());
+      f.arrived = m.t;
+      break;
+    }
+    case 'skeleton': {
+      const f = entry(m.frame);
+      f[m.stage] = m;
+      if (f.arrived !== undefined && f.latency === undefined && m.stage !== 'initial') {
+        f.latency = 1000 * (m.t - f.arrived);
+        latencies.push(f.latency);
+        if (latencies.length > RATE_WINDOW) latencies.shift();
+      }
+      break;
+    }
+    case 'error':
+      entry(m.frame).error = m;
+      errors.push(`frame ${m.frame} ${m.source}: ${m.message}`);
+      $('errors').textContent = errors.slice(-8).join('\n');
+      break;
+    case 'summary':
+      summary = m;
+      source.close();
+      break;
+    case 'catch_up':
+      catchUps++;
+      break;
+  }
+  if (m.frame === shown) dirty = true;
+}
+
+// --- the stream ----------------------------------------------------------
+
+const source = new EventSource('/events');
+source.onopen = () => { connected = true; };
+source.onerror = () => { connected = false; };
+source.onmessage = (e) => {
+  try { take(JSON.parse(e.data)); } catch (err) { errors.push(`bad message: ${err}`); }
+};
+
+// --- the controls --------------------------------------------------------
+
+slider.addEventListener('input', () => {
+  follow.checked = false;
+  show(Number(slider.value));
+});
+follow.addEventListener('change', () => { if (follow.checked) playing = false; });
+$('play').addEventListener('click', () => {
+  playing = !playing;
+  if (playing) {
+    follow.checked = false;
+    if (shown === newest()) show(oldest());
+  }
+});
+window.addEventListener('keydown', (e) => {
+  if (e.key === 'f' || e.key === 'F') { const f = frames.get(shown); if (f?.points) fit(f.points); dirty = true; }
+  if (e.key === ' ') { $('play').click(); e.preventDefault(); }
+});
+
+function mean(xs) { return xs.reduce((a, b) => a + b, 0) / Math.max(xs.length, 1); }
+function p95(xs) { const s = [...xs].sort((a, b) => a - b); return s[Math.floor(0.95 * (s.length - 1))] ?? 0; }
+
+function statusLine() {
+  const span = arrivals.length > 1 ? arrivals[arrivals.length - 1] - arrivals[0] : 0;
+  const rate = span > 0 ? (arrivals.length - 1) / span : 0;
+  const f = frames.get(shown);
+  const stage = f?.final ? 'final' : f?.forward ? 'forward' : '–';
+  const lines = [
+    summary
+      ? `run finished: ${summary.frames} frames, ${summary.errors} errors in ${summary.seconds.toFixed(1)} s`
+      : connected ? 'receiving' : 'disconnected (retrying)',
+    `frames ${frames.size} kept (${oldest() ?? '–'}–${newest() ?? '–'}) · ${rate.toFixed(1)} frames/s`,
+    `latency ${mean(latencies).toFixed(0)} ms (95 %: ${p95(latencies).toFixed(0)} ms)`,
+    `errors ${errors.length}` + (catchUps ? ` · caught up ${catchUps}×` : ''),
+    `showing frame ${shown ?? '–'}: ${stage}`,
+  ];
+  $('status').textContent = lines.join('\n');
+  $('play').textContent = playing ? 'pause' : 'play';
+}
+
+function tick(t) {
+  requestAnimationFrame(tick);
+  if (playing && t - lastStep > 1000 / PLAY_FPS) {
+    lastStep = t;
+    const keys = [...frames.keys()].sort((a, b) => a - b);
+    const next = keys.find((k) => k > shown);
+    if (next === undefined) { playing = false; follow.checked = true; } else show(next);
+  }
+  if (follow.checked) show(newest());
+  const lo = oldest(), hi = newest();
+  if (lo !== null) { slider.min = lo; slider.max = hi; slider.value = shown ?? hi; }
+  if (dirty) { draw(); dirty = false; }
+  renderer.render(scene, camera);
+  statusLine();
+}
+requestAnimationFrame(tick);
