@@ -2,6 +2,8 @@
 //! binary run on them.
 #![allow(dead_code)]
 
+pub mod live;
+
 use std::ffi::OsString;
 use std::io::Write;
 use std::path::Path;

@@ -53,7 +53,13 @@ pub fn linger(server: LiveServer, seconds: Option<f64>, stop: &AtomicBool) {
     while !stop.load(Ordering::SeqCst) && !done(start) {
         std::thread::sleep(LINGER_POLL);
     }
+    let stats = server.hub().stats();
     server.shutdown();
+    eprintln!(
+        "skelstream: live view: {} pages served; {} messages dropped for pages that fell \
+         behind, {} catch-ups",
+        stats.pages, stats.dropped, stats.catch_ups
+    );
 }
 
 /// `skelstream view`: a finished run in the live view's page.

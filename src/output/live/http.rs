@@ -215,7 +215,9 @@ fn stream_events(stream: TcpStream, hub: &Hub) {
             }
             match sub.queue.recv_timeout(KEEPALIVE) {
                 Ok(m) => write_message(&mut out, &m)?,
-                Err(crossbeam_channel::RecvTimeoutError::Timeout) => out.write_all(b": ping\n\n")?,
+                Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
+                    out.write_all(b": ping\n\n")?
+                }
                 Err(crossbeam_channel::RecvTimeoutError::Disconnected) => break,
             }
             // Written at once when nothing else is waiting.
@@ -241,7 +243,13 @@ mod tests {
         assert_eq!(r.host.as_deref(), Some("127.0.0.1:8080"));
         assert!(parse_request("GET /\r\n").is_none());
         assert!(parse_request("hello").is_none());
-        for ok in ["127.0.0.1:80", "localhost:8080", "[::1]:9", "LOCALHOST", "127.1.2.3"] {
+        for ok in [
+            "127.0.0.1:80",
+            "localhost:8080",
+            "[::1]:9",
+            "LOCALHOST",
+            "127.1.2.3",
+        ] {
             assert!(is_loopback_host(ok), "{ok}");
         }
         for bad in ["evil.example:8080", "10.0.0.1:80", "[2001:db8::1]:80", ""] {

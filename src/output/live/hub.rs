@@ -106,6 +106,18 @@ struct State {
     summary: Option<Message>,
     clients: Vec<Client>,
     closed: bool,
+    stats: HubStats,
+}
+
+/// What a hub has done, for the end of a run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct HubStats {
+    /// Pages that subscribed.
+    pub pages: usize,
+    /// Messages a page missed because its queue was full.
+    pub dropped: u64,
+    /// Catch-ups of pages that had missed messages.
+    pub catch_ups: u64,
 }
 
 /// What a client gets when it subscribes: the kept messages, then its
@@ -213,14 +225,20 @@ impl Hub {
             }
             None => state.summary = Some(message.clone()),
         }
-        state.clients.retain(|c| c.connected() && match c.tx.try_send(message.clone()) {
-            Ok(()) => true,
-            Err(TrySendError::Full(_)) => {
-                c.behind.store(true, Ordering::SeqCst);
-                true
-            }
-            Err(TrySendError::Disconnected(_)) => false,
+        let mut dropped = 0;
+        state.clients.retain(|c| {
+            c.connected()
+                && match c.tx.try_send(message.clone()) {
+                    Ok(()) => true,
+                    Err(TrySendError::Full(_)) => {
+                        c.behind.store(true, Ordering::SeqCst);
+                        dropped += 1;
+                        true
+                    }
+                    Err(TrySendError::Disconnected(_)) => false,
+                }
         });
+        state.stats.dropped += dropped;
     }
 
     /// Subscribes a client: the kept messages and a queue of the new ones,
@@ -234,6 +252,7 @@ impl Hub {
         }
         let (tx, queue) = bounded(self.limits.client_queue.max(1));
         let behind = Arc::new(AtomicBool::new(false));
+        state.stats.pages += 1;
         state.clients.push(Client {
             tx,
             behind: behind.clone(),
@@ -249,7 +268,8 @@ impl Hub {
     /// returns the kept messages in its place (a page takes a frame's
     /// message again as an update of the same frame).
     pub fn catch_up(&self, subscription: &Subscription) -> Vec<Message> {
-        let state = self.state();
+        let mut state = self.state();
+        state.stats.catch_ups += 1;
         while subscription.queue.try_recv().is_ok() {}
         subscription.behind.store(false, Ordering::SeqCst);
         snapshot(&state, &self.limits)
@@ -262,11 +282,9 @@ impl Hub {
         state.clients.clear();
     }
 
-    /// Clients connected now.
-    pub fn clients(&self) -> usize {
-        let mut state = self.state();
-        state.clients.retain(Client::connected);
-        state.clients.len()
+    /// What it has done so far.
+    pub fn stats(&self) -> HubStats {
+        self.state().stats
     }
 }
 
@@ -297,4 +315,96 @@ fn points_message(frame: usize, t: f64, points: &[Point], limit: usize) -> Strin
     }
     out.push_str("]}");
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::output::event::{ErrorEvent, SummaryEvent};
+
+    fn small(keep_frames: usize, client_queue: usize) -> Hub {
+        Hub::new(HubLimits {
+            keep_frames,
+            client_queue,
+            max_clients: 2,
+            points: 10,
+        })
+    }
+
+    fn error(frame: usize) -> Event {
+        Event::Error(ErrorEvent {
+            frame,
+            source: format!("f{frame}.ply"),
+            message: "bad".into(),
+        })
+    }
+
+    fn kinds(messages: &[Message]) -> Vec<String> {
+        messages
+            .iter()
+            .map(|m| {
+                let v: serde_json::Value = serde_json::from_str(m).unwrap();
+                format!("{}{}", v["type"].as_str().unwrap(), v["frame"])
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_late_page_gets_the_kept_frames_then_the_new_ones() {
+        let hub = small(2, 8);
+        for f in 0..3 {
+            hub.publish_points(f, &[Point::origin(); 25]);
+        }
+        let sub = hub.subscribe().unwrap();
+        // The oldest frame is no longer kept.
+        assert_eq!(kinds(&sub.snapshot), ["hellonull", "points1", "points2"]);
+        hub.publish_event(&error(2));
+        hub.publish_event(&Event::Summary(SummaryEvent {
+            frames: 3,
+            errors: 1,
+            seconds: 1.0,
+            interrupted: false,
+        }));
+        let new: Vec<Message> = sub.queue.try_iter().collect();
+        assert_eq!(kinds(&new), ["error2", "summarynull"]);
+        let v: serde_json::Value = serde_json::from_str(&new[0]).unwrap();
+        assert_eq!(v["source"], "f2.ply");
+        assert!(v["t"].as_f64().unwrap() >= 0.0);
+        // A subsample: every third point of 25, so 9.
+        let p: serde_json::Value = serde_json::from_str(&sub.snapshot[1]).unwrap();
+        assert_eq!(p["points"].as_array().unwrap().len(), 9);
+    }
+
+    #[test]
+    fn a_full_queue_drops_and_the_page_catches_up() {
+        let hub = small(100, 2);
+        let sub = hub.subscribe().unwrap();
+        for f in 0..5 {
+            hub.publish_points(f, &[Point::origin()]);
+        }
+        assert!(sub.behind.load(Ordering::SeqCst));
+        assert_eq!(hub.stats().dropped, 3);
+        let caught = hub.catch_up(&sub);
+        assert_eq!(caught.len(), 6, "{:?}", kinds(&caught));
+        assert!(sub.queue.is_empty());
+        assert!(!sub.behind.load(Ordering::SeqCst));
+        hub.publish_points(5, &[Point::origin()]);
+        assert_eq!(
+            kinds(&sub.queue.try_iter().collect::<Vec<_>>()),
+            ["points5"]
+        );
+        assert_eq!(hub.stats().catch_ups, 1);
+    }
+
+    #[test]
+    fn pages_are_limited_and_a_gone_page_frees_its_place() {
+        let hub = small(10, 4);
+        let a = hub.subscribe().unwrap();
+        let _b = hub.subscribe().unwrap();
+        assert!(hub.subscribe().is_none());
+        drop(a);
+        assert!(hub.subscribe().is_some());
+        hub.close();
+        assert!(hub.subscribe().is_none());
+    }
 }

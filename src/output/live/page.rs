@@ -48,6 +48,21 @@ pub const ASSETS: &[Asset] = &[
         body: include_bytes!("page/three/OrbitControls.js"),
     },
     Asset {
+        path: "/three/lines/LineSegments2.js",
+        content_type: JS,
+        body: include_bytes!("page/three/lines/LineSegments2.js"),
+    },
+    Asset {
+        path: "/three/lines/LineSegmentsGeometry.js",
+        content_type: JS,
+        body: include_bytes!("page/three/lines/LineSegmentsGeometry.js"),
+    },
+    Asset {
+        path: "/three/lines/LineMaterial.js",
+        content_type: JS,
+        body: include_bytes!("page/three/lines/LineMaterial.js"),
+    },
+    Asset {
         path: "/three/LICENSE",
         content_type: TEXT,
         body: include_bytes!("page/three/LICENSE"),

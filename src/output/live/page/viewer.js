@@ -4,6 +4,9 @@
 
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+import { LineSegments2 } from 'three/addons/lines/LineSegments2.js';
+import { LineSegmentsGeometry } from 'three/addons/lines/LineSegmentsGeometry.js';
+import { LineMaterial } from 'three/addons/lines/LineMaterial.js';
 
 const COLOR = {
   background: 0x15171a,
@@ -12,6 +15,7 @@ const COLOR = {
   final: 0x33b5ff,   // the final skeleton: blue, solid
 };
 const POINT_PX = 2;
+const BONE_PX = 3;
 const NODE_PX = 4;
 const MARK_PX = 13;
 const PLAY_FPS = 15;
@@ -22,7 +26,8 @@ const RATE_WINDOW = 30;
 const frames = new Map();
 let keep = 300;
 let shown = null;
-let dirty = true;
+let dirty = true;      // the shown frame's geometry must be rebuilt
+let needsRender = true; // the picture must be drawn again
 let playing = false;
 let lastStep = 0;
 let fitted = false;
@@ -47,7 +52,7 @@ scene.background = new THREE.Color(COLOR.background);
 const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 1000);
 camera.up.set(0, 0, 1);
 const controls = new OrbitControls(camera, renderer.domElement);
-controls.addEventListener('change', () => { dirty = true; });
+controls.addEventListener('change', () => { needsRender = true; });
 
 function sprite(draw) {
   const c = document.createElement('canvas');
@@ -64,9 +69,11 @@ const ring = sprite((g) => { g.lineWidth = 12; g.beginPath(); g.arc(32, 32, 24, 
 
 const cloud = new THREE.Points(new THREE.BufferGeometry(),
   new THREE.PointsMaterial({ color: COLOR.points, size: POINT_PX, sizeAttenuation: false }));
-const finalMaterial = new THREE.LineBasicMaterial({ color: COLOR.final });
-const forwardMaterial = new THREE.LineDashedMaterial({ color: COLOR.forward, dashSize: 1, gapSize: 0.5 });
-const bones = new THREE.LineSegments(new THREE.BufferGeometry(), finalMaterial);
+const finalMaterial = new LineMaterial({ color: COLOR.final, linewidth: BONE_PX });
+const forwardMaterial = new LineMaterial({
+  color: COLOR.forward, linewidth: BONE_PX, dashed: true, dashSize: 1, gapSize: 0.5,
+});
+const bones = new LineSegments2(new LineSegmentsGeometry(), finalMaterial);
 const nodeMaterial = (size, map) => new THREE.PointsMaterial({
   size, map, vertexColors: true, sizeAttenuation: false, alphaTest: 0.5, depthTest: false,
 });
@@ -80,6 +87,7 @@ function resize() {
   renderer.setSize(window.innerWidth, window.innerHeight);
   camera.aspect = window.innerWidth / window.innerHeight;
   camera.updateProjectionMatrix();
+  for (const m of [finalMaterial, forwardMaterial]) m.resolution.set(window.innerWidth, window.innerHeight);
   dirty = true;
 }
 window.addEventListener('resize', resize);
@@ -123,9 +131,11 @@ function drawSkeleton(s, stage) {
     degree[a]++; degree[b]++;
     line.push(...s.nodes[a], ...s.nodes[b]);
   }
-  setPositions(bones, line);
+  bones.geometry.dispose();
+  bones.geometry = new LineSegmentsGeometry().setPositions(line);
   bones.material = stage === 'final' ? finalMaterial : forwardMaterial;
   if (stage !== 'final') bones.computeLineDistances();
+  bones.visible = line.length > 0;
   const part = { nodes: [[], []], junctions: [[], []], ends: [[], []] };
   s.nodes.forEach((p, i) => {
     const kind = degree[i] > 2 ? 'junctions' : degree[i] === 1 ? 'ends' : 'nodes';
@@ -146,7 +156,10 @@ function draw() {
   }
   const stage = f.final ? 'final' : f.forward ? 'forward' : null;
   if (stage) drawSkeleton(f[stage], stage);
-  else for (const o of [bones, nodes, junctions, ends]) setPositions(o, []);
+  else {
+    for (const o of [nodes, junctions, ends]) setPositions(o, []);
+    bones.visible = false;
+  }
   $('frame').textContent = `frame ${shown}` + (stage ? ` · ${stage}` : '')
     + (f[stage]?.key ? ' · key' : '') + (f.error ? ' · error' : '');
 }
@@ -168,6 +181,14 @@ function newest() {
   let n = null;
   for (const k of frames.keys()) if (n === null || k > n) n = k;
   return n;
+}
+
+// The frame "follow the newest" shows: the newest with a skeleton (a frame's
+// skeleton comes a few frames after its points), else the newest.
+function newestDrawn() {
+  let n = null;
+  for (const [k, f] of frames) if ((f.final || f.forward) && (n === null || k > n)) n = k;
+  return n ?? newest();
 }
 
 function oldest() {
@@ -243,7 +264,7 @@ $('play').addEventListener('click', () => {
   playing = !playing;
   if (playing) {
     follow.checked = false;
-    if (shown === newest()) show(oldest());
+    if (shown === newestDrawn()) show(oldest());
   }
 });
 window.addEventListener('keydown', (e) => {
@@ -266,10 +287,12 @@ function statusLine() {
     `frames ${frames.size} kept (${oldest() ?? '–'}–${newest() ?? '–'}) · ${rate.toFixed(1)} frames/s`,
     `latency ${mean(latencies).toFixed(0)} ms (95 %: ${p95(latencies).toFixed(0)} ms)`,
     `errors ${errors.length}` + (catchUps ? ` · caught up ${catchUps}×` : ''),
-    `showing frame ${shown ?? '–'}: ${stage}`,
+    `showing frame ${shown ?? '–'}: ${stage}` + (follow.checked ? ` (newest read: ${newest() ?? '–'})` : ''),
   ];
-  $('status').textContent = lines.join('\n');
-  $('play').textContent = playing ? 'pause' : 'play';
+  const text = lines.join('\n');
+  if ($('status').textContent !== text) $('status').textContent = text;
+  const label = playing ? 'pause' : 'play';
+  if ($('play').textContent !== label) $('play').textContent = label;
 }
 
 function tick(t) {
@@ -280,11 +303,20 @@ function tick(t) {
     const next = keys.find((k) => k > shown);
     if (next === undefined) { playing = false; follow.checked = true; } else show(next);
   }
-  if (follow.checked) show(newest());
+  if (follow.checked) show(newestDrawn());
   const lo = oldest(), hi = newest();
   if (lo !== null) { slider.min = lo; slider.max = hi; slider.value = shown ?? hi; }
-  if (dirty) { draw(); dirty = false; }
-  renderer.render(scene, camera);
+  // Drawn only when something changed: a browser on the capture machine
+  // should leave its cores to the run.
+  if (dirty) {
+    draw();
+    dirty = false;
+    needsRender = true;
+  }
+  if (needsRender) {
+    renderer.render(scene, camera);
+    needsRender = false;
+  }
   statusLine();
 }
 requestAnimationFrame(tick);
