@@ -103,7 +103,11 @@ function fit(points) {
   const centre = box.getCenter(new THREE.Vector3());
   const size = box.getSize(new THREE.Vector3()).length() || 1;
   controls.target.copy(centre);
-  camera.position.copy(centre).add(new THREE.Vector3(0.55, -1.5, 0.45).multiplyScalar(size * 1.1));
+  // Far enough for the bounding sphere to fill the narrower field of view.
+  const vfov = THREE.MathUtils.degToRad(camera.fov);
+  const hfov = 2 * Math.atan(Math.tan(vfov / 2) * camera.aspect);
+  const distance = (size / 2) / Math.sin(Math.min(vfov, hfov) / 2);
+  camera.position.copy(centre).add(new THREE.Vector3(0.55, -1.5, 0.45).normalize().multiplyScalar(distance));
   camera.near = size / 1000;
   camera.far = size * 100;
   camera.updateProjectionMatrix();
