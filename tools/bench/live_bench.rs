@@ -30,7 +30,7 @@ enum Page {
     /// No live view at all.
     Off,
     /// Served, no page.
-    NoPage,
+    Unwatched,
     /// A page reading everything.
     Reading,
     /// A page that never reads.
@@ -54,7 +54,7 @@ fn main() {
     println!("speed, frames fed as fast as they are taken (frames/s of the run's summary):");
     let pages = [
         ("without the live view", Page::Off),
-        ("served, no page", Page::NoPage),
+        ("served, no page", Page::Unwatched),
         ("a page reading", Page::Reading),
         ("a stalled page", Page::Stalled),
     ];
