@@ -1,7 +1,7 @@
 //! End-to-end in a real browser: headless Chromium opens the live view of
 //! a served run and takes screenshots; the skeleton must be drawn over the
 //! points, orange (forward) while the segment is open, blue (final) after
-//! the run. Needs Debian's `chromium` and `chromium-driver` (`.ci/run`
+//! the run, and the error of a broken frame listed. Needs Debian's `chromium` and `chromium-driver` (`.ci/run`
 //! installs them; other binaries can be named in `SKELSTREAM_CHROMIUM` and
 //! `SKELSTREAM_CHROMEDRIVER`).
 
@@ -16,6 +16,10 @@ use std::time::{Duration, Instant};
 const POINTS: [u8; 3] = [0x8a, 0x8f, 0x98];
 const FORWARD: [u8; 3] = [0xff, 0x8c, 0x1a];
 const FINAL: [u8; 3] = [0x33, 0xb5, 0xff];
+/// A frame whose body is cut short: an `error` event, and the stream goes
+/// on with the next frame.
+const BROKEN: &[u8] = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n\
+    property float y\nproperty float z\nend_header\n1 2\n";
 /// The screenshot's size.
 const WIDTH: u32 = 1000;
 const HEIGHT: u32 = 700;
@@ -155,14 +159,19 @@ impl Browser {
         );
     }
 
-    /// The page's status panel.
-    fn status(&self) -> String {
+    /// The text of the page's element `id`.
+    fn text(&self, id: &str) -> String {
         let script = serde_json::json!({
-            "script": "return document.getElementById('status').textContent",
-            "args": [],
+            "script": "return document.getElementById(arguments[0]).textContent",
+            "args": [id],
         });
         let v = self.call("POST", &self.session("execute/sync"), Some(script));
         v.as_str().unwrap_or_default().to_string()
+    }
+
+    /// The page's status panel.
+    fn status(&self) -> String {
+        self.text("status")
     }
 
     /// Waits until the status panel shows `wanted`; the status.
@@ -280,6 +289,7 @@ fn the_page_draws_the_skeleton_over_the_points() {
     let files: Vec<PathBuf> = (0..n)
         .map(|k| seq.join("frames").join(format!("frame_{k:04}.ply")))
         .collect();
+    // And one broken frame (stdin#21: a body cut short) after frame 20.
     let feeder = std::thread::spawn(move || {
         let start = Instant::now();
         for (k, f) in files.iter().enumerate() {
@@ -288,8 +298,12 @@ fn the_page_draws_the_skeleton_over_the_points() {
                 std::thread::sleep(wait);
             }
             stdin.write_all(&std::fs::read(f).unwrap()).unwrap();
+            if k == 20 {
+                stdin.write_all(BROKEN).unwrap();
+            }
         }
     });
+    let read = n + 1;
     // The run's stdout up to its summary (the server lingers after it).
     let stdout = std::io::BufReader::new(served.child.stdout.take().unwrap());
     let run_events = std::thread::spawn(move || {
@@ -314,10 +328,10 @@ fn the_page_draws_the_skeleton_over_the_points() {
     feeder.join().unwrap();
     let summary = run_events.join().unwrap().expect("the run's summary");
     assert!(
-        summary.contains(&format!(r#""frames":{n},"errors":0"#)),
+        summary.contains(&format!(r#""frames":{read},"errors":1"#)),
         "{summary}"
     );
-    let status = browser.wait_for(&format!("run finished: {n} frames, 0 errors"));
+    let status = browser.wait_for(&format!("run finished: {read} frames, 1 errors"));
     let status = if status.contains(": final") {
         status
     } else {
@@ -330,7 +344,10 @@ fn the_page_draws_the_skeleton_over_the_points() {
         blue > 100,
         "no final skeleton drawn ({blue} pixels): {status}"
     );
-    assert!(status.contains(&format!("frames {n} kept")), "{status}");
+    assert!(status.contains(&format!("frames {read} kept")), "{status}");
+    assert!(status.contains("errors 1"), "{status}");
+    let errors = browser.text("errors");
+    assert!(errors.contains("frame 21 stdin#21: "), "{errors:?}");
     if let Some(keep) = std::env::var_os("SKELSTREAM_KEEP_SCREENSHOTS") {
         live.save(Path::new(&keep).join("live.png")).unwrap();
         done.save(Path::new(&keep).join("final.png")).unwrap();
