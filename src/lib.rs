@@ -74,7 +74,7 @@
 //! | [`register`] | one registration: correspondences, local and global TPS, embedded deformation, the eq. 9 merge |
 //! | [`propagate`] | segments: the forward pass, key reconciliation, the backward pass, tracking |
 //! | [`stream`] | the two drivers ([`Skeletonizer`], [`stream::threads`]) over [`stream::stages`] |
-//! | [`output`] | events, skeleton files, pictures |
+//! | [`output`] | events, skeleton files, pictures, the live view (a local web page fed by Server-Sent Events) |
 //!
 //! Beside them: [`types`] (points, frames, skeletons), [`geometry`] (k-d
 //! tree, rigid alignment, graph operations, shortest paths, surface
