@@ -34,7 +34,11 @@ let fitted = false;
 let summary = null;
 let connected = false;
 let catchUps = 0;
-const errors = [];
+// Frames that failed (a frame sent again, on a catch-up or a reconnection,
+// counts once), and the last few errors' text by frame, for the panel.
+let errorCount = 0;
+const errors = new Map();
+const ERRORS_LISTED = 8;
 const arrivals = [];
 const latencies = [];
 
@@ -232,11 +236,15 @@ function take(m) {
       }
       break;
     }
-    case 'error':
-      entry(m.frame).error = m;
-      errors.push(`frame ${m.frame} ${m.source}: ${m.message}`);
-      $('errors').textContent = errors.slice(-8).join('\n');
+    case 'error': {
+      const f = entry(m.frame);
+      if (!f.error) errorCount++;
+      f.error = m;
+      errors.set(m.frame, `frame ${m.frame} ${m.source}: ${m.message}`);
+      while (errors.size > ERRORS_LISTED) errors.delete(errors.keys().next().value);
+      $('errors').textContent = [...errors.values()].join('\n');
       break;
+    }
     case 'summary':
       summary = m;
       source.close();
@@ -254,7 +262,7 @@ const source = new EventSource('/events');
 source.onopen = () => { connected = true; };
 source.onerror = () => { connected = false; };
 source.onmessage = (e) => {
-  try { take(JSON.parse(e.data)); } catch (err) { errors.push(`bad message: ${err}`); }
+  try { take(JSON.parse(e.data)); } catch (err) { console.error('bad message', err); }
 };
 
 // --- the controls --------------------------------------------------------
@@ -290,7 +298,7 @@ function statusLine() {
       : connected ? 'receiving' : 'disconnected (retrying)',
     `frames ${frames.size} kept (${oldest() ?? '–'}–${newest() ?? '–'}) · ${rate.toFixed(1)} frames/s`,
     `latency ${mean(latencies).toFixed(0)} ms (95 %: ${p95(latencies).toFixed(0)} ms)`,
-    `errors ${errors.length}` + (catchUps ? ` · caught up ${catchUps}×` : ''),
+    `errors ${errorCount}` + (catchUps ? ` · caught up ${catchUps}×` : ''),
     `showing frame ${shown ?? '–'}: ${stage}` + (follow.checked ? ` (newest read: ${newest() ?? '–'})` : ''),
   ];
   const text = lines.join('\n');
