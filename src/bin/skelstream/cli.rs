@@ -364,6 +364,9 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
             .flatten(),
     };
     let report = run(reader, &config, sink, HOUSEKEEPING, interrupt.stop.clone())?;
+    // Taken before lingering: a Ctrl-C that ends the lingering live view
+    // does not make the finished run an interrupted one.
+    let interrupted = interrupt.exit_code();
     if let Some(server) = server {
         crate::live::linger(server, Some(a.serve.serve_linger), &interrupt.stop);
     }
@@ -376,7 +379,7 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
     if a.stats {
         eprint!("{}", skelstream::stream::stats::format_report(&report));
     }
-    if let Some(code) = interrupt.exit_code() {
+    if let Some(code) = interrupted {
         eprintln!(
             "skelstream: interrupted: {} frames read, each with its final or error event",
             report.frames
