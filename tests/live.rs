@@ -241,8 +241,11 @@ fn timed(data: &[Vec<u8>], stalled_page: bool) -> (String, f64, String) {
 }
 
 /// Feeds `data` to `child` as fast as it takes it and reads its stdout to
-/// the end; stdout and the seconds from the first write to the last line.
+/// the end; stdout and the seconds from the first write to the summary
+/// line (the run, not the process's exit); it asserts that the process
+/// ends within [`EXIT_AFTER_SUMMARY`] of its summary.
 fn feed(child: &mut std::process::Child, data: &[Vec<u8>]) -> (String, f64) {
+    use std::io::BufRead;
     let mut stdin = child.stdin.take().unwrap();
     let frames = data.to_vec();
     let start = Instant::now();
@@ -251,12 +254,30 @@ fn feed(child: &mut std::process::Child, data: &[Vec<u8>]) -> (String, f64) {
             stdin.write_all(f).unwrap();
         }
     });
-    let stdout = std::io::read_to_string(child.stdout.take().unwrap()).unwrap();
-    let seconds = start.elapsed().as_secs_f64();
+    let mut stdout = String::new();
+    let mut seconds = None;
+    for line in std::io::BufReader::new(child.stdout.take().unwrap()).lines() {
+        let line = line.unwrap();
+        if line.contains(r#""type":"summary""#) {
+            seconds = Some(start.elapsed().as_secs_f64());
+        }
+        stdout += &line;
+        stdout.push('\n');
+    }
+    let seconds = seconds.expect("a summary");
     feeder.join().unwrap();
     assert!(child.wait().unwrap().success());
+    let exit = start.elapsed().as_secs_f64() - seconds;
+    assert!(
+        exit < EXIT_AFTER_SUMMARY,
+        "the process ended {exit:.1} s after its summary"
+    );
     (stdout, seconds)
 }
+
+/// Seconds a run may take to end after its summary: a stalled page is not
+/// waited for (the shutdown's grace is for pages that keep up).
+const EXIT_AFTER_SUMMARY: f64 = 1.5;
 
 fn shrink_receive_buffer(s: &std::net::TcpStream) {
     use std::os::fd::AsRawFd;
@@ -281,7 +302,7 @@ fn a_stalled_page_neither_slows_nor_changes_the_run() {
     // About 90 kB of points a frame on the stream, 18 MB in all: more than
     // the page's queue (256 messages, about 70 frames) and the sender's
     // socket buffer (at most 4 MB) hold.
-    let data = ply_frames(200, 3000);
+    let data = ply_frames(200, skelstream::output::live::hub::LIVE_POINTS);
     let mut tries = Vec::new();
     // A wall-clock comparison on a shared machine: up to three tries.
     for _ in 0..3 {

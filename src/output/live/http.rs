@@ -9,13 +9,14 @@
 use super::hub::{Hub, Message};
 use super::page;
 use std::io::{self, BufWriter, Read, Write};
-use std::net::{SocketAddr, TcpStream};
-use std::sync::atomic::Ordering;
-use std::time::Duration;
+use std::net::{Shutdown, SocketAddr, TcpStream};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, Weak};
+use std::time::{Duration, Instant};
 
 /// Longest request head read (request line and headers).
 const MAX_HEAD: usize = 8 * 1024;
-/// How long a client may take to send its request.
+/// How long a client may take to send its whole request head.
 const READ_TIMEOUT: Duration = Duration::from_secs(5);
 /// How long one write to a client may block before the client is dropped
 /// (its page reconnects and catches up from the kept frames).
@@ -73,9 +74,48 @@ pub fn is_loopback_host(host: &str) -> bool {
             .is_ok_and(|ip| ip.is_loopback())
 }
 
+/// The event streams being written, so that a shutdown can end those of
+/// stalled pages at once instead of waiting out their blocked writes.
+#[derive(Default)]
+pub struct Streams {
+    /// Each stream's socket and its page's `behind` flag (gone when the
+    /// page's thread has ended).
+    open: Mutex<Vec<(TcpStream, Weak<AtomicBool>)>>,
+}
+
+impl Streams {
+    fn add(&self, socket: &TcpStream, behind: &std::sync::Arc<AtomicBool>) {
+        let Ok(socket) = socket.try_clone() else {
+            return;
+        };
+        let mut open = self.open.lock().unwrap_or_else(|e| e.into_inner());
+        open.retain(|(_, b)| b.strong_count() > 0);
+        open.push((socket, std::sync::Arc::downgrade(behind)));
+    }
+
+    /// Streams still written, and how many of them are behind (their pages
+    /// missed messages: stalled or slow).
+    pub fn open_and_behind(&self) -> (usize, usize) {
+        let open = self.open.lock().unwrap_or_else(|e| e.into_inner());
+        let live: Vec<_> = open.iter().filter_map(|(_, b)| b.upgrade()).collect();
+        let behind = live.iter().filter(|b| b.load(Ordering::SeqCst)).count();
+        (live.len(), behind)
+    }
+
+    /// Ends every stream still written: a write blocked on a stalled page
+    /// returns at once.
+    pub fn shut_down(&self) {
+        let open = self.open.lock().unwrap_or_else(|e| e.into_inner());
+        for (socket, behind) in open.iter() {
+            if behind.strong_count() > 0 {
+                let _ = socket.shutdown(Shutdown::Both);
+            }
+        }
+    }
+}
+
 /// Serves one connection.
-pub fn serve_connection(mut stream: TcpStream, hub: &Hub, bound: SocketAddr) {
-    let _ = stream.set_read_timeout(Some(READ_TIMEOUT));
+pub fn serve_connection(mut stream: TcpStream, hub: &Hub, streams: &Streams, bound: SocketAddr) {
     let _ = stream.set_write_timeout(Some(WRITE_TIMEOUT));
     let _ = stream.set_nodelay(true);
     let Some(head) = read_head(&mut stream) else {
@@ -98,7 +138,7 @@ pub fn serve_connection(mut stream: TcpStream, hub: &Hub, bound: SocketAddr) {
     }
     if req.path == page::EVENTS {
         if with_body {
-            stream_events(stream, hub);
+            stream_events(stream, hub, streams);
         } else {
             let _ = respond_head(&mut stream, 200, "text/event-stream", None);
         }
@@ -116,14 +156,19 @@ pub fn refuse(mut stream: TcpStream) {
     let _ = respond(&mut stream, 503, "text/plain", b"busy\n", true);
 }
 
-/// Reads up to the blank line that ends a request head.
+/// Reads up to the blank line that ends a request head, within
+/// [`READ_TIMEOUT`] for the whole head (a client that trickles its bytes
+/// does not hold the connection longer).
 fn read_head(stream: &mut TcpStream) -> Option<String> {
+    let deadline = Instant::now() + READ_TIMEOUT;
     let mut head = Vec::new();
     let mut buf = [0u8; 1024];
     while !head.windows(4).any(|w| w == b"\r\n\r\n") {
-        if head.len() > MAX_HEAD {
+        let left = deadline.checked_duration_since(Instant::now())?;
+        if head.len() > MAX_HEAD || left.is_zero() {
             return None;
         }
+        stream.set_read_timeout(Some(left)).ok()?;
         let n = stream.read(&mut buf).ok()?;
         if n == 0 {
             return None;
@@ -184,37 +229,51 @@ fn respond(
 /// Writes one SSE message (`data: JSON`, blank line).
 fn write_message(out: &mut impl Write, message: &Message) -> io::Result<()> {
     out.write_all(b"data: ")?;
-    out.write_all(message.as_bytes())?;
+    out.write_all(message.json.as_bytes())?;
     out.write_all(b"\n\n")
 }
 
 /// The event stream of one page: the kept messages, then new ones as they
 /// come, a catch-up from the kept messages whenever the page fell behind,
 /// until the hub closes or the page goes.
-fn stream_events(stream: TcpStream, hub: &Hub) {
-    let mut out = BufWriter::new(stream);
+fn stream_events(stream: TcpStream, hub: &Hub, streams: &Streams) {
     let Some(sub) = hub.subscribe() else {
-        let _ = respond(&mut out, 503, "text/plain", b"too many viewers\n", true);
+        let mut stream = stream;
+        let why: &[u8] = if hub.is_closed() {
+            b"the run has ended\n"
+        } else {
+            b"too many viewers\n"
+        };
+        let _ = respond(&mut stream, 503, "text/plain", why, true);
         return;
     };
+    streams.add(&stream, &sub.behind);
+    let mut out = BufWriter::new(stream);
     let mut run = || -> io::Result<()> {
         respond_head(&mut out, 200, "text/event-stream", None)?;
         write!(out, "retry: {RETRY_MS}\n\n")?;
+        // The `seq` of the last message written.
+        let mut last = 0;
         for m in &sub.snapshot {
             write_message(&mut out, m)?;
+            last = last.max(m.seq);
         }
         out.flush()?;
         loop {
             if sub.behind.load(Ordering::SeqCst) {
                 out.write_all(br#"data: {"type":"catch_up"}"#)?;
                 out.write_all(b"\n\n")?;
-                for m in hub.catch_up(&sub) {
+                for m in hub.catch_up(&sub, last) {
                     write_message(&mut out, &m)?;
+                    last = last.max(m.seq);
                 }
                 out.flush()?;
             }
             match sub.queue.recv_timeout(KEEPALIVE) {
-                Ok(m) => write_message(&mut out, &m)?,
+                Ok(m) => {
+                    write_message(&mut out, &m)?;
+                    last = last.max(m.seq);
+                }
                 Err(crossbeam_channel::RecvTimeoutError::Timeout) => {
                     out.write_all(b": ping\n\n")?
                 }

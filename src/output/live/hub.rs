@@ -17,8 +17,16 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::Instant;
 
-/// One message of the event stream: a JSON object, shared by every client.
-pub type Message = Arc<str>;
+/// One message of the event stream: a JSON object, shared by every client,
+/// and its place in the order of publication.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Message {
+    /// 1 for the first message published, 2 for the next, ... (0 for the
+    /// `hello` that opens a page's stream).
+    pub seq: u64,
+    /// The JSON object.
+    pub json: Arc<str>,
+}
 
 /// How much a hub keeps and queues.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -36,7 +44,7 @@ pub struct HubLimits {
 }
 
 /// Frames kept by default: a few hundred, as a page's slider needs, at
-/// about 50 kB of points each.
+/// about 100 kB of messages each.
 pub const KEEP_FRAMES: usize = 300;
 /// A client's queue by default: a few seconds of a run's messages (about
 /// four a frame).
@@ -102,6 +110,8 @@ impl Client {
 
 #[derive(Default)]
 struct State {
+    /// The last message's `seq`.
+    seq: u64,
     frames: BTreeMap<usize, FrameMessages>,
     summary: Option<Message>,
     clients: Vec<Client>,
@@ -138,6 +148,9 @@ pub struct Hub {
     state: Mutex<State>,
     /// The clock of the messages' `t`.
     start: Instant,
+    /// This hub's run, as `hello` tells it: a page that reconnects to
+    /// another run starts afresh.
+    run: u64,
 }
 
 impl Hub {
@@ -147,6 +160,9 @@ impl Hub {
             limits,
             state: Mutex::new(State::default()),
             start: Instant::now(),
+            run: std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_millis() as u64),
         }
     }
 
@@ -192,7 +208,7 @@ impl Hub {
             Event::Error(e) => (Some(e.frame), Slot::Last),
             Event::Summary(_) => (None, Slot::Last),
         };
-        self.publish(frame, slot, json.into());
+        self.publish(frame, slot, json);
     }
 
     /// Publishes a frame's points as it arrives, `{"type":"points",
@@ -201,14 +217,19 @@ impl Hub {
     /// more); `t` as in [`Hub::publish_event`].
     pub fn publish_points(&self, frame: usize, points: &[Point]) {
         let message = points_message(frame, self.now(), points, self.limits.points);
-        self.publish(Some(frame), Slot::Points, message.into());
+        self.publish(Some(frame), Slot::Points, message);
     }
 
-    fn publish(&self, frame: Option<usize>, slot: Slot, message: Message) {
+    fn publish(&self, frame: Option<usize>, slot: Slot, json: String) {
         let mut state = self.state();
         if state.closed {
             return;
         }
+        state.seq += 1;
+        let message = Message {
+            seq: state.seq,
+            json: json.into(),
+        };
         match frame {
             Some(f) => {
                 let kept = state.frames.entry(f).or_default();
@@ -258,21 +279,25 @@ impl Hub {
             behind: behind.clone(),
         });
         Some(Subscription {
-            snapshot: snapshot(&state, &self.limits),
+            snapshot: snapshot(&state, &self.limits, self.run),
             queue,
             behind,
         })
     }
 
     /// Catches a client up after it missed messages: empties its queue and
-    /// returns the kept messages in its place (a page takes a frame's
-    /// message again as an update of the same frame).
-    pub fn catch_up(&self, subscription: &Subscription) -> Vec<Message> {
+    /// returns in its place the kept messages published after `since` (the
+    /// `seq` of the last message the client took), in the order of
+    /// publication. What it missed and is no longer kept (a frame's older
+    /// skeleton, frames past [`HubLimits::keep_frames`]) it does not need.
+    pub fn catch_up(&self, subscription: &Subscription, since: u64) -> Vec<Message> {
         let mut state = self.state();
         state.stats.catch_ups += 1;
         while subscription.queue.try_recv().is_ok() {}
         subscription.behind.store(false, Ordering::SeqCst);
-        snapshot(&state, &self.limits)
+        let mut out: Vec<Message> = kept(&state).filter(|m| m.seq > since).cloned().collect();
+        out.sort_by_key(|m| m.seq);
+        out
     }
 
     /// Ends publishing: every client's queue is closed after what it holds.
@@ -282,24 +307,39 @@ impl Hub {
         state.clients.clear();
     }
 
+    /// Whether [`Hub::close`] was called.
+    pub fn is_closed(&self) -> bool {
+        self.state().closed
+    }
+
     /// What it has done so far.
     pub fn stats(&self) -> HubStats {
         self.state().stats
     }
 }
 
-/// The kept messages, oldest frame first, the summary last, after a
-/// `hello` that tells the page how many frames to keep.
-fn snapshot(state: &State, limits: &HubLimits) -> Vec<Message> {
+/// The kept messages, oldest frame first, the summary last.
+fn kept(state: &State) -> impl Iterator<Item = &Message> {
+    state
+        .frames
+        .values()
+        .flat_map(FrameMessages::iter)
+        .chain(&state.summary)
+}
+
+/// What a page gets first: a `hello` (its run, how many frames to keep,
+/// how many points a frame has at most), then the kept messages.
+fn snapshot(state: &State, limits: &HubLimits, run: u64) -> Vec<Message> {
     let hello = format!(
-        r#"{{"type":"hello","keep_frames":{},"points":{}}}"#,
+        r#"{{"type":"hello","run":{run},"keep_frames":{},"points":{}}}"#,
         limits.keep_frames, limits.points
     );
-    let mut out: Vec<Message> = std::iter::once(hello.into())
-        .chain(state.frames.values().flat_map(FrameMessages::iter).cloned())
-        .collect();
-    out.extend(state.summary.clone());
-    out
+    std::iter::once(Message {
+        seq: 0,
+        json: hello.into(),
+    })
+    .chain(kept(state).cloned())
+    .collect()
 }
 
 /// The points message of a frame: every `ceil(n / limit)`-th point.
@@ -343,7 +383,7 @@ mod tests {
         messages
             .iter()
             .map(|m| {
-                let v: serde_json::Value = serde_json::from_str(m).unwrap();
+                let v: serde_json::Value = serde_json::from_str(&m.json).unwrap();
                 format!("{}{}", v["type"].as_str().unwrap(), v["frame"])
             })
             .collect()
@@ -367,11 +407,11 @@ mod tests {
         }));
         let new: Vec<Message> = sub.queue.try_iter().collect();
         assert_eq!(kinds(&new), ["error2", "summarynull"]);
-        let v: serde_json::Value = serde_json::from_str(&new[0]).unwrap();
+        let v: serde_json::Value = serde_json::from_str(&new[0].json).unwrap();
         assert_eq!(v["source"], "f2.ply");
         assert!(v["t"].as_f64().unwrap() >= 0.0);
         // A subsample: every third point of 25, so 9.
-        let p: serde_json::Value = serde_json::from_str(&sub.snapshot[1]).unwrap();
+        let p: serde_json::Value = serde_json::from_str(&sub.snapshot[1].json).unwrap();
         assert_eq!(p["points"].as_array().unwrap().len(), 9);
     }
 
@@ -384,8 +424,10 @@ mod tests {
         }
         assert!(sub.behind.load(Ordering::SeqCst));
         assert_eq!(hub.stats().dropped, 3);
-        let caught = hub.catch_up(&sub);
-        assert_eq!(caught.len(), 6, "{:?}", kinds(&caught));
+        // The page took the first message; it gets the four after it.
+        let first = sub.queue.recv().unwrap();
+        let caught = hub.catch_up(&sub, first.seq);
+        assert_eq!(kinds(&caught), ["points1", "points2", "points3", "points4"]);
         assert!(sub.queue.is_empty());
         assert!(!sub.behind.load(Ordering::SeqCst));
         hub.publish_points(5, &[Point::origin()]);

@@ -48,8 +48,10 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 /// How often the accepting thread looks at its stop flag.
 const ACCEPT_POLL: Duration = Duration::from_millis(20);
 /// How long [`LiveServer::shutdown`] waits for the pages' threads to send
-/// what their queues hold (a stalled page is not waited for longer).
+/// what their queues hold; pages that fell behind are not waited for.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+/// How often a shutdown looks at the pages' threads.
+const SHUTDOWN_POLL: Duration = Duration::from_millis(10);
 /// Connections served at once (pages, their scripts, stray requests); more
 /// are answered 503.
 const MAX_CONNECTIONS: usize = 64;
@@ -83,6 +85,7 @@ pub struct LiveServer {
     addr: SocketAddr,
     stop: Arc<AtomicBool>,
     connections: Arc<AtomicUsize>,
+    streams: Arc<http::Streams>,
     accept: Option<std::thread::JoinHandle<()>>,
 }
 
@@ -107,16 +110,23 @@ impl LiveServer {
         let hub = Arc::new(Hub::new(options.limits));
         let stop = Arc::new(AtomicBool::new(false));
         let connections = Arc::new(AtomicUsize::new(0));
-        let (h, s, c) = (hub.clone(), stop.clone(), connections.clone());
+        let streams = Arc::new(http::Streams::default());
+        let (h, s, c, st) = (
+            hub.clone(),
+            stop.clone(),
+            connections.clone(),
+            streams.clone(),
+        );
         let accept = std::thread::Builder::new()
             .name("live view".into())
-            .spawn(move || accept_loop(listener, addr, &h, &s, &c))
+            .spawn(move || accept_loop(listener, addr, &h, &st, &s, &c))
             .map_err(|e| Error::Thread(format!("cannot start the live view: {e}")))?;
         Ok(LiveServer {
             hub,
             addr,
             stop,
             connections,
+            streams,
             accept: Some(accept),
         })
     }
@@ -131,8 +141,8 @@ impl LiveServer {
         self.hub.clone()
     }
 
-    /// Stops accepting, lets every page receive what its queue holds (for
-    /// at most [`SHUTDOWN_GRACE`]) and ends.
+    /// Stops accepting, lets every page that keeps up receive what its
+    /// queue holds (for at most [`SHUTDOWN_GRACE`]), and ends every stream.
     pub fn shutdown(mut self) {
         self.stop_now();
     }
@@ -144,9 +154,17 @@ impl LiveServer {
             let _ = a.join();
         }
         let start = Instant::now();
-        while self.connections.load(Ordering::SeqCst) > 0 && start.elapsed() < SHUTDOWN_GRACE {
-            std::thread::sleep(ACCEPT_POLL);
+        while start.elapsed() < SHUTDOWN_GRACE {
+            let connections = self.connections.load(Ordering::SeqCst);
+            let (streams, behind) = self.streams.open_and_behind();
+            // Done when only pages that fell behind are left: they would
+            // need a catch-up to end well, and a stalled one never takes it.
+            if connections == 0 || (connections == streams && behind == streams) {
+                break;
+            }
+            std::thread::sleep(SHUTDOWN_POLL);
         }
+        self.streams.shut_down();
     }
 }
 
@@ -163,6 +181,7 @@ fn accept_loop(
     listener: TcpListener,
     addr: SocketAddr,
     hub: &Arc<Hub>,
+    streams: &Arc<http::Streams>,
     stop: &AtomicBool,
     connections: &Arc<AtomicUsize>,
 ) {
@@ -184,16 +203,30 @@ fn accept_loop(
             http::refuse(stream);
             continue;
         }
-        connections.fetch_add(1, Ordering::SeqCst);
-        let (h, c) = (hub.clone(), connections.clone());
-        let spawned = std::thread::Builder::new()
+        let counted = Counted::new(connections.clone());
+        let (h, st) = (hub.clone(), streams.clone());
+        let _ = std::thread::Builder::new()
             .name("live page".into())
             .spawn(move || {
-                http::serve_connection(stream, &h, addr);
-                c.fetch_sub(1, Ordering::SeqCst);
+                let _counted = counted;
+                http::serve_connection(stream, &h, &st, addr);
             });
-        if spawned.is_err() {
-            connections.fetch_sub(1, Ordering::SeqCst);
-        }
+    }
+}
+
+/// One open connection in a count, taken back when dropped (also when its
+/// thread panics or cannot start).
+struct Counted(Arc<AtomicUsize>);
+
+impl Counted {
+    fn new(count: Arc<AtomicUsize>) -> Self {
+        count.fetch_add(1, Ordering::SeqCst);
+        Counted(count)
+    }
+}
+
+impl Drop for Counted {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::SeqCst);
     }
 }
