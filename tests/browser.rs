@@ -20,6 +20,8 @@ const FINAL: [u8; 3] = [0x33, 0xb5, 0xff];
 /// on with the next frame.
 const BROKEN: &[u8] = b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n\
     property float y\nproperty float z\nend_header\n1 2\n";
+/// The frame after which the feed waits for the live screenshot.
+const HELD_AFTER: usize = 25;
 /// The screenshot's size.
 const WIDTH: u32 = 1000;
 const HEIGHT: u32 = 700;
@@ -176,15 +178,21 @@ impl Browser {
 
     /// Waits until the status panel shows `wanted`; the status.
     fn wait_for(&self, wanted: &str) -> String {
+        self.wait_until(wanted, |s| s.contains(wanted))
+    }
+
+    /// Waits until the status panel passes `test` (`what` says what for the
+    /// failure); the status.
+    fn wait_until(&self, what: &str, test: impl Fn(&str) -> bool) -> String {
         let start = Instant::now();
         loop {
             let status = self.status();
-            if status.contains(wanted) {
+            if test(&status) {
                 return status;
             }
             assert!(
                 start.elapsed() < Duration::from_secs(60),
-                "the page never showed {wanted:?}: {status}"
+                "the page never showed {what}: {status}"
             );
             std::thread::sleep(Duration::from_millis(100));
         }
@@ -283,16 +291,24 @@ fn the_page_draws_the_skeleton_over_the_points() {
         Stdio::piped(),
     );
     let url = format!("http://{}/", served.addr);
-    // Frames at 10 a second: the first segment (key frames 0 and 30) is
-    // open for three seconds.
+    // The page first, then the frames at 10 a second, held back after
+    // frame 25 until the live screenshot is taken: the first segment (key
+    // frames 0 and 30) stays open, and every skeleton shown is a forward
+    // one. One broken frame (stdin#21: a body cut short) after frame 20.
+    let browser = Browser::start(&dir.path().join("profile"));
+    browser.open(&url);
+    browser.wait_for("receiving");
     let mut stdin = served.child.stdin.take().unwrap();
     let files: Vec<PathBuf> = (0..n)
         .map(|k| seq.join("frames").join(format!("frame_{k:04}.ply")))
         .collect();
-    // And one broken frame (stdin#21: a body cut short) after frame 20.
+    let (go_on, held) = std::sync::mpsc::channel::<()>();
     let feeder = std::thread::spawn(move || {
         let start = Instant::now();
         for (k, f) in files.iter().enumerate() {
+            if k == HELD_AFTER + 1 {
+                held.recv().unwrap();
+            }
             let due = Duration::from_millis(100 * k as u64);
             if let Some(wait) = due.checked_sub(start.elapsed()) {
                 std::thread::sleep(wait);
@@ -313,11 +329,16 @@ fn the_page_draws_the_skeleton_over_the_points() {
             .map(Result::unwrap)
             .find(|l| l.contains(r#""type":"summary""#))
     });
-    let browser = Browser::start(&dir.path().join("profile"));
-    browser.open(&url);
-    // Mid-segment: the newest skeleton is a forward one.
-    let status = browser.wait_for(": forward");
+    // A forward skeleton of a frame after the broken one.
+    let status = browser.wait_until("a forward skeleton after frame 21", |s| {
+        s.split("showing frame ")
+            .nth(1)
+            .and_then(|r| r.split_once(": forward"))
+            .and_then(|(f, _)| f.parse::<usize>().ok())
+            .is_some_and(|f| f > 21)
+    });
     let live = browser.screenshot();
+    go_on.send(()).unwrap();
     let (orange, grey) = skeleton_pixels(&live, FORWARD);
     assert!(grey > 500, "no points drawn ({grey} pixels): {status}");
     assert!(

@@ -4,6 +4,10 @@ use clap::Args;
 use skelstream::input::{FrameReader, ReadLimits};
 use skelstream::output::event::{ErrorEvent, Event};
 use skelstream::output::live::hub::{HubLimits, KEEP_FRAMES};
+
+/// Most frames `view` keeps (and its page): a finished run is kept whole up
+/// to this many, about 100 MB.
+const VIEW_MAX_FRAMES: usize = 1000;
 use skelstream::output::live::{LiveServer, ServeOptions};
 use skelstream::Error;
 use std::net::SocketAddr;
@@ -98,7 +102,7 @@ pub fn cmd_view(
 ) -> Result<i32, Error> {
     let count = FrameReader::count_files(&a.frames).unwrap_or(0) as usize;
     let limits = HubLimits {
-        keep_frames: count.max(KEEP_FRAMES),
+        keep_frames: count.clamp(KEEP_FRAMES, VIEW_MAX_FRAMES),
         ..HubLimits::default()
     };
     let args = ServeArgs {

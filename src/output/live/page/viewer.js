@@ -14,6 +14,7 @@ const COLOR = {
   forward: 0xff8c1a, // the live skeleton: orange, dashed
   final: 0x33b5ff,   // the final skeleton: blue, solid
 };
+// Sizes on screen, pixels.
 const POINT_PX = 2;
 const BONE_PX = 3;
 const NODE_PX = 4;
@@ -21,10 +22,26 @@ const MARK_PX = 13;
 const PLAY_FPS = 15;
 // Frames over which frames/s and latency are averaged.
 const RATE_WINDOW = 30;
+// The camera: vertical field of view (degrees), where it looks from
+// (front left, above), and its clipping planes as fractions and multiples
+// of the first frame's size.
+const FOV = 40;
+const VIEW_FROM = [0.55, -1.5, 0.45];
+const NEAR = 1 / 1000;
+const FAR = 100;
+// The forward skeleton's dashes, fractions of the first frame's size.
+const DASH = 1 / 80;
+const GAP = 1 / 160;
+// Sprite texture size and its shapes' radius and ring width, texels.
+const SPRITE = 64;
+// After the server refused or closed the stream for good (a 503), try
+// again after this long, ms.
+const RECONNECT_MS = 2000;
 
 // frame index -> { points, forward, final, error, arrived, latency }
 const frames = new Map();
-let keep = 300;
+let keep = 300;    // frames kept: the server's `hello` says how many
+let run = null;    // the run the page shows, from `hello`
 let shown = null;
 let dirty = true;      // the shown frame's geometry must be rebuilt
 let needsRender = true; // the picture must be drawn again
@@ -53,14 +70,14 @@ renderer.setPixelRatio(window.devicePixelRatio);
 $('view').appendChild(renderer.domElement);
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(COLOR.background);
-const camera = new THREE.PerspectiveCamera(40, 1, 0.001, 1000);
+const camera = new THREE.PerspectiveCamera(FOV, 1, NEAR, FAR);
 camera.up.set(0, 0, 1);
 const controls = new OrbitControls(camera, renderer.domElement);
 controls.addEventListener('change', () => { needsRender = true; });
 
 function sprite(draw) {
   const c = document.createElement('canvas');
-  c.width = c.height = 64;
+  c.width = c.height = SPRITE;
   const g = c.getContext('2d');
   g.fillStyle = g.strokeStyle = '#fff';
   draw(g);
@@ -68,8 +85,12 @@ function sprite(draw) {
   t.colorSpace = THREE.SRGBColorSpace;
   return t;
 }
-const disc = sprite((g) => { g.beginPath(); g.arc(32, 32, 28, 0, 2 * Math.PI); g.fill(); });
-const ring = sprite((g) => { g.lineWidth = 12; g.beginPath(); g.arc(32, 32, 24, 0, 2 * Math.PI); g.stroke(); });
+const half = SPRITE / 2;
+const disc = sprite((g) => { g.beginPath(); g.arc(half, half, half * 0.875, 0, 2 * Math.PI); g.fill(); });
+const ring = sprite((g) => {
+  g.lineWidth = SPRITE * 0.19;
+  g.beginPath(); g.arc(half, half, half * 0.75, 0, 2 * Math.PI); g.stroke();
+});
 
 const cloud = new THREE.Points(new THREE.BufferGeometry(),
   new THREE.PointsMaterial({ color: COLOR.points, size: POINT_PX, sizeAttenuation: false }));
@@ -111,12 +132,12 @@ function fit(points) {
   const vfov = THREE.MathUtils.degToRad(camera.fov);
   const hfov = 2 * Math.atan(Math.tan(vfov / 2) * camera.aspect);
   const distance = (size / 2) / Math.sin(Math.min(vfov, hfov) / 2);
-  camera.position.copy(centre).add(new THREE.Vector3(0.55, -1.5, 0.45).normalize().multiplyScalar(distance));
-  camera.near = size / 1000;
-  camera.far = size * 100;
+  camera.position.copy(centre).add(new THREE.Vector3(...VIEW_FROM).normalize().multiplyScalar(distance));
+  camera.near = size * NEAR;
+  camera.far = size * FAR;
   camera.updateProjectionMatrix();
-  forwardMaterial.dashSize = size / 80;
-  forwardMaterial.gapSize = size / 160;
+  forwardMaterial.dashSize = size * DASH;
+  forwardMaterial.gapSize = size * GAP;
   controls.update();
   fitted = true;
 }
@@ -174,13 +195,16 @@ function draw() {
 
 // --- the frames ----------------------------------------------------------
 
+// A frame's record, made when its first message comes; the oldest frames
+// (lowest numbers, as the server drops them) go beyond `keep`. `null` for a
+// frame older than all kept ones when the store is full.
 function entry(frame) {
   let f = frames.get(frame);
   if (!f) {
+    if (frames.size >= keep && frame < oldest()) return null;
     f = {};
     frames.set(frame, f);
-    // Frames come in order: the first kept is the oldest.
-    while (frames.size > keep) frames.delete(frames.keys().next().value);
+    while (frames.size > keep) frames.delete(oldest());
   }
   return f;
 }
@@ -212,12 +236,16 @@ function show(frame) {
 // Rates and latencies are measured on the server's clock (each message's
 // `t`, seconds), so frames received late, on a catch-up, count as they came.
 function take(m) {
+  const f = m.frame === undefined ? null : entry(m.frame);
+  if (m.frame !== undefined && !f) return;
   switch (m.type) {
     case 'hello':
+      // Reconnected to another run on the same address: start afresh.
+      if (run !== null && m.run !== run) location.reload();
+      run = m.run;
       keep = m.keep_frames;
       break;
     case 'points': {
-      const f = entry(m.frame);
       if (f.arrived === undefined) {
         arrivals.push(m.t);
         if (arrivals.length > RATE_WINDOW) arrivals.shift();
@@ -227,7 +255,6 @@ function take(m) {
       break;
     }
     case 'skeleton': {
-      const f = entry(m.frame);
       f[m.stage] = m;
       if (f.arrived !== undefined && f.latency === undefined && m.stage !== 'initial') {
         f.latency = 1000 * (m.t - f.arrived);
@@ -237,7 +264,6 @@ function take(m) {
       break;
     }
     case 'error': {
-      const f = entry(m.frame);
       if (!f.error) errorCount++;
       f.error = m;
       errors.set(m.frame, `frame ${m.frame} ${m.source}: ${m.message}`);
@@ -258,12 +284,21 @@ function take(m) {
 
 // --- the stream ----------------------------------------------------------
 
-const source = new EventSource('/events');
-source.onopen = () => { connected = true; };
-source.onerror = () => { connected = false; };
-source.onmessage = (e) => {
-  try { take(JSON.parse(e.data)); } catch (err) { console.error('bad message', err); }
-};
+// EventSource reconnects by itself after a dropped connection, but not
+// after a refusal (503: too many pages, or the run has ended).
+let source = null;
+function connect() {
+  source = new EventSource('/events');
+  source.onopen = () => { connected = true; };
+  source.onerror = () => {
+    connected = false;
+    if (source.readyState === EventSource.CLOSED && !summary) setTimeout(connect, RECONNECT_MS);
+  };
+  source.onmessage = (e) => {
+    try { take(JSON.parse(e.data)); } catch (err) { console.error('bad message', err); }
+  };
+}
+connect();
 
 // --- the controls --------------------------------------------------------
 
