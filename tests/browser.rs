@@ -1,8 +1,9 @@
 //! End-to-end in a real browser: headless Chromium opens the live view of
 //! a served run and takes screenshots; the skeleton must be drawn over the
 //! points, orange (forward) while the segment is open, blue (final) after
-//! the run, and the error of a broken frame listed. Needs Debian's `chromium` and `chromium-driver` (`.ci/run`
-//! installs them; other binaries can be named in `SKELSTREAM_CHROMIUM` and
+//! the run, and the error of a broken frame listed. Needs Debian's
+//! `chromium` and `chromium-driver` (`.ci/run` installs them; other
+//! binaries can be named in `SKELSTREAM_CHROMIUM` and
 //! `SKELSTREAM_CHROMEDRIVER`).
 
 mod common;

@@ -23,7 +23,7 @@ const READ_TIMEOUT: Duration = Duration::from_secs(5);
 pub const WRITE_TIMEOUT: Duration = Duration::from_secs(20);
 /// A comment line sent when nothing else was, so that a closed page is
 /// noticed and proxies keep the stream open.
-const KEEPALIVE: Duration = Duration::from_secs(10);
+const KEEPALIVE: Duration = Duration::from_secs(5);
 /// How long a page waits before reconnecting (the SSE `retry` field, ms).
 const RETRY_MS: u32 = 1000;
 
