@@ -48,11 +48,20 @@
 //! - `id_kept`: for frames `t ≥ 1` with `t-1` and `t` present, the fraction
 //!   of frame `t`'s distinct ids also in frame `t-1`; the report gives the
 //!   mean over such frames, `None` when there is none.
+//! - `seen`, `recall_seen` (with [`EvalOptions::seen`], a single-view scan
+//!   and the clean frames of the same motion): a bone sample is *seen* in a
+//!   frame when some point of the scan frame lies within [`SEEN_FACTOR`]
+//!   times the sample's distance to the nearest clean point, plus
+//!   [`SEEN_MARGIN`]; `seen` is the mean over frames of the share of
+//!   samples seen, `recall_seen` the mean over frames with a seen sample of
+//!   the recall over the seen samples only (a missing frame scores 0): how
+//!   much of what the scanner shows the skeleton gets.
 //! - Ids: when an id occurs on several nodes of one frame, the first node
 //!   counts; nodes with id [`NO_ID`] (what [`SkeletonEvent::skeleton`] fills
 //!   in for missing ids) are ignored by `id_drift` and `id_kept`, so events
 //!   without ids give `None` for both.
 
+use crate::geometry::kdtree::PointTree;
 use crate::lab::gt::{BoneSample, GroundTruth};
 use crate::output::event::{Event, SkeletonEvent, Stage};
 use crate::types::skeleton::{Skeleton, Topology};
@@ -68,6 +77,17 @@ pub const SAMPLE_STEP: f64 = 0.005;
 /// A GT bone sample counts as recalled when the skeleton passes within this
 /// distance of it, as a fraction of the diagonal (DESIGN.md: 3%).
 pub const RECALL_RADIUS: f64 = 0.03;
+
+/// A bone sample is seen by a scan when a scan point lies within this many
+/// times the sample's distance to the clean surface (plus [`SEEN_MARGIN`]):
+/// the bone lies inside the body, at its depth below the surface, and the
+/// scan must show the surface near it.
+pub const SEEN_FACTOR: f64 = 1.5;
+
+/// What is added to the seen distance, a fraction of the diagonal: the
+/// scan's noise and its sampling, which a surface-distance factor alone
+/// would not allow for near the surface.
+pub const SEEN_MARGIN: f64 = 0.01;
 
 /// Node id that means "no identity": [`SkeletonEvent::skeleton`] fills
 /// missing ids with it. Nodes carrying it take no part in `id_drift` and
@@ -136,6 +156,13 @@ pub struct Report {
     /// Mean number of frames an id is present in, over every id of the
     /// sequence. `None` without ids.
     pub id_lifetime: Option<f64>,
+    /// With [`EvalOptions::seen`]: the mean over frames of the share of the
+    /// rig's samples the scan sees. `None` otherwise.
+    pub seen: Option<f64>,
+    /// With [`EvalOptions::seen`]: the mean, over frames where the scan sees
+    /// some sample, of the share of the seen samples within `tau` of the
+    /// skeleton (a missing frame scores 0). `None` otherwise.
+    pub recall_seen: Option<f64>,
     /// For the `final` stage: the mean over frames with both of the share of
     /// a frame's final ids that its `forward` skeleton already had (what a
     /// live viewer keeps when the finals replace the live skeletons).
@@ -146,16 +173,58 @@ pub struct Report {
 }
 
 /// How [`evaluate_with`] scores.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct EvalOptions {
     /// Recall radius, fraction of the diagonal (the real rigs, which are
     /// not medial axes, are scored at 3 % and 6 %).
     pub tau: f64,
+    /// For a single-view scan: its frames' points and those of the clean
+    /// frames of the same motion, to score `seen` and `recall_seen`.
+    pub seen: Option<SeenBy>,
 }
 
 impl Default for EvalOptions {
     fn default() -> Self {
-        EvalOptions { tau: RECALL_RADIUS }
+        EvalOptions {
+            tau: RECALL_RADIUS,
+            seen: None,
+        }
+    }
+}
+
+/// A scan's frames and the clean frames of the same motion, frame by frame
+/// (frame `t` of each with frame `t` of the ground truth; frames beyond
+/// either are not scored for `seen`).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SeenBy {
+    /// The scan's points, per frame.
+    pub scan: Vec<Vec<Point>>,
+    /// The clean frames' points, per frame.
+    pub clean: Vec<Vec<Point>>,
+}
+
+impl SeenBy {
+    /// For each of `samples` (of frame `t`), whether the scan sees it;
+    /// `None` when either sequence lacks frame `t`.
+    pub fn mask(&self, t: usize, samples: &[BoneSample], diag: f64) -> Option<Vec<bool>> {
+        let (scan, clean) = (self.scan.get(t)?, self.clean.get(t)?);
+        if clean.is_empty() {
+            return None;
+        }
+        let scan = (!scan.is_empty()).then(|| PointTree::new(scan));
+        let clean = PointTree::new(clean);
+        Some(
+            samples
+                .iter()
+                .map(|s| {
+                    let depth = clean.nearest(&s.at).map_or(0.0, |(_, d)| d);
+                    let reach = SEEN_FACTOR * depth + SEEN_MARGIN * diag;
+                    scan.as_ref()
+                        .and_then(|tree| tree.nearest(&s.at))
+                        .is_some_and(|(_, d)| d <= reach)
+                })
+                .collect(),
+        )
     }
 }
 
@@ -199,6 +268,11 @@ pub struct FrameScore {
     /// Skeleton length over the rig's bone length in this frame; `None`
     /// when absent or when the frame has no active bone.
     pub length: Option<f64>,
+    /// Share of the rig's samples the scan sees; `None` without
+    /// [`EvalOptions::seen`] for this frame.
+    pub seen: Option<f64>,
+    /// Recall over the seen samples; `None` without a seen sample.
+    pub recall_seen: Option<f64>,
 }
 
 /// Scores one skeleton `s` against frame `t` of `gt` alone (a one-frame
@@ -249,7 +323,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
         let end = (start + CHUNK).min(n);
         let mut data: Vec<FrameData> = (start..end)
             .into_par_iter()
-            .map(|t| frame_data(gt, &sampler, t, chosen[t], o.tau))
+            .map(|t| frame_data(gt, &sampler, t, chosen[t], o))
             .collect();
         let pairs: Vec<Option<PairScore>> = (0..data.len())
             .into_par_iter()
@@ -347,10 +421,14 @@ impl Report {
             Some(v) if v.is_finite() => format!("{v:.d$}"),
             _ => "-".to_string(),
         };
-        let live = match self.stage {
+        let mut live = match self.stage {
             Stage::Final => format!("  id_live_final {}", opt(self.id_live_final, 3)),
             _ => String::new(),
         };
+        if let (Some(seen), Some(rs)) = (self.seen, self.recall_seen) {
+            let name = recall.replacen("recall", "recall_seen", 1);
+            live += &format!("  seen {}  {name} {}", pct(seen, 1), pct(rs, 1));
+        }
         format!(
             "stage {stage}  frames {}  coverage {}  precision {}  {recall} {}  jitter {}  \
              connected {}  topo_flips {}  id_drift {}  id_kept {kept}  loops {}  \
@@ -491,6 +569,9 @@ struct FrameData {
     extra_ends: Option<i64>,
     /// Skeleton length over the rig's, when present and the rig has bones.
     length: Option<f64>,
+    /// Share of the samples the scan sees, and the recall over them.
+    seen: Option<f64>,
+    recall_seen: Option<f64>,
 }
 
 /// Single-frame scores of frame `t`.
@@ -499,10 +580,15 @@ fn frame_data(
     sampler: &BoneSampler,
     t: usize,
     event: Option<&SkeletonEvent>,
-    tau: f64,
+    o: &EvalOptions,
 ) -> FrameData {
     let step = sampler.step;
     let samples = sampler.samples(gt, t);
+    let mask = o.seen.as_ref().and_then(|by| by.mask(t, &samples, gt.diag));
+    let seen = mask
+        .as_ref()
+        .filter(|m| !m.is_empty())
+        .map(|m| m.iter().filter(|&&v| v).count() as f64 / m.len() as f64);
     let mut bone_start = vec![None; gt.bones().len()];
     for (i, s) in samples.iter().enumerate() {
         if s.k == 0 {
@@ -521,6 +607,8 @@ fn frame_data(
             topo: Topology::default(),
             extra_ends: None,
             length: None,
+            recall_seen: mask.as_ref().filter(|m| m.contains(&true)).map(|_| 0.0),
+            seen,
         };
     };
 
@@ -544,17 +632,29 @@ fn frame_data(
         .iter()
         .map(|s| curve.nearest(&s.at, &mut scratch) - s.at)
         .collect();
-    let radius = tau * gt.diag;
+    let radius = o.tau * gt.diag;
     let recall = if samples.is_empty() {
         1.0
     } else {
         offsets.iter().filter(|o| o.norm() <= radius).count() as f64 / samples.len() as f64
     };
+    let recall_seen = mask.as_ref().and_then(|m| {
+        let seen: Vec<&Vector> = offsets
+            .iter()
+            .zip(m)
+            .filter(|(_, &v)| v)
+            .map(|(o, _)| o)
+            .collect();
+        (!seen.is_empty())
+            .then(|| seen.iter().filter(|o| o.norm() <= radius).count() as f64 / seen.len() as f64)
+    });
     let topo = sk.topology();
     let rig_length: f64 = gt.segments(t).iter().map(|[a, b]| (b - a).norm()).sum();
     FrameData {
         extra_ends: Some(topo.endpoints as i64 - gt.leaf_count(t) as i64),
         length: (rig_length > 0.0).then(|| sk.length() / rig_length),
+        seen,
+        recall_seen,
         skel: Some(sk),
         samples,
         bone_start,
@@ -691,6 +791,8 @@ struct Totals {
     loops: (f64, usize),
     extra_ends: (f64, usize),
     length: (f64, usize),
+    seen: (f64, usize),
+    recall_seen: (f64, usize),
 }
 
 impl Totals {
@@ -719,6 +821,14 @@ impl Totals {
         if let Some(x) = d.length {
             self.length.0 += x;
             self.length.1 += 1;
+        }
+        if let Some(x) = d.seen {
+            self.seen.0 += x;
+            self.seen.1 += 1;
+        }
+        if let Some(x) = d.recall_seen {
+            self.recall_seen.0 += x;
+            self.recall_seen.1 += 1;
         }
         let (mut jitter, mut id_drift, mut id_kept) = (None, None, None);
         if let Some(p) = p {
@@ -755,6 +865,8 @@ impl Totals {
             id_kept,
             extra_ends: d.extra_ends,
             length: d.length,
+            seen: d.seen,
+            recall_seen: d.recall_seen,
         }
     }
 
@@ -777,6 +889,9 @@ impl Totals {
             length: mean(self.length.0, self.length.1),
             id_survival: None,
             id_lifetime: None,
+            seen: (self.seen.1 > 0).then(|| mean(self.seen.0, self.seen.1)),
+            recall_seen: (self.recall_seen.1 > 0)
+                .then(|| mean(self.recall_seen.0, self.recall_seen.1)),
             id_live_final: None,
             per_frame,
         }
@@ -1088,7 +1203,10 @@ mod tests {
             &gt,
             &final_events(&off),
             Stage::Final,
-            &EvalOptions { tau: 0.06 },
+            &EvalOptions {
+                tau: 0.06,
+                ..EvalOptions::default()
+            },
         );
         assert_eq!((narrow.recall, wide.recall), (0.0, 1.0));
         assert!(wide.summary_line().contains("recall@6% 100.0%"));
@@ -1440,5 +1558,60 @@ mod tests {
                 r.summary_line()
             );
         }
+    }
+
+    /// Points on a tube of `radius` around the segment `a`–`e` (`across`
+    /// and `up` span the plane across it).
+    fn tube(a: Point, e: Point, across: Vector, up: Vector, radius: f64) -> Vec<Point> {
+        let mut out = Vec::new();
+        for i in 0..=40 {
+            let c = a + (e - a) * (i as f64 / 40.0);
+            for k in 0..12 {
+                let phi = std::f64::consts::TAU * k as f64 / 12.0;
+                out.push(c + (across * phi.cos() + up * phi.sin()) * radius);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn seen_counts_what_the_scan_shows_and_recall_seen_scores_it() {
+        let gt = chain_gt(1);
+        let (a, b, c) = (gt.joint(0, 0), gt.joint(0, 1), gt.joint(0, 2));
+        let (x, y, z) = (Vector::x(), Vector::y(), Vector::z());
+        // The clean frame: tubes round both bones; the scan shows the first.
+        let first = tube(a, b, y, z, 0.03);
+        let mut clean = first.clone();
+        clean.extend(tube(b, c, x, z, 0.03));
+        // A skeleton of the first bone only.
+        let s = Skeleton {
+            nodes: vec![a, b],
+            edges: vec![[0, 1]],
+            ids: vec![0, 1],
+        };
+        let o = EvalOptions {
+            seen: Some(SeenBy {
+                scan: vec![first],
+                clean: vec![clean],
+            }),
+            ..EvalOptions::default()
+        };
+        let r = evaluate_with(
+            &gt,
+            &final_events(std::slice::from_ref(&s)),
+            Stage::Final,
+            &o,
+        );
+        let seen = r.seen.unwrap();
+        // Half the rig, and a little of the second bone where it leaves the
+        // first one's tube.
+        assert!((0.5..0.7).contains(&seen), "{seen}");
+        assert!(r.recall < 0.6, "{}", r.recall);
+        assert!(r.recall_seen.unwrap() > 0.9, "{:?}", r.recall_seen);
+        assert!(r.summary_line().contains("  seen "), "{}", r.summary_line());
+        // Without a scan, neither.
+        let plain = evaluate(&gt, &final_events(&[s]), Stage::Final);
+        assert_eq!((plain.seen, plain.recall_seen), (None, None));
+        assert!(!plain.summary_line().contains("seen"));
     }
 }

@@ -49,8 +49,8 @@ enum Command {
     Skeleton(SkeletonArgs),
     /// Score skeleton events against a ground-truth rig (gt.json): coverage,
     /// precision, recall at 3% (`--tau`), jitter, connected, topo_flips,
-    /// id_drift, id_kept, loops, extra_ends, length. One summary line on
-    /// stdout.
+    /// id_drift, id_kept, loops, extra_ends, length (with `--seen`: seen,
+    /// recall_seen). One summary line on stdout.
     Eval(EvalArgs),
     /// Synthesize an animated articulated shape with its ground-truth rig:
     /// DIR/frames/frame_0000.ply ... and DIR/gt.json (`-` as DIR writes the
@@ -122,6 +122,12 @@ struct EvalArgs {
     /// characters' rigs are scored at 0.03 and 0.06).
     #[arg(long, default_value_t = skelstream::lab::eval::RECALL_RADIUS)]
     tau: f64,
+    /// For a single-view scan: its frames and the clean frames of the same
+    /// motion (folders or files, as `run` takes them); adds `seen` (the
+    /// share of the rig the scan shows) and `recall_seen` (the recall over
+    /// what it shows).
+    #[arg(long, num_args = 2, value_names = ["SCAN_FRAMES", "CLEAN_FRAMES"])]
+    seen: Vec<String>,
 }
 
 #[derive(Debug, Args)]
@@ -730,10 +736,29 @@ fn cmd_view(a: crate::live::ViewArgs) -> Result<i32, Error> {
     crate::live::cmd_view(a, events, &interrupt.stop, Config::default().limits)
 }
 
+/// Every frame's points of `input` (a folder, files or `-`, as `run`
+/// reads them); a frame that cannot be read is an error naming it.
+fn read_points(input: &str) -> Result<Vec<Vec<skelstream::Point>>, Error> {
+    let limits = Config::default().limits;
+    FrameReader::new(&[input.to_string()], limits)
+        .map(|item| {
+            item.map(|f| f.points)
+                .map_err(|e| Error::format(format!("{} (frame {})", e.source, e.index), e.message))
+        })
+        .collect()
+}
+
 fn cmd_eval(a: EvalArgs) -> Result<i32, Error> {
     let gt = skelstream::GroundTruth::load(&a.gt)?;
     let events = load_events(&a.events)?;
-    let options = skelstream::lab::eval::EvalOptions { tau: a.tau };
+    let seen = match a.seen.as_slice() {
+        [scan, clean] => Some(skelstream::lab::eval::SeenBy {
+            scan: read_points(scan)?,
+            clean: read_points(clean)?,
+        }),
+        _ => None,
+    };
+    let options = skelstream::lab::eval::EvalOptions { tau: a.tau, seen };
     let report = skelstream::lab::eval::evaluate_with(&gt, &events, a.stage, &options);
     let text = || serde_json::to_string_pretty(&report).map_err(|e| Error::format("report", e));
     match a.json.as_deref() {
