@@ -102,7 +102,13 @@ fn view_serves_its_page_and_stream_and_nothing_else() {
     // The stream: every frame's points and final skeleton, then the summary.
     let mut points = 0;
     let mut finals = 0;
-    for m in EventStream::open(addr) {
+    let mut stream = EventStream::open(addr);
+    let hello = stream.next().expect("a hello");
+    assert_eq!(
+        (&hello["type"], &hello["replay"]),
+        (&"hello".into(), &true.into())
+    );
+    for m in stream {
         match (m["type"].as_str().unwrap(), m["stage"].as_str()) {
             ("points", _) => {
                 points += 1;

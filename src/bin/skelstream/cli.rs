@@ -357,7 +357,7 @@ fn cmd_run(a: RunArgs) -> Result<i32, Error> {
         }
         None => FrameReader::new(&a.inputs, config.limits),
     };
-    let server = crate::live::start(&a.serve, Default::default())?;
+    let server = crate::live::start(&a.serve, Default::default(), false)?;
     let sink = Sink {
         live: server.as_ref().map(|s| s.hub()),
         events: Box::new(std::io::BufWriter::new(std::io::stdout())),

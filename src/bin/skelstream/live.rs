@@ -35,8 +35,13 @@ pub struct ServeArgs {
     pub serve_linger: f64,
 }
 
-/// Starts the live view asked for, if any, and says where it is.
-pub fn start(args: &ServeArgs, limits: HubLimits) -> Result<Option<LiveServer>, Error> {
+/// Starts the live view asked for, if any (of a finished run when
+/// `replay`), and says where it is.
+pub fn start(
+    args: &ServeArgs,
+    limits: HubLimits,
+    replay: bool,
+) -> Result<Option<LiveServer>, Error> {
     let Some(addr) = args.serve else {
         return Ok(None);
     };
@@ -44,6 +49,7 @@ pub fn start(args: &ServeArgs, limits: HubLimits) -> Result<Option<LiveServer>, 
         addr,
         allow_remote: args.serve_remote,
         limits,
+        replay,
     })?;
     eprintln!("skelstream: live view at http://{}/", server.addr());
     Ok(Some(server))
@@ -110,7 +116,7 @@ pub fn cmd_view(
         serve_remote: a.serve_remote,
         serve_linger: 0.0,
     };
-    let server = start(&args, limits)?.expect("an address was given");
+    let server = start(&args, limits, true)?.expect("an address was given");
     let hub = server.hub();
     let mut read = 0usize;
     for item in FrameReader::new(&a.frames, read_limits) {

@@ -151,18 +151,32 @@ pub struct Hub {
     /// This hub's run, as `hello` tells it: a page that reconnects to
     /// another run starts afresh.
     run: u64,
+    /// Whether it replays a finished run (`skelstream view`), published all
+    /// at once: its `t` are not the run's times, and the page shows no
+    /// rate or latency.
+    replay: bool,
 }
 
 impl Hub {
-    /// An empty hub.
+    /// An empty hub for a run as it goes.
     pub fn new(limits: HubLimits) -> Self {
         Hub {
+            replay: false,
             limits,
             state: Mutex::new(State::default()),
             start: Instant::now(),
             run: std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(0, |d| d.as_millis() as u64),
+        }
+    }
+
+    /// An empty hub for the replay of a finished run ([`Hub::new`]
+    /// otherwise).
+    pub fn new_replay(limits: HubLimits) -> Self {
+        Hub {
+            replay: true,
+            ..Hub::new(limits)
         }
     }
 
@@ -279,7 +293,7 @@ impl Hub {
             behind: behind.clone(),
         });
         Some(Subscription {
-            snapshot: snapshot(&state, &self.limits, self.run),
+            snapshot: snapshot(&state, &self.limits, self.run, self.replay),
             queue,
             behind,
         })
@@ -327,11 +341,12 @@ fn kept(state: &State) -> impl Iterator<Item = &Message> {
         .chain(&state.summary)
 }
 
-/// What a page gets first: a `hello` (its run, how many frames to keep,
-/// how many points a frame has at most), then the kept messages.
-fn snapshot(state: &State, limits: &HubLimits, run: u64) -> Vec<Message> {
+/// What a page gets first: a `hello` (its run, whether it is a replay, how
+/// many frames to keep, how many points a frame has at most), then the
+/// kept messages.
+fn snapshot(state: &State, limits: &HubLimits, run: u64, replay: bool) -> Vec<Message> {
     let hello = format!(
-        r#"{{"type":"hello","run":{run},"keep_frames":{},"points":{}}}"#,
+        r#"{{"type":"hello","run":{run},"replay":{replay},"keep_frames":{},"points":{}}}"#,
         limits.keep_frames, limits.points
     );
     std::iter::once(Message {

@@ -67,6 +67,8 @@ pub struct ServeOptions {
     pub allow_remote: bool,
     /// What the hub keeps and queues.
     pub limits: HubLimits,
+    /// Whether it shows a finished run ([`Hub::new_replay`]).
+    pub replay: bool,
 }
 
 impl Default for ServeOptions {
@@ -75,6 +77,7 @@ impl Default for ServeOptions {
             addr: DEFAULT_ADDR.parse().expect("a socket address"),
             allow_remote: false,
             limits: HubLimits::default(),
+            replay: false,
         }
     }
 }
@@ -107,7 +110,11 @@ impl LiveServer {
         listener
             .set_nonblocking(true)
             .map_err(|e| Error::io(&what, e))?;
-        let hub = Arc::new(Hub::new(options.limits));
+        let hub = Arc::new(if options.replay {
+            Hub::new_replay(options.limits)
+        } else {
+            Hub::new(options.limits)
+        });
         let stop = Arc::new(AtomicBool::new(false));
         let connections = Arc::new(AtomicUsize::new(0));
         let streams = Arc::new(http::Streams::default());

@@ -42,6 +42,7 @@ const RECONNECT_MS = 2000;
 const frames = new Map();
 let keep = 300;    // frames kept: the server's `hello` says how many
 let run = null;    // the run the page shows, from `hello`
+let replay = false; // a finished run, sent all at once: no rate or latency
 let shown = null;
 let dirty = true;      // the shown frame's geometry must be rebuilt
 let needsRender = true; // the picture must be drawn again
@@ -243,6 +244,7 @@ function take(m) {
       // Reconnected to another run on the same address: start afresh.
       if (run !== null && m.run !== run) location.reload();
       run = m.run;
+      replay = m.replay === true;
       keep = m.keep_frames;
       break;
     case 'points': {
@@ -331,8 +333,9 @@ function statusLine() {
     summary
       ? `run finished: ${summary.frames} frames, ${summary.errors} errors in ${summary.seconds.toFixed(1)} s`
       : connected ? 'receiving' : 'disconnected (retrying)',
-    `frames ${frames.size} kept (${oldest() ?? '–'}–${newest() ?? '–'}) · ${rate.toFixed(1)} frames/s`,
-    `latency ${mean(latencies).toFixed(0)} ms (95 %: ${p95(latencies).toFixed(0)} ms)`,
+    `frames ${frames.size} kept (${oldest() ?? '–'}–${newest() ?? '–'})`
+      + (replay ? ' · a finished run' : ` · ${rate.toFixed(1)} frames/s`),
+    replay ? 'latency –' : `latency ${mean(latencies).toFixed(0)} ms (95 %: ${p95(latencies).toFixed(0)} ms)`,
     `errors ${errorCount}` + (catchUps ? ` · caught up ${catchUps}×` : ''),
     `showing frame ${shown ?? '–'}: ${stage}` + (follow.checked ? ` (newest read: ${newest() ?? '–'})` : ''),
   ];
