@@ -15,23 +15,13 @@ static SERIAL: Mutex<()> = Mutex::new(());
 
 /// Binary PLY frames of a synthetic walker.
 fn ply_frames(n: usize, points: usize) -> Vec<Vec<u8>> {
-    use skelstream::lab::synth::{Shape, Synth, SynthOptions};
-    let synth = Synth::new(
-        Shape::Walker,
-        &SynthOptions {
-            frames: n,
-            points,
-            ..Default::default()
-        },
-    );
-    (0..n)
-        .map(|t| {
-            let mut b = Vec::new();
-            skelstream::output::files::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
-                .unwrap();
-            b
-        })
-        .collect()
+    use skelstream::lab::synth::{stream_frames, Shape, SynthOptions};
+    let options = SynthOptions {
+        frames: n,
+        points,
+        ..Default::default()
+    };
+    stream_frames(Shape::Walker, &options)
 }
 
 #[test]

@@ -26,23 +26,13 @@ fn main() {
             .unwrap_or(d)
     };
     let (n, fps) = (arg(1, 150.0) as usize, arg(2, 20.0));
-    use skelstream::lab::synth::{Shape, Synth, SynthOptions};
-    let synth = Synth::new(
-        Shape::Walker,
-        &SynthOptions {
-            frames: n,
-            points: 20_000,
-            ..Default::default()
-        },
-    );
-    let frames: Vec<Vec<u8>> = (0..n)
-        .map(|t| {
-            let mut b = Vec::new();
-            skelstream::output::files::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
-                .expect("frame");
-            b
-        })
-        .collect();
+    use skelstream::lab::synth::{stream_frames, Shape, SynthOptions};
+    let options = SynthOptions {
+        frames: n,
+        points: 20_000,
+        ..Default::default()
+    };
+    let frames = stream_frames(Shape::Walker, &options);
     let mut child = Command::new(&bin)
         .args(["run", "-", "--quiet"])
         .env("RUST_LOG", "warn")

@@ -71,23 +71,13 @@ fn main() {
 }
 
 fn walker(n: usize, points: usize) -> Vec<Vec<u8>> {
-    use skelstream::lab::synth::{Shape, Synth, SynthOptions};
-    let synth = Synth::new(
-        Shape::Walker,
-        &SynthOptions {
-            frames: n,
-            points,
-            ..Default::default()
-        },
-    );
-    (0..n)
-        .map(|t| {
-            let mut b = Vec::new();
-            skelstream::output::files::write_point_cloud_ply(&mut b, &synth.frame_points(t), true)
-                .expect("frame");
-            b
-        })
-        .collect()
+    use skelstream::lab::synth::{stream_frames, Shape, SynthOptions};
+    let options = SynthOptions {
+        frames: n,
+        points,
+        ..Default::default()
+    };
+    stream_frames(Shape::Walker, &options)
 }
 
 /// Starts `run -` (with `--serve 127.0.0.1:0` when `serve`); the child and

@@ -384,6 +384,21 @@ pub fn write_sequence(shape: Shape, opts: &SynthOptions, dir: &Path) -> io::Resu
     Ok(synth.gt)
 }
 
+/// Frames `0..opts.frames` as [`write_stream`] writes them, one PLY file's
+/// bytes each, for a test or a bench that feeds them to `skelstream run -`
+/// at its own pace.
+pub fn stream_frames(shape: Shape, opts: &SynthOptions) -> Vec<Vec<u8>> {
+    let synth = Synth::new(shape, opts);
+    (0..opts.frames)
+        .map(|t| {
+            let mut bytes = Vec::new();
+            write_point_cloud_ply(&mut bytes, &synth.frame_points(t), !opts.ascii)
+                .expect("writing to memory does not fail");
+            bytes
+        })
+        .collect()
+}
+
 /// Writes frames `0..opts.frames` to `out` as concatenated PLY files, one
 /// after another (binary little-endian unless `opts.ascii`), for piping
 /// into `skelstream run -`. No ground truth is written. Flushes after each
