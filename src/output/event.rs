@@ -129,14 +129,26 @@ impl SkeletonEvent {
     }
 }
 
+/// One event as a line of the stream: its JSON and a newline.
+pub fn event_line(event: &Event) -> io::Result<Vec<u8>> {
+    let mut line = serde_json::to_vec(event).map_err(io::Error::other)?;
+    line.push(b'\n');
+    Ok(line)
+}
+
 /// Writes one event as a JSON line and flushes, so a reader of the stream
 /// sees it at once.
 pub fn write_event(out: &mut impl Write, event: &Event) -> io::Result<()> {
     // Serialised first, so a failing writer's error (a closed pipe) comes
     // back as it is, not wrapped in a serialisation error.
-    let mut line = serde_json::to_vec(event).map_err(io::Error::other)?;
-    line.push(b'\n');
-    out.write_all(&line)?;
+    let line = event_line(event)?;
+    write_line(out, &line)
+}
+
+/// Writes a line made by [`event_line`] and flushes (as [`write_event`]
+/// does, for a caller that also hands the line on).
+pub fn write_line(out: &mut impl Write, line: &[u8]) -> io::Result<()> {
+    out.write_all(line)?;
     out.flush()
 }
 

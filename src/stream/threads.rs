@@ -27,7 +27,7 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::input::{FrameError, FrameReader};
-use crate::output::event::{write_event, Event, Stage, SummaryEvent};
+use crate::output::event::{event_line, write_line, Event, Stage, SummaryEvent};
 use crate::output::files::{frame_file_name, write_skeleton, SkeletonFormat};
 use crate::output::live::hub::Hub;
 use crate::propagate::backward::Closing;
@@ -640,9 +640,10 @@ fn write_stage(
     }
     for msg in rx {
         let t = Instant::now();
-        write_event(&mut sink.events, &msg.event).map_err(out_err)?;
+        let line = event_line(&msg.event).map_err(out_err)?;
+        write_line(&mut sink.events, &line).map_err(out_err)?;
         if let Some(hub) = &sink.live {
-            hub.publish_event(&msg.event);
+            hub.publish_event_line(&msg.event, &line);
         }
         let frame = match &msg.event {
             Event::Skeleton(s) => Some(s.frame),
@@ -689,9 +690,10 @@ fn write_stage(
         seconds,
         interrupted,
     });
-    write_event(&mut sink.events, &summary).map_err(out_err)?;
+    let line = event_line(&summary).map_err(out_err)?;
+    write_line(&mut sink.events, &line).map_err(out_err)?;
     if let Some(hub) = &sink.live {
-        hub.publish_event(&summary);
+        hub.publish_event_line(&summary, &line);
     }
     let report = RunReport {
         frames,

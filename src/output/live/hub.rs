@@ -9,7 +9,7 @@
 //! missed, so a stalled page costs the run one failed `try_send` a message
 //! and no memory beyond its queue.
 
-use crate::output::event::{Event, Stage};
+use crate::output::event::{event_line, Event, Stage};
 use crate::types::Point;
 use crossbeam_channel::{bounded, Receiver, Sender, TrySendError};
 use std::collections::BTreeMap;
@@ -203,10 +203,16 @@ impl Hub {
     /// hub was made (a page measures rates and latencies with it, also of
     /// frames it receives late).
     pub fn publish_event(&self, event: &Event) {
-        let Ok(json) = serde_json::to_string(event) else {
-            return;
-        };
-        let Some(json) = json.strip_suffix('}') else {
+        if let Ok(line) = event_line(event) {
+            self.publish_event_line(event, &line);
+        }
+    }
+
+    /// [`Hub::publish_event`] with the event's line as [`event_line`] made
+    /// it (the writer of the event stream has it already).
+    pub fn publish_event_line(&self, event: &Event, line: &[u8]) {
+        let json = String::from_utf8_lossy(line);
+        let Some(json) = json.trim_end().strip_suffix('}') else {
             return;
         };
         let json = format!(r#"{json},"t":{:.4}}}"#, self.now());
