@@ -121,31 +121,11 @@ impl Browser {
             body.len()
         )
         .unwrap();
-        // chromedriver keeps the connection open: read the head, then
-        // Content-Length bytes.
-        let mut all = Vec::new();
-        let mut buf = [0u8; 64 * 1024];
-        let (at, length) = loop {
-            let n = std::io::Read::read(&mut s, &mut buf).unwrap();
-            assert!(n > 0, "chromedriver closed the connection");
-            all.extend_from_slice(&buf[..n]);
-            if let Some(end) = all.windows(4).position(|w| w == b"\r\n\r\n") {
-                let head = String::from_utf8_lossy(&all[..end]).to_ascii_lowercase();
-                let length = head
-                    .lines()
-                    .find_map(|l| l.strip_prefix("content-length:"))
-                    .and_then(|v| v.trim().parse::<usize>().ok())
-                    .expect("a Content-Length");
-                break (end + 4, length);
-            }
-        };
-        while all.len() < at + length {
-            let n = std::io::Read::read(&mut s, &mut buf).unwrap();
-            assert!(n > 0, "chromedriver closed the connection");
-            all.extend_from_slice(&buf[..n]);
-        }
-        let v: serde_json::Value = serde_json::from_slice(&all[at..at + length])
-            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&all)));
+        // chromedriver keeps the connection open: the body is read by its
+        // Content-Length.
+        let (_, body) = read_response(&mut s);
+        let v: serde_json::Value = serde_json::from_slice(&body)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&body)));
         assert!(v["value"]["error"].is_null(), "{method} {path}: {v}");
         v["value"].clone()
     }

@@ -72,19 +72,46 @@ pub fn request(addr: SocketAddr, method: &str, target: &str, host: &str) -> (u16
     let mut s = TcpStream::connect(addr).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
     write!(s, "{method} {target} HTTP/1.1\r\nHost: {host}\r\n\r\n").unwrap();
+    read_response(&mut s)
+}
+
+/// Reads one HTTP response from `s`: its status and its body, which is
+/// `Content-Length` bytes, or what came before the connection closed when
+/// it closes first (a `HEAD` answer) or there is no length.
+pub fn read_response(s: &mut TcpStream) -> (u16, Vec<u8>) {
     let mut all = Vec::new();
-    let _ = s.read_to_end(&mut all);
-    let head_end = all
-        .windows(4)
-        .position(|w| w == b"\r\n\r\n")
-        .expect("a response head");
-    let head = String::from_utf8_lossy(&all[..head_end]).to_string();
-    let status = head
-        .split(' ')
-        .nth(1)
-        .and_then(|c| c.parse().ok())
-        .expect("a status");
-    (status, all[head_end + 4..].to_vec())
+    let mut buf = [0u8; 64 * 1024];
+    let mut head: Option<(usize, u16, Option<usize>)> = None;
+    loop {
+        if let Some((at, _, Some(length))) = head {
+            if all.len() >= at + length {
+                all.truncate(at + length);
+                break;
+            }
+        }
+        let n = s.read(&mut buf).unwrap_or(0);
+        if n == 0 {
+            break;
+        }
+        all.extend_from_slice(&buf[..n]);
+        if head.is_none() {
+            if let Some(end) = all.windows(4).position(|w| w == b"\r\n\r\n") {
+                let text = String::from_utf8_lossy(&all[..end]).to_ascii_lowercase();
+                let status = text
+                    .split(' ')
+                    .nth(1)
+                    .and_then(|c| c.parse().ok())
+                    .expect("a status");
+                let length = text
+                    .lines()
+                    .find_map(|l| l.strip_prefix("content-length:"))
+                    .and_then(|v| v.trim().parse().ok());
+                head = Some((end + 4, status, length));
+            }
+        }
+    }
+    let (at, status, _) = head.expect("a response head");
+    (status, all[at..].to_vec())
 }
 
 /// `GET path` on the loopback host.
