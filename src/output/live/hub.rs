@@ -180,11 +180,6 @@ impl Hub {
         }
     }
 
-    /// Its limits.
-    pub fn limits(&self) -> HubLimits {
-        self.limits
-    }
-
     /// The state, also after a thread panicked while holding it (every
     /// update leaves it whole).
     fn state(&self) -> MutexGuard<'_, State> {
