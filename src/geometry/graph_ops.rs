@@ -311,28 +311,60 @@ pub fn spanning_forest_with_loops(
 /// Merges the junctions (degree ≥ 3) that a branch shorter than
 /// `factor × max(depth)` of its two ends joins — two forks of one thick
 /// part: the branch goes, and the group of junctions becomes one node at
-/// its deepest member. `depth[k]` is node `k`'s distance to the surface.
+/// its deepest member. Shortest branches first, and a group never spreads
+/// farther than `factor` times its deepest member's depth from it: the
+/// forks of one thick part are one, but a spine whose forks follow each
+/// other a little apart (shoulders, hips) is not drawn into one star.
+/// `depth[k]` is node `k`'s distance to the surface.
 pub fn merge_junctions(s: &Skeleton, depth: &[f64], factor: f64) -> Skeleton {
     let deg = s.degrees();
     let n = s.len();
     let mut uf = crate::types::skeleton::UnionFind::new(n);
     let mut gone = vec![false; n];
     let mut merged = false;
-    for b in s.branches() {
+    let length = |b: &[usize]| -> f64 {
+        b.windows(2)
+            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
+            .sum()
+    };
+    let mut joining: Vec<(f64, Vec<usize>)> = s
+        .branches()
+        .into_iter()
+        .filter(|b| {
+            let (a, z) = (b[0], *b.last().unwrap());
+            a != z && deg[a] >= 3 && deg[z] >= 3
+        })
+        .map(|b| (length(&b), b))
+        .collect();
+    joining.sort_by(|x, y| x.0.total_cmp(&y.0).then_with(|| x.1.cmp(&y.1)));
+    // Each group's junctions, by its union-find root.
+    let mut members: Vec<Vec<usize>> = (0..n).map(|k| vec![k]).collect();
+    for (len, b) in joining {
         let (a, z) = (b[0], *b.last().unwrap());
-        if a == z || deg[a] < 3 || deg[z] < 3 {
+        let (ra, rz) = (uf.find(a), uf.find(z));
+        if ra == rz || len >= factor * depth[a].max(depth[z]) {
             continue;
         }
-        let len: f64 = b
-            .windows(2)
-            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
-            .sum();
-        if len < factor * depth[a].max(depth[z]) && uf.find(a) != uf.find(z) {
-            uf.union(a, z);
-            merged = true;
-            for &k in &b[1..b.len() - 1] {
-                gone[k] = true;
-            }
+        let group: Vec<usize> = members[ra].iter().chain(&members[rz]).copied().collect();
+        let deepest = *group
+            .iter()
+            .max_by(|&&x, &&y| depth[x].total_cmp(&depth[y]).then(y.cmp(&x)))
+            .unwrap();
+        let reach = factor * depth[deepest];
+        if group
+            .iter()
+            .any(|&k| (s.nodes[k] - s.nodes[deepest]).norm() > reach)
+        {
+            continue;
+        }
+        uf.union(a, z);
+        let r = uf.find(a);
+        members[ra].clear();
+        members[rz].clear();
+        members[r] = group;
+        merged = true;
+        for &k in &b[1..b.len() - 1] {
+            gone[k] = true;
         }
     }
     if !merged {
@@ -433,5 +465,32 @@ mod tests {
         let r = resample(&ring, 0.5);
         assert_eq!(r.topology().loops, 1);
         assert_eq!(r.len(), 8);
+    }
+
+    /// A spine with three forks 0.6 apart, each with a side branch, in a
+    /// part 0.5 deep (merged within 1.5 × 0.5 = 0.75): two forks near
+    /// each other are one, but the group does not reach 1.2 down the spine
+    /// to take the third.
+    #[test]
+    fn merged_forks_stay_within_their_depth() {
+        let p = |x: f64, y: f64| Point::new(x, y, 0.0);
+        let s = Skeleton::new(
+            vec![
+                p(-1.0, 0.0),
+                p(0.0, 0.0),
+                p(0.6, 0.0),
+                p(1.2, 0.0),
+                p(2.2, 0.0),
+                p(0.0, 1.0),
+                p(0.6, 1.0),
+                p(1.2, 1.0),
+            ],
+            vec![[0, 1], [1, 2], [2, 3], [3, 4], [1, 5], [2, 6], [3, 7]],
+        );
+        let depth = vec![0.5; s.len()];
+        let out = merge_junctions(&s, &depth, 1.5);
+        assert!(out.validate().is_ok());
+        let t = out.topology();
+        assert_eq!((t.junctions, t.endpoints, t.loops), (2, 5, 0), "{t:?}");
     }
 }

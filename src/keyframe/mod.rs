@@ -98,8 +98,9 @@ pub struct KeyframeParams {
     /// and its rims (0 keeps them, as does `recentre` 0, which centres
     /// nothing). Beyond the paper.
     pub min_centred: f64,
-    /// Junctions joined by a branch shorter than this many times their
-    /// depth are merged (0 turns junction placement off).
+    /// Level-set junctions joined by a branch shorter than this many times
+    /// their depth are merged (0 turns junction placement off). The
+    /// solid's tree needs no merge: its branches fork where they meet it.
     pub junction_merge: f64,
     /// How a closed frame is made a solid ([`solid::SolidParams`]).
     pub solid: solid::SolidParams,
@@ -139,9 +140,9 @@ pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
 /// The steps of the solid's skeleton, in the order of [`SOLID_STEPS`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SolidStep {
-    /// The solid's medial paths from its deepest voxel to every part that
-    /// reaches out farther than the body is thick there
-    /// ([`teasar::medial_tree`]).
+    /// The solid's medial paths from every part that reaches out farther
+    /// than the body is thick there to the nearest point of the tree grown
+    /// so far, from its deepest voxel on ([`teasar::medial_tree`]).
     Thinned,
     /// The tree's loops closed where the solid goes round a hole: a tip
     /// that ends against a far part of the tree is joined to it when the
@@ -153,10 +154,6 @@ pub enum SolidStep {
     /// bumps and the outer corners of bent limbs, not limbs
     /// ([`crate::geometry::graph_ops::prune_bumps`]).
     SpursPruned,
-    /// Junctions joined by a branch shorter than `junction_merge` times
-    /// their depth merged ([`crate::geometry::graph_ops::merge_junctions`]):
-    /// limbs that meet a thick part a little apart fork from one place.
-    JunctionsMerged,
     /// Resampled to nodes `spacing` apart and smoothed.
     Smoothed,
     /// Chain nodes moved to the centres of the surface's cross-sections,
@@ -171,7 +168,6 @@ impl SolidStep {
             SolidStep::Thinned => "thinned",
             SolidStep::LoopsClosed => "loops_closed",
             SolidStep::SpursPruned => "spurs_pruned",
-            SolidStep::JunctionsMerged => "junctions_merged",
             SolidStep::Smoothed => "smoothed",
             SolidStep::Centred => "final",
         }
@@ -179,11 +175,10 @@ impl SolidStep {
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 6] = [
+pub const SOLID_STEPS: [SolidStep; 5] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
-    SolidStep::JunctionsMerged,
     SolidStep::Smoothed,
     SolidStep::Centred,
 ];
@@ -198,12 +193,24 @@ const TOUCH_DEPTHS: f64 = 4.0;
 /// touching (a hand against a knee, a limb against another).
 const FUSED_DEPTH: f64 = 0.5;
 
+/// Voxels beyond a branch's covering ball ([`teasar::TeasarParams::scale`])
+/// within which a tip still ends against it: the ball is drawn round voxel
+/// centres.
+const COVER_SLACK: f64 = 2.0;
+
+/// A node is on another part than the tip when the way to it along the
+/// tree is at least this many times the straight gap: a bent limb's own
+/// nodes come near its tip, but the way round to them is short.
+const LOOP_DETOUR: f64 = 4.0;
+
 /// Nodes from a tip along its branch over which the part's depth is taken.
 const TIP_DEPTH_STEPS: usize = 8;
 
 /// `s` (a tree, with `depth` by node id) with the loops the shape has: each
 /// tip joined to the nearest node of another part of the tree that it
-/// touches ([`TOUCH_DEPTHS`]) and is fused to ([`FUSED_DEPTH`]: two limbs
+/// touches ([`TOUCH_DEPTHS`], or where the balls the two branches covered
+/// meet: [`COVER_SLACK`]; the way round to it [`LOOP_DETOUR`] times the gap) and
+/// is fused to ([`FUSED_DEPTH`]: two limbs
 /// that only come near or touch each other are not), where the cycle that
 /// closes is longer than
 /// `min_cycle` and goes round a hole of the points (`tree`;
@@ -220,6 +227,9 @@ fn loops_closed(
     let mut out = s.clone();
     let nodes = crate::geometry::kdtree::PointTree::new(&s.nodes);
     let deg = s.degrees();
+    let widest_cover = depth.iter().copied().fold(0.0, f64::max) * p.teasar.scale
+        + p.teasar.margin * diag
+        + COVER_SLACK * h;
     // The graph so far: a loop closed from one side is not closed again from
     // the other.
     let mut adj = s.adjacency();
@@ -234,11 +244,21 @@ fn loops_closed(
             };
             (prev, cur) = (cur, next);
         }
+        // Against a part: within a few of its own depths of it, or where
+        // the balls the two branches covered meet (the tree's growth
+        // stopped this tip's branch there).
         let reach = TOUCH_DEPTHS * thick + h;
+        let covered =
+            |depth: f64| p.teasar.scale * depth + p.teasar.margin * diag + COVER_SLACK * h;
+        let own = covered(thick);
         let mut near = Vec::new();
-        nodes.within(&s.nodes[tip], reach, |k, d2| near.push((d2, k)));
+        nodes.within(&s.nodes[tip], reach.max(own + widest_cover), |k, d2| {
+            if d2 <= reach * reach || d2 <= (own + covered(depth[s.ids[k] as usize])).powi(2) {
+                near.push((d2, k))
+            }
+        });
         near.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        for (_, k) in near {
+        for (d2, k) in near {
             let Some(path) =
                 crate::geometry::graph_ops::shortest_path(&s.nodes, &adj, tip, k, f64::INFINITY)
             else {
@@ -250,7 +270,11 @@ fn loops_closed(
                 .sum();
             // From inside the tip's part (the tip is on the surface).
             let bridge = body.shallowest_on_segment(&s.nodes[cur], &s.nodes[k]);
-            if length <= p.min_cycle * diag || bridge < FUSED_DEPTH * thick {
+            let gap = d2.sqrt();
+            if length <= p.min_cycle * diag
+                || length < LOOP_DETOUR * gap
+                || bridge < FUSED_DEPTH * thick
+            {
                 continue;
             }
             let cycle: Vec<Point> = path.iter().map(|&i| s.nodes[i]).collect();
@@ -307,11 +331,6 @@ pub fn solid_skeleton(
                     s = next;
                 }
             }
-            SolidStep::JunctionsMerged if p.junction_merge > 0.0 => {
-                let d: Vec<f64> = s.ids.iter().map(|&id| depth[id as usize]).collect();
-                s = crate::geometry::graph_ops::merge_junctions(&s, &d, p.junction_merge);
-            }
-            SolidStep::JunctionsMerged => {}
             SolidStep::Smoothed => {
                 s = crate::geometry::graph_ops::resample(&s, p.spacing * diag);
                 s = crate::geometry::graph_ops::smooth(&s, SMOOTHING_LAMBDA, SMOOTHING_STEPS);

@@ -6,12 +6,20 @@
 //! distance along the solid (the farthest are the tips of the limbs) and a
 //! path back to the root that keeps to the middle (a shortest path whose
 //! steps cost more the shallower they run: by the inverse depth squared
-//! rather than TEASAR's penalty field, which is flat inside thick parts). The farthest voxel
-//! not yet covered starts a branch, which runs back along its path until it
-//! meets the tree; every voxel within [`TeasarParams::scale`] × depth +
-//! [`TeasarParams::margin`] of the branch is then covered. So a part
-//! becomes a branch only where it reaches farther out than the body round
-//! its root is thick: thickness decides what is a limb and what a bump.
+//! rather than TEASAR's penalty field, which is flat inside thick parts).
+//! The farthest voxel not yet covered starts a branch, which runs back
+//! along its path until it meets the tree; every voxel within
+//! [`TeasarParams::scale`] × depth + [`TeasarParams::margin`] of the branch
+//! is then covered. So a part becomes a branch only where it reaches
+//! farther out than the body round its root is thick: thickness decides
+//! what is a limb and what a bump.
+//!
+//! Each branch then joins the roots of the paths (as in TEASAR, whose
+//! paths run to the tree grown so far): a later branch runs to the nearest
+//! point of the tree, not beside it to the deepest voxel. Inside a thick,
+//! flat torso the middle is a sheet, not a line, and paths to one voxel
+//! cross it side by side; joined to the tree, the legs fork from the spine
+//! at the shoulders and hips.
 
 use crate::geometry::dijkstra::Ordered;
 use crate::geometry::voxels::{Grid, NEIGHBOURS_26};
@@ -84,7 +92,8 @@ pub fn medial_tree(
             }
         })
         .collect();
-    let medial = dijkstra(grid, inside, root, |j, len| len * penalty[j], &step_len);
+    let cost = |j: usize, len: f64| len * penalty[j];
+    let mut medial = dijkstra(grid, inside, root, cost, &step_len);
     let mut covered = vec![false; n];
     // Per voxel: its tree node (u32: a frame's grid has far fewer voxels).
     let mut node_of = vec![NONE; n];
@@ -128,6 +137,9 @@ pub fn medial_tree(
         for &v in &path {
             cover(grid, inside, &mut covered, v, p.scale * depth[v] + margin);
         }
+        // The tree is the root now: a later branch runs to the nearest
+        // point of it, not alongside it to the deepest voxel.
+        medial.add_sources(grid, inside, &path, cost, &step_len);
     }
     (s, depths)
 }
@@ -183,31 +195,53 @@ fn dijkstra(
     step_len: &[f64],
 ) -> Paths {
     let n = grid.len();
-    let mut dist = vec![f64::INFINITY; n];
-    let mut prev = vec![NONE; n];
-    let mut heap = BinaryHeap::new();
-    dist[root] = 0.0;
-    heap.push((Reverse(Ordered(0.0)), root));
-    while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
-        if d > dist[u] {
-            continue;
+    let mut paths = Paths {
+        dist: vec![f64::INFINITY; n],
+        prev: vec![NONE; n],
+    };
+    paths.add_sources(grid, inside, &[root], cost, step_len);
+    paths
+}
+
+impl Paths {
+    /// The paths with `sources` as roots too (distance 0): only the voxels
+    /// that come nearer to a root are visited again, so a tree grown branch
+    /// by branch costs little more than one search.
+    fn add_sources(
+        &mut self,
+        grid: &Grid,
+        inside: &[bool],
+        sources: &[usize],
+        cost: impl Fn(usize, f64) -> f64,
+        step_len: &[f64],
+    ) {
+        let (dist, prev) = (&mut self.dist, &mut self.prev);
+        let mut heap = BinaryHeap::new();
+        for &s in sources {
+            dist[s] = 0.0;
+            prev[s] = NONE;
+            heap.push((Reverse(Ordered(0.0)), s));
         }
-        for (k, off) in NEIGHBOURS_26.iter().enumerate() {
-            let Some(v) = grid.offset(u, *off) else {
-                continue;
-            };
-            if !inside[v] {
+        while let Some((Reverse(Ordered(d)), u)) = heap.pop() {
+            if d > dist[u] {
                 continue;
             }
-            let nd = d + cost(v, step_len[k]);
-            if nd < dist[v] {
-                dist[v] = nd;
-                prev[v] = u as u32;
-                heap.push((Reverse(Ordered(nd)), v));
+            for (k, off) in NEIGHBOURS_26.iter().enumerate() {
+                let Some(v) = grid.offset(u, *off) else {
+                    continue;
+                };
+                if !inside[v] {
+                    continue;
+                }
+                let nd = d + cost(v, step_len[k]);
+                if nd < dist[v] {
+                    dist[v] = nd;
+                    prev[v] = u as u32;
+                    heap.push((Reverse(Ordered(nd)), v));
+                }
             }
         }
     }
-    Paths { dist, prev }
 }
 
 #[cfg(test)]
@@ -248,5 +282,66 @@ mod tests {
             .nodes
             .iter()
             .any(|q| q.y > 22.0 && (q.x - 22.0).abs() < 3.0));
+    }
+
+    /// A flat slab (its deepest voxels a sheet) on four legs at its
+    /// corners: each leg's branch joins the tree where it is nearest, so
+    /// the legs of one end fork from the slab's middle line near that end,
+    /// not all from the deepest voxel in one star.
+    #[test]
+    fn legs_of_a_flat_body_join_the_tree_where_they_meet_it() {
+        let g = Grid::covering(&Point::origin(), &Point::new(50.0, 28.0, 24.0), 1.0, 1);
+        let inside: Vec<bool> = (0..g.len())
+            .map(|i| {
+                let [x, y, z] = g.coords(i);
+                let slab = (2..48).contains(&x) && (2..26).contains(&y) && (14..20).contains(&z);
+                let corner = |c: usize, lo: usize, hi: usize| {
+                    (lo..lo + 4).contains(&c) || (hi - 4..hi).contains(&c)
+                };
+                let leg = corner(x, 3, 47) && corner(y, 3, 25) && (1..14).contains(&z);
+                slab || leg
+            })
+            .collect();
+        let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
+        let depth: Vec<f64> = g
+            .squared_distance_to(&outside)
+            .iter()
+            .map(|d| d.sqrt())
+            .collect();
+        let p = TeasarParams {
+            margin: 0.04,
+            ..Default::default()
+        };
+        let (s, _) = medial_tree(&g, &inside, &depth, 50.0, &p);
+        let t = s.topology();
+        assert_eq!((t.loops, t.components), (0, 1), "{t:?}");
+        assert!(t.endpoints >= 4, "{t:?}");
+        // Where each leg's branch meets the rest: the first fork up from
+        // its foot.
+        let deg = s.degrees();
+        let adj = s.adjacency();
+        let forks: Vec<(Point, Point)> = (0..s.len())
+            .filter(|&k| deg[k] == 1 && s.nodes[k].z < 4.0)
+            .map(|foot| {
+                let (mut prev, mut cur) = (foot, foot);
+                while deg[cur] < 3 {
+                    let next = *adj[cur].iter().find(|&&n| n != prev).unwrap();
+                    (prev, cur) = (cur, next);
+                }
+                (s.nodes[foot], s.nodes[cur])
+            })
+            .collect();
+        assert_eq!(forks.len(), 4, "{forks:?}");
+        let mut places: Vec<[i64; 3]> = forks
+            .iter()
+            .map(|(_, f)| [f.x, f.y, f.z].map(|c| c.round() as i64))
+            .collect();
+        places.sort();
+        places.dedup();
+        assert!(places.len() >= 3, "{forks:?}");
+        // Each within half the slab's length of its foot (seen from above).
+        for (foot, fork) in &forks {
+            assert!((foot.xy() - fork.xy()).norm() < 23.0, "{forks:?}");
+        }
     }
 }
