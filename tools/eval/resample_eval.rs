@@ -31,7 +31,13 @@ fn main() {
         let (mut d_ends, mut d_loops, mut n) = (0usize, 0usize, 0usize);
         let reader = FrameReader::new(std::slice::from_ref(&dir), Default::default());
         for (t, item) in reader.enumerate().step_by(stride.max(1)) {
-            let Ok(frame) = item else { continue };
+            let frame = match item {
+                Ok(frame) => frame,
+                Err(e) => {
+                    eprintln!("{dir}: {e}");
+                    continue;
+                }
+            };
             let whole = key_skeleton(&frame, &config).topology();
             let mut same = true;
             for seed in 0..SUBSETS {
@@ -47,6 +53,10 @@ fn main() {
             }
             frames += 1;
             stable += usize::from(same);
+        }
+        if frames == 0 {
+            eprintln!("{dir}: no frame read (a folder of frame files, e.g. DIR/frames)");
+            continue;
         }
         println!(
             "{dir}: stable {stable}/{frames} frames ({:.1} %), mean |d ends| {:.2}, mean |d loops| {:.2}",
