@@ -14,9 +14,9 @@
 //! farther out than the body round its root is thick: thickness decides
 //! what is a limb and what a bump.
 //!
-//! Each branch then joins the roots of the paths (as in TEASAR, whose
-//! paths run to the tree grown so far): a later branch runs to the nearest
-//! point of the tree, not beside it to the deepest voxel. Inside a thick,
+//! Each branch's voxels then become roots of the medial paths too (as in
+//! TEASAR, whose paths run to the tree grown so far): a later branch runs
+//! to the nearest point of the tree, not beside it to the deepest voxel. Inside a thick,
 //! flat torso the middle is a sheet, not a line, and paths to one voxel
 //! cross it side by side; joined to the tree, the legs fork from the spine
 //! at the shoulders and hips.
