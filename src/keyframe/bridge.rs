@@ -137,20 +137,31 @@ fn close_loops(
 /// The chords find the hole of a lopsided cycle whose centroid falls in
 /// the solid part.
 pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> bool {
+    probes(cycle).any(|c| outside(surface, &c, eps, reach))
+}
+
+/// How many of the probes of [`surrounds_hole`] (the centroid and the
+/// chords' midpoints) are [`outside`] the shape: a hole the cycle goes
+/// round holds several, a slit beside it one.
+pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> usize {
+    probes(cycle)
+        .filter(|c| outside(surface, c, eps, reach))
+        .count()
+}
+
+/// The centroid of a cycle of at least three points, then the midpoints
+/// of up to eight chords across it (each from a point to the one half way
+/// round).
+fn probes(cycle: &[Point]) -> impl Iterator<Item = Point> + '_ {
     let n = cycle.len();
-    if n < 3 {
-        return false;
-    }
-    let c = Point::from(cycle.iter().map(|p| p.coords).sum::<crate::types::Vector>() / n as f64);
-    if outside(surface, &c, eps, reach) {
-        return true;
-    }
-    let chords = 8.min(n / 2);
-    (0..chords).any(|k| {
+    let centroid = (n >= 3).then(|| {
+        Point::from(cycle.iter().map(|p| p.coords).sum::<crate::types::Vector>() / n as f64)
+    });
+    let chords = if n >= 3 { 8.min(n / 2) } else { 0 };
+    centroid.into_iter().chain((0..chords).map(move |k| {
         let i = k * n / (2 * chords);
-        let m = nalgebra::center(&cycle[i], &cycle[(i + n / 2) % n]);
-        outside(surface, &m, eps, reach)
-    })
+        nalgebra::center(&cycle[i], &cycle[(i + n / 2) % n])
+    }))
 }
 
 /// Whether point `c` lies outside the sampled shape, in a hole or gap that

@@ -141,8 +141,9 @@ pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SolidStep {
     /// The solid's medial paths from every part that reaches out farther
-    /// than the body is thick there to the nearest point of the tree grown
-    /// so far, from its deepest voxel on ([`teasar::medial_tree`]).
+    /// than the body is thick there towards its deepest voxel, and from
+    /// where they enter the part the tree covers to the nearest point of
+    /// the tree ([`teasar::medial_tree`]).
     Thinned,
     /// The tree's loops closed where the solid goes round a hole: a tip
     /// that ends against a far part of the tree is joined to it when the
@@ -202,6 +203,13 @@ const COVER_SLACK: f64 = 2.0;
 /// tree is at least this many times the straight gap: a bent limb's own
 /// nodes come near its tip, but the way round to them is short.
 const LOOP_DETOUR: f64 = 4.0;
+
+/// Probes of a cycle ([`crate::keyframe::bridge::hole_probes`]: its
+/// centroid and the midpoints of its chords) that must fall outside the
+/// shape for a loop to be closed: a hole the cycle goes round holds
+/// several, the slit between a hanging arm and the torso its hand touches
+/// one.
+const HOLE_PROBES: usize = 2;
 
 /// Nodes from a tip along its branch over which the part's depth is taken.
 const TIP_DEPTH_STEPS: usize = 8;
@@ -278,7 +286,9 @@ fn loops_closed(
                 continue;
             }
             let cycle: Vec<Point> = path.iter().map(|&i| s.nodes[i]).collect();
-            if crate::keyframe::bridge::surrounds_hole(&cycle, tree, h, 0.3 * diag) {
+            // A hole, not the slit between two parts that touch: more
+            // than one of the cycle's probes falls in it.
+            if crate::keyframe::bridge::hole_probes(&cycle, tree, h, 0.3 * diag) >= HOLE_PROBES {
                 out.edges.push([tip, k]);
                 adj[tip].push(k);
                 adj[k].push(tip);
