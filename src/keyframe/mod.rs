@@ -98,9 +98,8 @@ pub struct KeyframeParams {
     /// and its rims (0 keeps them, as does `recentre` 0, which centres
     /// nothing). Beyond the paper.
     pub min_centred: f64,
-    /// Level-set junctions joined by a branch shorter than this many times
-    /// their depth are merged (0 turns junction placement off). The
-    /// solid's tree needs no merge: its branches fork where they meet it.
+    /// Junctions joined by a branch shorter than this many times their
+    /// depth are merged (0 turns junction placement off).
     pub junction_merge: f64,
     /// How a closed frame is made a solid ([`solid::SolidParams`]).
     pub solid: solid::SolidParams,
@@ -155,6 +154,12 @@ pub enum SolidStep {
     /// bumps and the outer corners of bent limbs, not limbs
     /// ([`crate::geometry::graph_ops::prune_bumps`]).
     SpursPruned,
+    /// Junctions joined by a branch shorter than `junction_merge` times
+    /// their depth merged, no group wider than that
+    /// ([`crate::geometry::graph_ops::merge_junctions`]): the forks of arms
+    /// that meet one thick part a little apart (an octopus's head) are one,
+    /// so their count does not change from key to key.
+    JunctionsMerged,
     /// Resampled to nodes `spacing` apart and smoothed.
     Smoothed,
     /// Chain nodes moved to the centres of the surface's cross-sections,
@@ -169,6 +174,7 @@ impl SolidStep {
             SolidStep::Thinned => "thinned",
             SolidStep::LoopsClosed => "loops_closed",
             SolidStep::SpursPruned => "spurs_pruned",
+            SolidStep::JunctionsMerged => "junctions_merged",
             SolidStep::Smoothed => "smoothed",
             SolidStep::Centred => "final",
         }
@@ -176,10 +182,11 @@ impl SolidStep {
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 5] = [
+pub const SOLID_STEPS: [SolidStep; 6] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
+    SolidStep::JunctionsMerged,
     SolidStep::Smoothed,
     SolidStep::Centred,
 ];
@@ -217,12 +224,11 @@ const TIP_DEPTH_STEPS: usize = 8;
 /// `s` (a tree, with `depth` by node id) with the loops the shape has: each
 /// tip joined to the nearest node of another part of the tree that it
 /// touches ([`TOUCH_DEPTHS`], or where the balls the two branches covered
-/// meet: [`COVER_SLACK`]; the way round to it [`LOOP_DETOUR`] times the gap) and
-/// is fused to ([`FUSED_DEPTH`]: two limbs
-/// that only come near or touch each other are not), where the cycle that
-/// closes is longer than
+/// meet: [`COVER_SLACK`]; the way round to it [`LOOP_DETOUR`] times the
+/// gap) and is fused to ([`FUSED_DEPTH`]: two limbs that only come near or
+/// touch each other are not), where the cycle that closes is longer than
 /// `min_cycle` and goes round a hole of the points (`tree`;
-/// [`crate::keyframe::bridge::surrounds_hole`]).
+/// [`HOLE_PROBES`] of [`crate::keyframe::bridge::hole_probes`]).
 fn loops_closed(
     s: &Skeleton,
     depth: &[f64],
@@ -256,8 +262,7 @@ fn loops_closed(
         // the balls the two branches covered meet (the tree's growth
         // stopped this tip's branch there).
         let reach = TOUCH_DEPTHS * thick + h;
-        let covered =
-            |depth: f64| p.teasar.scale * depth + p.teasar.margin * diag + COVER_SLACK * h;
+        let covered = |d: f64| p.teasar.scale * d + p.teasar.margin * diag + COVER_SLACK * h;
         let own = covered(thick);
         let mut near = Vec::new();
         nodes.within(&s.nodes[tip], reach.max(own + widest_cover), |k, d2| {
@@ -341,6 +346,11 @@ pub fn solid_skeleton(
                     s = next;
                 }
             }
+            SolidStep::JunctionsMerged if p.junction_merge > 0.0 => {
+                let d: Vec<f64> = s.ids.iter().map(|&id| depth[id as usize]).collect();
+                s = crate::geometry::graph_ops::merge_junctions(&s, &d, p.junction_merge);
+            }
+            SolidStep::JunctionsMerged => {}
             SolidStep::Smoothed => {
                 s = crate::geometry::graph_ops::resample(&s, p.spacing * diag);
                 s = crate::geometry::graph_ops::smooth(&s, SMOOTHING_LAMBDA, SMOOTHING_STEPS);
