@@ -58,8 +58,17 @@ fn check_clean_seeded(shape: &str, frames: usize, seed: u64) {
     assert!(metric(&m, "id_drift") <= 0.005, "{line}");
     assert!(metric(&m, "id_kept") >= 0.95, "{line}");
     let ind = run_and_eval(dir.path(), &["--mode", "independent"], "final");
+    // Beyond the rig's own change of topology (the grower's horn appears
+    // once), propagation flips at most a third as often as the frames'
+    // own key skeletons.
+    let real = if shape == "grower" {
+        1.0 / (frames - 1) as f64
+    } else {
+        0.0
+    };
     assert!(
-        metric(&m, "topo_flips") * 3.0 <= metric(&ind, "topo_flips"),
+        (metric(&m, "topo_flips") - real).max(0.0) * 3.0
+            <= (metric(&ind, "topo_flips") - real).max(0.0) + 1e-9,
         "{line}\nindependent: {}",
         summary(&ind)
     );
