@@ -16,10 +16,10 @@
 //!
 //! Each branch's voxels then become roots of the medial paths too (as in
 //! TEASAR, whose paths run to the tree grown so far): a later branch runs
-//! to the nearest point of the tree, not beside it to the deepest voxel. Inside a thick,
-//! flat torso the middle is a sheet, not a line, and paths to one voxel
-//! cross it side by side; joined to the tree, the legs fork from the spine
-//! at the shoulders and hips.
+//! to the nearest point of the tree, not beside it to the deepest voxel.
+//! Inside a thick, flat torso the middle is a sheet, not a line, and paths
+//! to one voxel cross it side by side; joined to the tree, the legs fork
+//! from the spine at the shoulders and hips.
 
 use crate::geometry::dijkstra::Ordered;
 use crate::geometry::voxels::{Grid, NEIGHBOURS_26};
@@ -249,6 +249,23 @@ mod tests {
     use super::*;
     use crate::types::Point;
 
+    /// The medial tree of the voxels `inside` of `g`, with their depths
+    /// from the grid's distance transform, a diagonal of 50 voxels and a
+    /// margin of 2 voxels.
+    fn tree_of(g: &Grid, inside: &[bool]) -> (Skeleton, Vec<f64>) {
+        let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
+        let depth: Vec<f64> = g
+            .squared_distance_to(&outside)
+            .iter()
+            .map(|d| d.sqrt())
+            .collect();
+        let p = TeasarParams {
+            margin: 0.04,
+            ..Default::default()
+        };
+        medial_tree(g, inside, &depth, 50.0, &p)
+    }
+
     /// A box 40 × 9 × 9 voxels with a side arm 9 long from its middle: a
     /// tree of three branches, and no branch for a bump of one voxel.
     #[test]
@@ -263,17 +280,7 @@ mod tests {
                 body || arm || bump
             })
             .collect();
-        let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
-        let depth: Vec<f64> = g
-            .squared_distance_to(&outside)
-            .iter()
-            .map(|d| d.sqrt())
-            .collect();
-        let p = TeasarParams {
-            margin: 0.04,
-            ..Default::default()
-        };
-        let (s, depths) = medial_tree(&g, &inside, &depth, 50.0, &p);
+        let (s, depths) = tree_of(&g, &inside);
         let t = s.topology();
         assert_eq!((t.endpoints, t.loops, t.components), (3, 0, 1), "{t:?}");
         assert_eq!(depths.len(), s.len());
@@ -302,17 +309,7 @@ mod tests {
                 slab || leg
             })
             .collect();
-        let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
-        let depth: Vec<f64> = g
-            .squared_distance_to(&outside)
-            .iter()
-            .map(|d| d.sqrt())
-            .collect();
-        let p = TeasarParams {
-            margin: 0.04,
-            ..Default::default()
-        };
-        let (s, _) = medial_tree(&g, &inside, &depth, 50.0, &p);
+        let (s, _) = tree_of(&g, &inside);
         let t = s.topology();
         assert_eq!((t.loops, t.components), (0, 1), "{t:?}");
         assert!(t.endpoints >= 4, "{t:?}");

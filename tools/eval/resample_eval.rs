@@ -60,7 +60,7 @@ fn main() {
         }
         println!(
             "{dir}: stable {stable}/{frames} frames ({:.1} %), mean |d ends| {:.2}, mean |d loops| {:.2}",
-            100.0 * stable as f64 / frames.max(1) as f64,
+            100.0 * stable as f64 / frames as f64,
             d_ends as f64 / n.max(1) as f64,
             d_loops as f64 / n.max(1) as f64
         );
