@@ -70,126 +70,342 @@ fn matched(
     partner
 }
 
+/// How [`with_inherited_ids`] looks for the old nodes' places on the key.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reach {
+    /// Multiples of the inherit distance, one round each, nearest first.
+    pub rounds: &'static [f64],
+    /// Whether a key branch with more old nodes of one old branch near it
+    /// than inner nodes for their ids is refined to take them all.
+    pub refine: bool,
+}
+
+/// Where the key replaces the propagated graph (the key rule
+/// [`crate::propagate::keys::KeyRule::AsItIs`]): rounds at 1, 2 and 3
+/// times the inherit distance. A node the propagation has carried off its
+/// part (a limb tracked a little short, a torso drawn a little high) lies
+/// farther from the key's curves than the inherit distance, on the same
+/// part of the body: the later rounds give its id to a key node still
+/// without one, after every nearer node has been served. No refinement:
+/// a part this key draws shorter than the last one would keep its nodes
+/// squeezed at the tip, and the skeleton grew denser from key to key.
+pub const FAR: Reach = Reach {
+    rounds: &[1.0, 2.0, 3.0],
+    refine: false,
+};
+
+/// Where the key is drawn on the propagated graph: one round at the
+/// inherit distance (a part only the key shows is new, a branch that grows
+/// in, and takes no id from a part farther off), and a branch the
+/// propagation sampled more finely than the key refined to keep its ids.
+pub const NEAR: Reach = Reach {
+    rounds: &[1.0],
+    refine: true,
+};
+
 /// The key skeleton `key` with the ids of `old` (the propagated skeleton
 /// of the same frame), new ids from `next` for what only the key has.
 ///
-/// 1. The key's endpoints and junctions take the ids of `old`'s nodes
-///    within `radius`, nearest first ([`inherit_ids`]'s matching): of the
-///    same kind (endpoint, junction) first, then of any.
-/// 2. Every other node of `old` within `radius` of the key's curves finds
-///    its place there: the nearest point, on one of the key's branches.
-/// 3. Each branch's inner nodes take the ids of the places on it, as many
-///    as it has nodes (the nearest to the curve first), in their order
-///    along it ([`in_order`]).
-/// 4. The nodes left take the ids of `old`'s nodes not carried over within
-///    `radius`, nearest first; only what is left gets new ids.
+/// For each of `reach.rounds` (times `radius`; [`NEAR`] or [`FAR`]), in
+/// order:
+/// 1. The key's endpoints and junctions still without an id take the ids
+///    of `old`'s nodes not yet carried over within the reach, nearest
+///    first ([`inherit_ids`]'s matching): of the same kind (endpoint,
+///    junction) first, then of any.
+/// 2. Every other node of `old` not yet carried over within the reach of
+///    the curves of the key's branches that still have inner nodes
+///    without an id finds its place there: the nearest point.
+/// 3. Each branch's inner nodes without an id take the ids of the places
+///    on it, as many as it has such nodes (the nearest to the curve
+///    first), in their order along it ([`in_order`]).
+/// 4. In the first round only: the nodes left take the ids of `old`'s
+///    nodes not carried over within the reach, nearest first.
 ///
-/// Nodes, edges and curves are the key's; a node of `old` farther than
-/// `radius` from the key's curves (a part the key does not show) is not
-/// carried over. A key without edges is given ids node by node.
-pub fn with_inherited_ids(key: &Skeleton, old: &Skeleton, radius: f64, next: &mut u64) -> Skeleton {
+/// With `reach.refine`, a branch that had more old nodes placed on it in
+/// the first round than inner nodes to take them, where no other node
+/// took them either and they lie on an old branch that gave it ids (the
+/// propagation sampled the part more finely than the key), gets a node
+/// more on the edge where each of those places falls ([`refined`]), and
+/// the rounds run again on the refined key: a key frame resamples a part,
+/// it does not rename it.
+///
+/// What is left gets new ids. The curves are the key's, and so are the
+/// nodes but the refined ones; a node of `old` farther than the last reach
+/// from the key's curves (a part the key does not show) is not carried
+/// over. A key without edges is given ids node by node.
+pub fn with_inherited_ids(
+    key: &Skeleton,
+    old: &Skeleton,
+    radius: f64,
+    reach: Reach,
+    next: &mut u64,
+) -> Skeleton {
     let spacing = median_edge(key);
     if old.is_empty() || spacing <= 0.0 || radius <= 0.0 {
         let mut k = key.clone();
         inherit_ids(&mut k, old, radius, next);
         return k;
     }
-    let branches = key.branches();
-    let (key_deg, old_deg) = (key.degrees(), old.degrees());
-    // 1. The branches' ends: endpoints, junctions, and where a closed
-    // cycle of degree-2 nodes starts.
-    let mut is_end: Vec<bool> = key_deg.iter().map(|&d| d != 2).collect();
-    for b in branches.iter().filter(|b| b.first() == b.last()) {
-        is_end[b[0]] = true;
-    }
-    let kind = |d: usize| d.min(3);
-    let mut end_ids: Vec<Option<u64>> = vec![None; key.len()];
-    let mut old_used = vec![false; old.len()];
-    // Endpoints, junctions, cycle starts and isolated nodes with their
-    // own kind; then whatever is left with any node.
-    for class in [Some(1), Some(3), Some(2), Some(0), None] {
-        let want: Vec<bool> = (0..key.len())
-            .map(|i| {
-                is_end[i] && end_ids[i].is_none() && class.is_none_or(|c| kind(key_deg[i]) == c)
-            })
-            .collect();
-        let free: Vec<bool> = (0..old.len())
-            .map(|j| !old_used[j] && class.is_none_or(|c| c == 2 || kind(old_deg[j]) == c))
-            .collect();
-        for (i, partner) in matched(key, &want, old, &free, radius)
-            .into_iter()
-            .enumerate()
-        {
-            if let Some(j) = partner {
-                end_ids[i] = Some(old.ids[j]);
-                old_used[j] = true;
-            }
-        }
-    }
-    // 2. The other old nodes' places on the branches.
     let step = spacing / SAMPLES_AN_EDGE;
-    let curves: Vec<Curve> = branches.iter().map(|b| Curve::new(key, b)).collect();
-    let mut samples: Vec<Point> = Vec::new();
-    let mut at: Vec<(usize, f64)> = Vec::new();
-    for (c, curve) in curves.iter().enumerate() {
-        let n = ((curve.length / step).ceil() as usize).max(1);
-        for k in 0..=n {
-            let s = curve.length * k as f64 / n as f64;
-            samples.push(curve.point(s));
-            at.push((c, s));
-        }
-    }
-    let tree = PointTree::new(&samples);
-    let mut placed: Vec<Vec<(f64, f64, u64)>> = vec![Vec::new(); curves.len()];
-    for (j, p) in old.nodes.iter().enumerate().filter(|(j, _)| !old_used[*j]) {
-        if let Some((k, d)) = tree.nearest(p).filter(|&(_, d)| d <= radius) {
-            let (c, s) = at[k];
-            placed[c].push((d, s, old.ids[j]));
-        }
-    }
-    // 3. Each branch's inner nodes take the places' ids in order.
-    let first_new = *next;
-    let mut ids: Vec<Option<u64>> = end_ids;
-    for (c, curve) in curves.iter().enumerate() {
-        let b = &branches[c];
-        let inner = &b[1..b.len() - 1];
-        let mut cands = std::mem::take(&mut placed[c]);
-        cands.sort_by(|a, b| {
-            a.0.total_cmp(&b.0)
-                .then(a.1.total_cmp(&b.1))
-                .then(a.2.cmp(&b.2))
-        });
-        cands.truncate(inner.len());
-        cands.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
-        let wanted: Vec<f64> = cands.iter().map(|c| c.1).collect();
-        let slots = &curve.at[1..curve.at.len() - 1];
-        for (k, slot) in in_order(&wanted, slots).into_iter().enumerate() {
-            ids[inner[slot]] = Some(cands[k].2);
-        }
-    }
-    let mut out = key.clone();
-    out.ids = ids
+    let branches = key.branches();
+    let mut given = Given::rounds(key, &branches, old, radius, reach.rounds, step);
+    let mut out = if reach.refine && given.overflow.iter().any(|o| !o.is_empty()) {
+        let refined = refined(key, &branches, &given.overflow);
+        given = Given::rounds(
+            &refined,
+            &refined.branches(),
+            old,
+            radius,
+            reach.rounds,
+            step,
+        );
+        refined
+    } else {
+        key.clone()
+    };
+    out.ids = given
+        .ids
         .into_iter()
         .map(|id| id.unwrap_or_else(|| take(next)))
         .collect();
-    // 4. The nodes left with new ids take the ids left over, node by node.
-    let carried: std::collections::HashSet<u64> = out
-        .ids
-        .iter()
-        .copied()
-        .filter(|&id| id < first_new)
-        .collect();
-    let new: Vec<bool> = out.ids.iter().map(|&id| id >= first_new).collect();
-    let left: Vec<bool> = old.ids.iter().map(|id| !carried.contains(id)).collect();
-    for (i, partner) in matched(&out, &new, old, &left, radius)
-        .into_iter()
-        .enumerate()
-    {
-        if let Some(j) = partner {
-            out.ids[i] = old.ids[j];
+    out
+}
+
+/// `key` with a chain node more for each of `places[c]` (arc lengths
+/// along its branch `c` of `branches`): the edge of the branch where a
+/// place falls is split, into equal pieces, once for each place on it.
+/// The curves stay the key's; the new nodes' ids are placeholders for
+/// [`with_inherited_ids`] to give.
+fn refined(key: &Skeleton, branches: &[Vec<usize>], places: &[Vec<f64>]) -> Skeleton {
+    let mut out = Skeleton {
+        edges: Vec::with_capacity(key.edges.len()),
+        ..key.clone()
+    };
+    for (b, places) in branches.iter().zip(places) {
+        let curve = Curve::new(key, b);
+        let mut pieces = vec![1usize; b.len() - 1];
+        for &s in places {
+            let e = curve.at.partition_point(|&a| a <= s).clamp(1, b.len() - 1) - 1;
+            pieces[e] += 1;
+        }
+        for (e, w) in b.windows(2).enumerate() {
+            let (a, z) = (key.nodes[w[0]], key.nodes[w[1]]);
+            let mut prev = w[0];
+            for k in 1..pieces[e] {
+                out.nodes.push(a + (z - a) * (k as f64 / pieces[e] as f64));
+                out.ids.push(u64::MAX);
+                let n = out.nodes.len() - 1;
+                out.edges.push([prev, n]);
+                prev = n;
+            }
+            out.edges.push([prev, w[1]]);
         }
     }
     out
+}
+
+/// The ids [`with_inherited_ids`] has given so far: each key node's, and
+/// which nodes of the old skeleton have been carried over.
+struct Given {
+    ids: Vec<Option<u64>>,
+    old_used: Vec<bool>,
+    /// Per old node: the key branch whose inner node took its id in the
+    /// first round.
+    on_branch: Vec<Option<usize>>,
+    /// Per branch of the key: the old nodes placed on it in the first
+    /// round beyond the inner nodes it had free, with their places.
+    spilled: Vec<Vec<(usize, f64)>>,
+    /// Per branch of the key: the places of those no node took in the
+    /// first round and that lie on an old branch the key branch took ids
+    /// from.
+    overflow: Vec<Vec<f64>>,
+}
+
+impl Given {
+    /// Steps 1–4 for each of `reaches` (times `radius`) on `key` and its
+    /// `branches`, curves sampled every `step`.
+    fn rounds(
+        key: &Skeleton,
+        branches: &[Vec<usize>],
+        old: &Skeleton,
+        radius: f64,
+        reaches: &[f64],
+        step: f64,
+    ) -> Given {
+        let degrees = (key.degrees(), old.degrees());
+        // The branches' ends: endpoints, junctions, and where a closed
+        // cycle of degree-2 nodes starts.
+        let mut is_end: Vec<bool> = degrees.0.iter().map(|&d| d != 2).collect();
+        for b in branches.iter().filter(|b| b.first() == b.last()) {
+            is_end[b[0]] = true;
+        }
+        let curves: Vec<Curve> = branches.iter().map(|b| Curve::new(key, b)).collect();
+        let mut given = Given {
+            ids: vec![None; key.len()],
+            old_used: vec![false; old.len()],
+            on_branch: vec![None; old.len()],
+            spilled: vec![Vec::new(); branches.len()],
+            overflow: vec![Vec::new(); branches.len()],
+        };
+        // Each old chain node's branch: a spilled node counts for a key
+        // branch only when its own branch also gave that key branch ids
+        // (one part sampled more finely), not when it is a part of its own
+        // lying near (a limb the key draws elsewhere).
+        let mut old_branch: Vec<Option<usize>> = vec![None; old.len()];
+        for (ob, b) in old.branches().iter().enumerate() {
+            for &j in &b[1..b.len() - 1] {
+                old_branch[j] = Some(ob);
+            }
+        }
+        for (round, reach) in reaches.iter().enumerate() {
+            let r = reach * radius;
+            given.ends(key, &is_end, old, &degrees, r);
+            given.inner_in_order(branches, &curves, old, r, step, round == 0);
+            if round == 0 {
+                let want: Vec<bool> = given.ids.iter().map(Option::is_none).collect();
+                let free: Vec<bool> = given.old_used.iter().map(|u| !u).collect();
+                given.take_matched(&matched(key, &want, old, &free, r), old);
+                given.overflow = given.overflowing(&old_branch);
+            }
+        }
+        given
+    }
+
+    /// Per key branch: the places of the spilled old nodes still without a
+    /// partner whose old branch (`old_branch`) gave the key branch ids.
+    fn overflowing(&self, old_branch: &[Option<usize>]) -> Vec<Vec<f64>> {
+        let fed: std::collections::HashSet<(usize, usize)> = self
+            .on_branch
+            .iter()
+            .zip(old_branch)
+            .filter_map(|(c, ob)| Some(((*c)?, (*ob)?)))
+            .collect();
+        self.spilled
+            .iter()
+            .enumerate()
+            .map(|(c, spilled)| {
+                spilled
+                    .iter()
+                    .filter(|&&(j, _)| {
+                        !self.old_used[j] && old_branch[j].is_some_and(|ob| fed.contains(&(c, ob)))
+                    })
+                    .map(|&(_, s)| s)
+                    .collect()
+            })
+            .collect()
+    }
+
+    /// Key node `i` takes the id of old node `j` for each pair of
+    /// `partner` (indexed by key node).
+    fn take_matched(&mut self, partner: &[Option<usize>], old: &Skeleton) {
+        for (i, j) in partner.iter().enumerate() {
+            if let Some(j) = *j {
+                self.ids[i] = Some(old.ids[j]);
+                self.old_used[j] = true;
+            }
+        }
+    }
+
+    /// Step 1: the key's branch ends without an id, by kind, then any
+    /// (`degrees`: the key's nodes', the old nodes').
+    fn ends(
+        &mut self,
+        key: &Skeleton,
+        is_end: &[bool],
+        old: &Skeleton,
+        (key_deg, old_deg): &(Vec<usize>, Vec<usize>),
+        r: f64,
+    ) {
+        let kind = |d: usize| d.min(3);
+        // Endpoints, junctions, cycle starts and isolated nodes with their
+        // own kind; then whatever is left with any node.
+        for class in [Some(1), Some(3), Some(2), Some(0), None] {
+            let want: Vec<bool> = (0..key.len())
+                .map(|i| {
+                    is_end[i]
+                        && self.ids[i].is_none()
+                        && class.is_none_or(|c| kind(key_deg[i]) == c)
+                })
+                .collect();
+            let free: Vec<bool> = (0..old.len())
+                .map(|j| !self.old_used[j] && class.is_none_or(|c| c == 2 || kind(old_deg[j]) == c))
+                .collect();
+            self.take_matched(&matched(key, &want, old, &free, r), old);
+        }
+    }
+
+    /// Steps 2 and 3: the old nodes not carried over find their places on
+    /// the branches with inner nodes still without an id (curves sampled
+    /// every `step`), and those nodes take the places' ids in order.
+    fn inner_in_order(
+        &mut self,
+        branches: &[Vec<usize>],
+        curves: &[Curve],
+        old: &Skeleton,
+        r: f64,
+        step: f64,
+        first: bool,
+    ) {
+        let free_inner = |b: &[usize]| -> Vec<usize> {
+            (1..b.len().saturating_sub(1))
+                .filter(|&k| self.ids[b[k]].is_none())
+                .collect()
+        };
+        let open: Vec<Vec<usize>> = branches.iter().map(|b| free_inner(b)).collect();
+        let mut samples: Vec<Point> = Vec::new();
+        let mut at: Vec<(usize, f64)> = Vec::new();
+        for (c, curve) in curves
+            .iter()
+            .enumerate()
+            .filter(|(c, _)| !open[*c].is_empty())
+        {
+            let n = ((curve.length / step).ceil() as usize).max(1);
+            for k in 0..=n {
+                let s = curve.length * k as f64 / n as f64;
+                samples.push(curve.point(s));
+                at.push((c, s));
+            }
+        }
+        if samples.is_empty() {
+            return;
+        }
+        let tree = PointTree::new(&samples);
+        let mut placed: Vec<Vec<(f64, f64, usize)>> = vec![Vec::new(); curves.len()];
+        for (j, p) in old
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(j, _)| !self.old_used[*j])
+        {
+            if let Some((k, d)) = tree.nearest(p).filter(|&(_, d)| d <= r) {
+                let (c, s) = at[k];
+                placed[c].push((d, s, j));
+            }
+        }
+        for (c, mut cands) in placed.into_iter().enumerate() {
+            let slots = &open[c];
+            cands.sort_by(|a, b| {
+                a.0.total_cmp(&b.0)
+                    .then(a.1.total_cmp(&b.1))
+                    .then(a.2.cmp(&b.2))
+            });
+            if first {
+                self.spilled[c] = cands.iter().skip(slots.len()).map(|c| (c.2, c.1)).collect();
+            }
+            cands.truncate(slots.len());
+            cands.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.2.cmp(&b.2)));
+            let wanted: Vec<f64> = cands.iter().map(|c| c.1).collect();
+            let at_slot: Vec<f64> = slots.iter().map(|&k| curves[c].at[k]).collect();
+            for (k, slot) in in_order(&wanted, &at_slot).into_iter().enumerate() {
+                let j = cands[k].2;
+                self.ids[branches[c][slots[slot]]] = Some(old.ids[j]);
+                self.old_used[j] = true;
+                if first {
+                    self.on_branch[j] = Some(c);
+                }
+            }
+        }
+    }
 }
 
 /// The order-keeping assignment of places `wanted` (ascending arc lengths)
@@ -448,7 +664,7 @@ mod tests {
         let mut by_node = key.clone();
         inherit_ids(&mut by_node, &old, 0.05, &mut next);
         assert!(ids_of(&old).difference(&ids_of(&by_node)).count() >= 5);
-        let out = with_inherited_ids(&key, &old, 0.05, &mut next);
+        let out = with_inherited_ids(&key, &old, 0.05, NEAR, &mut next);
         assert!(ids_of(&old).is_subset(&ids_of(&out)), "{:?}", out.ids);
         assert_eq!(out.topology(), key.topology());
         assert!(out
@@ -480,16 +696,93 @@ mod tests {
         }
         key.ids = (0..key.len() as u64).map(|i| 100 + i).collect();
         let mut next = 1000;
-        let out = with_inherited_ids(&key, &old, 0.03, &mut next);
+        let out = with_inherited_ids(&key, &old, 0.03, NEAR, &mut next);
         assert_eq!(out.topology(), key.topology());
         assert!(ids_of(&old).is_subset(&ids_of(&out)));
         let new = out.ids.iter().filter(|&&id| id >= 1000).count();
         assert!((7..=9).contains(&new), "{new} new");
         assert_eq!((&out.nodes, &out.edges), (&key.nodes, &key.edges));
-        let back = with_inherited_ids(&old, &out, 0.03, &mut next);
+        let back = with_inherited_ids(&old, &out, 0.03, NEAR, &mut next);
         assert_eq!(back.topology(), old.topology());
         assert_eq!(back.len(), old.len());
         assert!(ids_of(&back).is_subset(&ids_of(&out)));
+    }
+
+    #[test]
+    fn a_key_sampled_more_coarsely_is_refined_and_keeps_every_id() {
+        // Old: 41 nodes 0.025 apart along x; the key: the same line with 21
+        // nodes 0.05 apart. The key's branch is refined where the old
+        // nodes spill over: every old id stays, in order, on the key's
+        // line. A key of the same coarse sampling on that result gives the
+        // same count again: a part keeps its node count from key to key.
+        // At the far reach there is no refinement.
+        let old = Skeleton::new(
+            (0..41)
+                .map(|k| Point::new(0.025 * k as f64, 0.002, 0.0))
+                .collect(),
+            (0..40).map(|k| [k, k + 1]).collect(),
+        );
+        let key = line(21, 0.0);
+        let mut next = 1000;
+        let out = with_inherited_ids(&key, &old, 0.05, NEAR, &mut next);
+        assert!(ids_of(&old).is_subset(&ids_of(&out)), "{:?}", out.ids);
+        assert_eq!(out.len(), old.len());
+        assert_eq!(out.topology(), key.topology());
+        assert!(out
+            .nodes
+            .iter()
+            .all(|p| p.y.abs() < 1e-12 && p.x <= 1.0 + 1e-12));
+        let mut order: Vec<(f64, u64)> =
+            out.nodes.iter().map(|p| p.x).zip(out.ids.clone()).collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        assert!(order.windows(2).all(|w| w[0].1 < w[1].1), "{order:?}");
+        let again = with_inherited_ids(&key, &out, 0.05, NEAR, &mut next);
+        assert_eq!(again.len(), old.len());
+        assert_eq!(ids_of(&again), ids_of(&old));
+        let far = with_inherited_ids(&key, &old, 0.05, FAR, &mut next);
+        assert_eq!(far.len(), key.len());
+    }
+
+    #[test]
+    fn a_branch_the_propagation_carried_off_keeps_its_ids_at_the_far_reach() {
+        // Old: a line with a branch up from its middle, the branch's nodes
+        // 0.07 off the key's branch (past the reach 0.03, within three
+        // times it). At the near reach the branch's ids end; at the far
+        // reaches the key's branch takes them, in their order along it,
+        // and the line keeps its own.
+        let branch = |dx: f64| {
+            let mut s = line(21, 0.0);
+            for k in 1..=8 {
+                s.nodes.push(Point::new(0.5 + dx, 0.05 * k as f64, 0.0));
+                let n = s.nodes.len() - 1;
+                s.edges.push([if k == 1 { 10 } else { n - 1 }, n]);
+            }
+            s
+        };
+        let mut old = branch(0.07);
+        old.ids = (0..old.len() as u64).collect();
+        let key = branch(0.0);
+        let old_branch: Vec<u64> = (21..29).collect();
+        let mut next = 1000;
+        let near = with_inherited_ids(&key, &old, 0.03, NEAR, &mut next);
+        assert!(
+            near.ids[21..].iter().all(|&id| id >= 1000),
+            "{:?}",
+            near.ids
+        );
+        let far = with_inherited_ids(&key, &old, 0.03, FAR, &mut next);
+        assert_eq!(&far.ids[..21], &old.ids[..21], "the line's own ids");
+        let carried: Vec<u64> = far.ids[21..]
+            .iter()
+            .copied()
+            .filter(|&id| id < 1000)
+            .collect();
+        assert!(carried.len() >= 6, "{:?}", far.ids);
+        assert!(
+            carried.windows(2).all(|w| w[0] < w[1]),
+            "in order: {carried:?}"
+        );
+        assert!(carried.iter().all(|id| old_branch.contains(id)));
     }
 
     #[test]
@@ -507,7 +800,7 @@ mod tests {
         let branch: std::collections::HashSet<u64> = (21..27).collect();
         let mut retired = Retired::default();
         let mut next = 100;
-        let mut key1 = with_inherited_ids(&line(21, 0.0), &forward, 0.03, &mut next);
+        let mut key1 = with_inherited_ids(&line(21, 0.0), &forward, 0.03, NEAR, &mut next);
         retired.revive_and_retire(&mut key1, &forward, 0.03, 100);
         assert!(ids_of(&key1).is_disjoint(&branch));
         assert_eq!(retired.len(), 6);
@@ -519,7 +812,7 @@ mod tests {
             let n = key2.nodes.len() - 1;
             key2.edges.push([if k == 1 { 10 } else { n - 1 }, n]);
         }
-        let mut key2 = with_inherited_ids(&key2, &key1, 0.03, &mut next);
+        let mut key2 = with_inherited_ids(&key2, &key1, 0.03, NEAR, &mut next);
         assert!(ids_of(&key2).is_disjoint(&branch));
         retired.revive_and_retire(&mut key2, &key1, 0.03, first_new);
         assert!(branch.is_subset(&ids_of(&key2)), "{:?}", key2.ids);

@@ -5,7 +5,7 @@
 
 use crate::geometry::kdtree::PointTree;
 use crate::propagate::combine::combine;
-use crate::propagate::inherit::with_inherited_ids;
+use crate::propagate::inherit::{with_inherited_ids, FAR, NEAR};
 use crate::propagate::segment::{LiveFrame, SegmentParams};
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
@@ -32,8 +32,10 @@ pub enum KeyRule {
     /// The key lacks a part the forward pass has inside the body: completed
     /// by that part (`completed_key`; never on a scan's open half shells).
     Completed,
-    /// None of the above: the key as it is, with the ids it inherited; the
-    /// segment's second half is drawn on its graph.
+    /// None of the above: the key as it is, with the ids it inherits from
+    /// as far as [`FAR`] (its graph replaces the propagated one,
+    /// so a part the propagation carried off is found where the key draws
+    /// it); the segment's second half is drawn on its graph.
     AsItIs,
 }
 
@@ -83,6 +85,7 @@ pub fn reconciled(
 ) -> Reconciled {
     let diag = kf.diag;
     let tolerance = p.propagate.conform * diag;
+    let inherit_radius = p.propagate.inherit * diag;
     // The forward chain started from this very key (the stream's first
     // key frame): nothing to reconcile, its ids are the forward ones.
     if key.nodes == forward.nodes && key.edges == forward.edges {
@@ -92,6 +95,8 @@ pub fn reconciled(
             rule: KeyRule::Agreed,
         };
     }
+    let raw = key.clone();
+    let first_new = *next_id;
     let mut key = key;
     for rule in KEY_RULES {
         let done = |key: Skeleton, agreed: bool| Reconciled { key, agreed, rule };
@@ -101,7 +106,7 @@ pub fn reconciled(
                     return done(same, true);
                 }
                 // Every later rule works on the key with the forward ids.
-                key = with_inherited_ids(&key, forward, p.propagate.inherit * diag, next_id);
+                key = with_inherited_ids(&key, forward, inherit_radius, NEAR, next_id);
             }
             KeyRule::Agreed => {
                 // Counts of ends and forks alone agree where a scan's
@@ -123,7 +128,11 @@ pub fn reconciled(
                     return done(completed, true);
                 }
             }
-            KeyRule::AsItIs => break,
+            KeyRule::AsItIs => {
+                // The ids given at the near reach alone are given anew.
+                *next_id = first_new;
+                key = with_inherited_ids(&raw, forward, inherit_radius, FAR, next_id);
+            }
         }
     }
     Reconciled {
