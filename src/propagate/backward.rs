@@ -92,6 +92,11 @@ impl Closing {
             // time, as a branch that grows in does; it does not come and
             // go).
             let mut added_later: Option<std::collections::HashSet<u64>> = None;
+            // And the endpoints they added: an earlier frame adds as many
+            // or nothing, so that several such parts (the closing key's
+            // other tentacle tips) go in one frame, one change of topology,
+            // not one a frame.
+            let mut ends_added_later: Option<usize> = None;
             // A frame's cloud is done with once the pass has stepped from it
             // to the frame before: dropped then, the segment's clouds (most
             // of what it holds) leave memory as the pass goes, not after it.
@@ -139,7 +144,7 @@ impl Closing {
                     (Some(had), true) => &grown_no_further(other, base, had),
                     _ => other,
                 };
-                let combined = combine(
+                let mut combined = combine(
                     base,
                     other,
                     weight,
@@ -149,7 +154,19 @@ impl Closing {
                     &p.register,
                 );
                 if adding {
-                    added_later = Some(added_ids(&combined, base));
+                    let ends = |s: &Skeleton| s.topology().endpoints;
+                    let added = ends(&combined).saturating_sub(ends(base));
+                    if ends_added_later.is_some_and(|later| added < later) {
+                        // The blend on base's graph alone: its ids.
+                        let known: std::collections::HashSet<u64> =
+                            base.ids.iter().copied().collect();
+                        let keep: Vec<bool> =
+                            combined.ids.iter().map(|id| known.contains(id)).collect();
+                        combined = crate::geometry::graph_ops::keep_nodes(&combined, &keep);
+                    } else {
+                        added_later = Some(added_ids(&combined, base));
+                        ends_added_later = Some(added);
+                    }
                 }
                 let combined = p.shown(&combined);
                 growing &= !forward_graph || combined.len() > base.len();
