@@ -36,6 +36,9 @@ pub struct TrackParams {
     pub backward_rounds: usize,
     /// Largest total move of a node.
     pub max_move: f64,
+    /// Largest share by which the tracking may lengthen a branch
+    /// ([`kept_lengths`]).
+    pub max_stretch: f64,
     /// The deformation that moves the nodes without a section of their own,
     /// with few Gauss–Newton iterations and relaxations: more give the same
     /// skeletons for much more time.
@@ -53,6 +56,7 @@ impl Default for TrackParams {
             rounds: 1,
             backward_rounds: 1,
             max_move: 0.05,
+            max_stretch: 0.05,
             fill: DeformParams {
                 node_spacing: 0.02,
                 iterations: 1,
@@ -107,8 +111,9 @@ impl std::fmt::Debug for Cloud {
 }
 
 /// Moves the nodes of `s` onto the medial axis of `cloud` (topology and ids
-/// kept): [`follow`] on the cloud's cross-sections, `p.rounds` rounds;
-/// `diag` scales the parameters.
+/// kept): [`follow`] on the cloud's cross-sections, `p.rounds` rounds,
+/// then every branch it lengthened by more than `p.max_stretch` put back
+/// ([`kept_lengths`]); `diag` scales the parameters.
 pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleton {
     if p.rounds == 0 || s.is_empty() || cloud.points.len() < 16 {
         return s.clone();
@@ -119,7 +124,35 @@ pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleto
         graph: &cloud.graph,
         diag,
     };
-    follow(s, &surface, p)
+    kept_lengths(s, &follow(s, &surface, p), p.max_stretch)
+}
+
+/// `tracked` (the tracking of `s`, same graph and ids) with each branch
+/// that the tracking made longer than `1 + max_stretch` times its length
+/// in `s` put back where `s` had it (its chain and end nodes; junctions
+/// keep the tracked place). A body's parts keep their lengths from frame
+/// to frame: a branch the tracking lengthened has been pulled into a
+/// zigzag by the sections of a thick part (a torso, a head), which each
+/// frame would fold further.
+pub fn kept_lengths(s: &Skeleton, tracked: &Skeleton, max_stretch: f64) -> Skeleton {
+    if s.ids != tracked.ids || s.nodes.len() != tracked.nodes.len() {
+        return tracked.clone();
+    }
+    let length = |x: &Skeleton, b: &[usize]| -> f64 {
+        b.windows(2)
+            .map(|w| (x.nodes[w[0]] - x.nodes[w[1]]).norm())
+            .sum()
+    };
+    let deg = s.degrees();
+    let mut out = tracked.clone();
+    for b in s.branches() {
+        if length(tracked, &b) > (1.0 + max_stretch) * length(s, &b) {
+            for &i in b.iter().filter(|&&i| deg[i] <= 2) {
+                out.nodes[i] = s.nodes[i];
+            }
+        }
+    }
+    out
 }
 
 /// Follows a skeleton onto a surface by its cross-sections: `p.rounds`
@@ -127,7 +160,8 @@ pub fn track(s: &Skeleton, cloud: &Cloud, diag: f64, p: &TrackParams) -> Skeleto
 /// ([`crate::keyframe::recentre::recentre`]), the uncentred tip of every limb is
 /// laid again along the limb (`tails`), every other node (junctions,
 /// and chains where sections fail) moves with the embedded deformation
-/// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, and
+/// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, no
+/// farther than the moves near it ([`fill_bounds`]), and
 /// chains are smoothed (two Laplacian steps, λ = 0.5). A limb that has
 /// swung beyond its old place so crawls after the part of it that still
 /// has sections, and a junction turns with the parts around it. No node
@@ -159,8 +193,14 @@ pub fn follow(s: &Skeleton, surface: &CrossSections, p: &TrackParams) -> Skeleto
             })
             .collect();
         let z = deform(&x, &fits, surface.diag, &p.fill);
+        let bound = fill_bounds(&x, &d, p.fill.radius * surface.diag);
         for (i, di) in d.iter_mut().enumerate() {
-            di.get_or_insert(z.nodes[i] - x.nodes[i]);
+            if di.is_none() {
+                let m = z.nodes[i] - x.nodes[i];
+                let n = m.norm();
+                let m = if n > bound[i] { m * (bound[i] / n) } else { m };
+                *di = Some(m);
+            }
         }
         for (p, di) in x.nodes.iter_mut().zip(&d) {
             *p += di.unwrap_or_else(Vector::zeros);
@@ -174,6 +214,47 @@ pub fn follow(s: &Skeleton, surface: &CrossSections, p: &TrackParams) -> Skeleto
         }
     }
     x
+}
+
+/// Per node of `x`, the farthest a node without a move of its own may
+/// move with the deformation: the largest of the moves `d` of the nodes
+/// within `radius` of it along the skeleton, or the move of the nearest
+/// node with one where none is that near. The embedded deformation fits
+/// the moves it is given; carried past them over a long lever (a stretch
+/// of a thick torso without a clean section, far from the nearest one)
+/// its affine maps moved nodes by a good part of the body's size.
+fn fill_bounds(x: &Skeleton, d: &[Option<Vector>], radius: f64) -> Vec<f64> {
+    let adj = x.adjacency();
+    let edges = |u: usize, visit: &mut dyn FnMut(usize, f64)| {
+        for &v in &adj[u] {
+            visit(v, (x.nodes[u] - x.nodes[v]).norm());
+        }
+    };
+    let mut bound = vec![0.0f64; x.len()];
+    let mut near = vec![false; x.len()];
+    let sources: Vec<usize> = (0..x.len()).filter(|&i| d[i].is_some()).collect();
+    for &f in &sources {
+        let m = d[f].map_or(0.0, |v| v.norm());
+        let reached = crate::geometry::dijkstra::dijkstra(&[f], radius, None, |u, visit| {
+            edges(u, &mut |v, w| visit(v, w))
+        });
+        for &v in reached.dist.keys() {
+            bound[v] = bound[v].max(m);
+            near[v] = true;
+        }
+    }
+    if near.iter().all(|&n| n) || sources.is_empty() {
+        return bound;
+    }
+    let reached = crate::geometry::dijkstra::dijkstra(&sources, f64::INFINITY, None, |u, visit| {
+        edges(u, &mut |v, w| visit(v, w))
+    });
+    for v in (0..x.len()).filter(|&v| !near[v]) {
+        if let Some(path) = reached.path_to(v) {
+            bound[v] = d[path[0]].map_or(0.0, |m| m.norm());
+        }
+    }
+    bound
 }
 
 /// The uncentred end of every limb, laid again from the centred part
@@ -292,6 +373,42 @@ fn tip(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_branch_the_tracking_folds_keeps_its_place_and_one_it_moves_goes() {
+        let s = crate::lab::test_shapes::line(21, 0.0);
+        // Moved across, its length kept: taken.
+        let moved = crate::lab::test_shapes::line(21, 0.03);
+        assert_eq!(kept_lengths(&s, &moved, 0.05).nodes, moved.nodes);
+        // Folded into a zigzag over a fifth longer: put back.
+        let mut folded = s.clone();
+        for (k, p) in folded.nodes.iter_mut().enumerate() {
+            p.y += if k % 2 == 0 { 0.0 } else { 0.04 };
+        }
+        let length = |x: &Skeleton| -> f64 {
+            x.edges
+                .iter()
+                .map(|&[a, b]| (x.nodes[a] - x.nodes[b]).norm())
+                .sum()
+        };
+        assert!(length(&folded) > 1.2 * length(&s));
+        assert_eq!(kept_lengths(&s, &folded, 0.05).nodes, s.nodes);
+    }
+
+    #[test]
+    fn a_node_far_from_every_fitted_one_moves_no_farther_than_its_nearest() {
+        // A chain of 21 nodes 0.05 apart; node 0 moves 0.01, node 20 moves
+        // 0.03; the deformation radius reaches two edges.
+        let s = crate::lab::test_shapes::line(21, 0.0);
+        let mut d: Vec<Option<Vector>> = vec![None; s.len()];
+        d[0] = Some(Vector::new(0.0, 0.01, 0.0));
+        d[20] = Some(Vector::new(0.0, 0.03, 0.0));
+        let bound = fill_bounds(&s, &d, 0.11);
+        assert!((bound[1] - 0.01).abs() < 1e-12, "{bound:?}");
+        assert!((bound[5] - 0.01).abs() < 1e-12, "{bound:?}");
+        assert!((bound[14] - 0.03).abs() < 1e-12, "{bound:?}");
+        assert!((bound[19] - 0.03).abs() < 1e-12, "{bound:?}");
+    }
 
     #[test]
     fn an_offset_line_moves_back_onto_the_tube_axis() {
