@@ -156,15 +156,17 @@ impl Closing {
                 if adding {
                     let ends = |s: &Skeleton| s.topology().endpoints;
                     let added = ends(&combined).saturating_sub(ends(base));
+                    let new_ids = added_ids(&combined, base);
                     if ends_added_later.is_some_and(|later| added < later) {
                         // The blend on base's graph alone: its ids.
-                        let known: std::collections::HashSet<u64> =
-                            base.ids.iter().copied().collect();
-                        let keep: Vec<bool> =
-                            combined.ids.iter().map(|id| known.contains(id)).collect();
+                        let keep: Vec<bool> = combined
+                            .ids
+                            .iter()
+                            .map(|id| !new_ids.contains(id))
+                            .collect();
                         combined = crate::geometry::graph_ops::keep_nodes(&combined, &keep);
                     } else {
-                        added_later = Some(added_ids(&combined, base));
+                        added_later = Some(new_ids);
                         ends_added_later = Some(added);
                     }
                 }

@@ -148,13 +148,14 @@ pub fn with_inherited_ids(
     }
     let step = spacing / SAMPLES_AN_EDGE;
     let branches = key.branches();
-    let mut given = Given::rounds(key, &branches, old, radius, reach.rounds, step);
+    let old = OldGraph::new(old);
+    let mut given = Given::rounds(key, &branches, &old, radius, reach.rounds, step);
     let mut out = if reach.refine && given.overflow.iter().any(|o| !o.is_empty()) {
         let refined = refined(key, &branches, &given.overflow);
         given = Given::rounds(
             &refined,
             &refined.branches(),
-            old,
+            &old,
             radius,
             reach.rounds,
             step,
@@ -204,6 +205,34 @@ fn refined(key: &Skeleton, branches: &[Vec<usize>], places: &[Vec<f64>]) -> Skel
     out
 }
 
+/// The old skeleton as [`Given::rounds`] reads it, worked out once for
+/// both passes of a refined key.
+struct OldGraph<'a> {
+    s: &'a Skeleton,
+    degrees: Vec<usize>,
+    /// Each chain node's branch, in the order of `s.branches()`: a spilled
+    /// node counts for a key branch only when its own branch also gave
+    /// that key branch ids (one part sampled more finely), not when it is
+    /// a part of its own lying near (a limb the key draws elsewhere).
+    branch: Vec<Option<usize>>,
+}
+
+impl<'a> OldGraph<'a> {
+    fn new(s: &'a Skeleton) -> Self {
+        let mut branch: Vec<Option<usize>> = vec![None; s.len()];
+        for (ob, b) in s.branches().iter().enumerate() {
+            for &j in &b[1..b.len() - 1] {
+                branch[j] = Some(ob);
+            }
+        }
+        OldGraph {
+            s,
+            degrees: s.degrees(),
+            branch,
+        }
+    }
+}
+
 /// The ids [`with_inherited_ids`] has given so far: each key node's, and
 /// which nodes of the old skeleton have been carried over.
 struct Given {
@@ -227,15 +256,16 @@ impl Given {
     fn rounds(
         key: &Skeleton,
         branches: &[Vec<usize>],
-        old: &Skeleton,
+        old_graph: &OldGraph,
         radius: f64,
         reaches: &[f64],
         step: f64,
     ) -> Given {
-        let degrees = (key.degrees(), old.degrees());
+        let old = old_graph.s;
+        let key_deg = key.degrees();
         // The branches' ends: endpoints, junctions, and where a closed
         // cycle of degree-2 nodes starts.
-        let mut is_end: Vec<bool> = degrees.0.iter().map(|&d| d != 2).collect();
+        let mut is_end: Vec<bool> = key_deg.iter().map(|&d| d != 2).collect();
         for b in branches.iter().filter(|b| b.first() == b.last()) {
             is_end[b[0]] = true;
         }
@@ -247,25 +277,15 @@ impl Given {
             spilled: vec![Vec::new(); branches.len()],
             overflow: vec![Vec::new(); branches.len()],
         };
-        // Each old chain node's branch: a spilled node counts for a key
-        // branch only when its own branch also gave that key branch ids
-        // (one part sampled more finely), not when it is a part of its own
-        // lying near (a limb the key draws elsewhere).
-        let mut old_branch: Vec<Option<usize>> = vec![None; old.len()];
-        for (ob, b) in old.branches().iter().enumerate() {
-            for &j in &b[1..b.len() - 1] {
-                old_branch[j] = Some(ob);
-            }
-        }
         for (round, reach) in reaches.iter().enumerate() {
             let r = reach * radius;
-            given.ends(key, &is_end, old, &degrees, r);
+            given.ends(key, &is_end, &key_deg, old_graph, r);
             given.inner_in_order(branches, &curves, old, r, step, round == 0);
             if round == 0 {
                 let want: Vec<bool> = given.ids.iter().map(Option::is_none).collect();
                 let free: Vec<bool> = given.old_used.iter().map(|u| !u).collect();
                 given.take_matched(&matched(key, &want, old, &free, r), old);
-                given.overflow = given.overflowing(&old_branch);
+                given.overflow = given.overflowing(&old_graph.branch);
             }
         }
         given
@@ -307,15 +327,16 @@ impl Given {
     }
 
     /// Step 1: the key's branch ends without an id, by kind, then any
-    /// (`degrees`: the key's nodes', the old nodes').
+    /// (`key_deg`: the key's nodes' degrees).
     fn ends(
         &mut self,
         key: &Skeleton,
         is_end: &[bool],
-        old: &Skeleton,
-        (key_deg, old_deg): &(Vec<usize>, Vec<usize>),
+        key_deg: &[usize],
+        old_graph: &OldGraph,
         r: f64,
     ) {
+        let (old, old_deg) = (old_graph.s, &old_graph.degrees);
         let kind = |d: usize| d.min(3);
         // Endpoints, junctions, cycle starts and isolated nodes with their
         // own kind; then whatever is left with any node.
