@@ -92,11 +92,10 @@ impl Closing {
             // time, as a branch that grows in does; it does not come and
             // go).
             let mut added_later: Option<std::collections::HashSet<u64>> = None;
-            // And the endpoints they added: an earlier frame adds as many
-            // or nothing, so that several such parts (the closing key's
-            // other tentacle tips) go in one frame, one change of topology,
-            // not one a frame.
+            // And the endpoints they added ([`addition`]).
             let mut ends_added_later: Option<usize> = None;
+            // The frames that added parts, to be undone if too few.
+            let mut run = AddedRun::default();
             // A frame's cloud is done with once the pass has stepped from it
             // to the frame before: dropped then, the segment's clouds (most
             // of what it holds) leave memory as the pass goes, not after it.
@@ -154,20 +153,28 @@ impl Closing {
                     &p.register,
                 );
                 if adding {
-                    let ends = |s: &Skeleton| s.topology().endpoints;
-                    let added = ends(&combined).saturating_sub(ends(base));
                     let new_ids = added_ids(&combined, base);
-                    if ends_added_later.is_some_and(|later| added < later) {
+                    let without = |s: &Skeleton| {
+                        let keep: Vec<bool> =
+                            s.ids.iter().map(|id| !new_ids.contains(id)).collect();
+                        crate::geometry::graph_ops::keep_nodes(s, &keep)
+                    };
+                    if ends_added_later.is_none() {
+                        let later_final = finals.last().unwrap_or(&key);
+                        run.breaks =
+                            !new_ids.is_empty() && combined.topology() != later_final.topology();
+                    }
+                    match addition(&combined, base, ends_added_later) {
+                        Addition::Kept(added) => {
+                            if !new_ids.is_empty() {
+                                run.frames
+                                    .push((finals.len(), p.shown(&without(&combined))));
+                            }
+                            added_later = Some(new_ids);
+                            ends_added_later = Some(added);
+                        }
                         // The blend on base's graph alone: its ids.
-                        let keep: Vec<bool> = combined
-                            .ids
-                            .iter()
-                            .map(|id| !new_ids.contains(id))
-                            .collect();
-                        combined = crate::geometry::graph_ops::keep_nodes(&combined, &keep);
-                    } else {
-                        added_later = Some(new_ids);
-                        ends_added_later = Some(added);
+                        Addition::Dropped => combined = without(&combined),
                     }
                 }
                 let combined = p.shown(&combined);
@@ -176,6 +183,7 @@ impl Closing {
                 on_forward.push(forward_graph);
                 later = e.live.clone();
             }
+            run.undo_if_brief(&mut finals);
             let mut finals: Vec<Skeleton> = finals.into_iter().rev().collect();
             on_forward.reverse();
             for _ in 0..p.propagate.time_smoothing {
@@ -202,6 +210,63 @@ impl Closing {
         }
         out.push(SegmentStore::event(&kf, Stage::Final, &key));
         out
+    }
+}
+
+/// What becomes of the parts [`combine`] added to a frame's final skeleton
+/// on the forward pass's graph going back in time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Addition {
+    /// Kept: they add this many endpoints.
+    Kept(usize),
+    /// Left out of this frame.
+    Dropped,
+}
+
+/// [`Addition`] for `combined` (a frame's final skeleton drawn on `base`)
+/// when the later frame added `ends_added_later` endpoints (`None`: this
+/// is the first frame to add). A frame adds as many endpoints as the later
+/// one or none, so that several such parts (the closing key's other
+/// tentacle tips) go in one frame, one change of topology, not one a
+/// frame.
+fn addition(combined: &Skeleton, base: &Skeleton, ends_added_later: Option<usize>) -> Addition {
+    let ends = |s: &Skeleton| s.topology().endpoints;
+    let added = ends(combined).saturating_sub(ends(base));
+    match ends_added_later {
+        Some(later) if added < later => Addition::Dropped,
+        _ => Addition::Kept(added),
+    }
+}
+
+/// Fewest frames a part the backward pass adds is kept for when adding it
+/// changes the topology where it meets the later frames: shorter, it is a
+/// flicker, two changes of topology (where it begins and where the frames
+/// switch graphs) within a few frames where leaving it out makes one.
+pub const MIN_ADDED_FRAMES: usize = 5;
+
+/// The frames of a backward pass that added parts to their final
+/// skeletons, from the first to add (next to the closing key frame or to
+/// the first frame on the backward pass's graph) back in time.
+#[derive(Debug, Default)]
+struct AddedRun {
+    /// Whether the first frame's skeleton with its additions has another
+    /// topology than the later frame's final skeleton.
+    breaks: bool,
+    /// Each frame's place among the finals and its final skeleton without
+    /// the additions.
+    frames: Vec<(usize, Skeleton)>,
+}
+
+impl AddedRun {
+    /// Puts back the finals without their additions when the run
+    /// [`AddedRun::breaks`] the later topology and is shorter than
+    /// [`MIN_ADDED_FRAMES`].
+    fn undo_if_brief(self, finals: &mut [Skeleton]) {
+        if self.breaks && self.frames.len() < MIN_ADDED_FRAMES {
+            for (i, s) in self.frames {
+                finals[i] = s;
+            }
+        }
     }
 }
 
@@ -425,5 +490,40 @@ mod tests {
             added_ids(&combined, &base),
             [100, 101, 102, 200, 201].into_iter().collect()
         );
+    }
+
+    #[test]
+    fn a_brief_addition_that_breaks_the_later_topology_is_undone() {
+        // Finals: a line of 5 with a branch 100-101 at node 2 added; each
+        // frame's final without it is the line.
+        let base = line(5, 0.0);
+        let mut combined = base.clone();
+        for (id, p, parent) in [
+            (100, Point::new(0.5, 0.1, 0.0), 2),
+            (101, Point::new(0.5, 0.2, 0.0), 5),
+        ] {
+            combined.edges.push([parent, combined.nodes.len()]);
+            combined.nodes.push(p);
+            combined.ids.push(id);
+        }
+        assert_eq!(addition(&combined, &base, None), Addition::Kept(1));
+        // Farther back, the later frame added two ends: this frame's one
+        // waits for a frame that adds both.
+        assert_eq!(addition(&combined, &base, Some(2)), Addition::Dropped);
+        assert_eq!(addition(&combined, &base, Some(1)), Addition::Kept(1));
+        let undone = |breaks: bool, frames: usize| {
+            let mut finals = vec![combined.clone(); MIN_ADDED_FRAMES + 1];
+            let run = AddedRun {
+                breaks,
+                frames: (0..frames).map(|i| (i, base.clone())).collect(),
+            };
+            run.undo_if_brief(&mut finals);
+            finals.iter().filter(|s| s.len() == base.len()).count()
+        };
+        // Too brief, and it changes the topology: undone.
+        assert_eq!(undone(true, MIN_ADDED_FRAMES - 1), MIN_ADDED_FRAMES - 1);
+        // Long enough, or continuing the later topology: kept.
+        assert_eq!(undone(true, MIN_ADDED_FRAMES), 0);
+        assert_eq!(undone(false, 1), 0);
     }
 }
