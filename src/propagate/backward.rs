@@ -239,10 +239,11 @@ fn addition(combined: &Skeleton, base: &Skeleton, ends_added_later: Option<usize
 }
 
 /// Fewest frames a part the backward pass adds is kept for when adding it
-/// changes the topology where it meets the later frames: shorter, it is a
-/// flicker, two changes of topology (where it begins and where the frames
-/// switch graphs) within a few frames where leaving it out makes one.
-pub const MIN_ADDED_FRAMES: usize = 5;
+/// changes the topology where it meets the later frames (about a quarter
+/// of a second of a capture): shorter, it is a flicker, two changes of
+/// topology (where it begins and where the frames switch graphs) within a
+/// few frames where leaving it out makes one.
+pub const MIN_ADDED_FRAMES: usize = 8;
 
 /// The frames of a backward pass that added parts to their final
 /// skeletons, from the first to add (next to the closing key frame or to
