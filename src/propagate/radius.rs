@@ -1,7 +1,8 @@
 //! Radii of a propagated skeleton: how far each body point's node lies
 //! from the surface, measured on a key frame ([`radii`]), and the choice,
 //! branch by branch, between two placements of one skeleton by how well
-//! they keep those radii on a later frame ([`better_fitting`]).
+//! they keep those radii on a later frame ([`better_fitting`]), and the
+//! nodes left far outside the body drawn back onto it ([`drawn_in`]).
 //!
 //! Beyond the paper: the registration of §5 warps the propagated skeleton
 //! onto the frame's initial skeleton, which often holds two or three limbs
@@ -138,10 +139,156 @@ pub fn better_fitting(
     out
 }
 
+/// Directions of the rays [`outside`] casts: the six axes and the eight
+/// diagonals of a cube.
+const RAYS: [[f64; 3]; 14] = [
+    [1.0, 0.0, 0.0],
+    [-1.0, 0.0, 0.0],
+    [0.0, 1.0, 0.0],
+    [0.0, -1.0, 0.0],
+    [0.0, 0.0, 1.0],
+    [0.0, 0.0, -1.0],
+    [1.0, 1.0, 1.0],
+    [1.0, 1.0, -1.0],
+    [1.0, -1.0, 1.0],
+    [1.0, -1.0, -1.0],
+    [-1.0, 1.0, 1.0],
+    [-1.0, 1.0, -1.0],
+    [-1.0, -1.0, 1.0],
+    [-1.0, -1.0, -1.0],
+];
+
+/// Rays of [`RAYS`] that may leave the points from a node inside the
+/// body: a closed surface stops every ray, one through a gap between two
+/// limbs may pass.
+const INSIDE_ESCAPES: usize = 2;
+
+/// How near a ray must come to a point to hit the surface, as a fraction
+/// of the diagonal: a few spacings of the tracking cloud's points.
+const RAY_HIT: f64 = 0.01;
+
+/// Whether `x` lies outside the surface of `cloud` (`diag`, its
+/// diagonal): more than [`INSIDE_ESCAPES`] of the [`RAYS`] from it travel
+/// a diagonal without coming within [`RAY_HIT`] of a point (each marched
+/// by its distance to the nearest point, which it cannot step through;
+/// [`Cloud::depth`], the third nearest, could). Unlike [`openness`], which is
+/// high near any wall, this tells a node just outside a wall from one
+/// just inside it.
+pub fn outside(x: &Point, cloud: &Cloud, diag: f64) -> bool {
+    let hit = RAY_HIT * diag;
+    let mut escapes = 0;
+    for r in RAYS {
+        let u = Vector::new(r[0], r[1], r[2]).normalize();
+        let mut t = 0.0;
+        let stopped = loop {
+            let Some((_, d)) = cloud.tree.nearest(&(x + u * t)) else {
+                return true;
+            };
+            if d < hit {
+                break true;
+            }
+            t += d;
+            if t > diag {
+                break false;
+            }
+        };
+        escapes += usize::from(!stopped);
+        if escapes > INSIDE_ESCAPES {
+            return true;
+        }
+    }
+    false
+}
+
+/// A node lies on its body part, for [`drawn_in`]'s test of whether the
+/// surface closes round the skeleton, when its distance to the nearest
+/// point is at most this many times its key radius.
+const ON_BODY: f64 = 1.5;
+
+/// Every how many nodes [`closed_round`] samples.
+const CLOSED_STRIDE: usize = 4;
+
+/// Share of the sampled nodes on their body part that must lie inside for
+/// [`closed_round`]: on the clean real characters nearly all frames have
+/// more, the single-view scans' frames nearly all fewer.
+const CLOSED_SHARE: f64 = 0.75;
+
+/// Whether the surface of `cloud` (`diag`, its diagonal) closes round the
+/// nodes `on_body`: at least [`CLOSED_SHARE`] of every
+/// [`CLOSED_STRIDE`]-th of them lies inside it (not [`outside`]). Behind a single-view scan's half
+/// shells nearly every node is outside by the rays; on a clean frame,
+/// nearly every node that lies at its radius from the points is inside.
+pub fn closed_round(on_body: &[Point], cloud: &Cloud, diag: f64) -> bool {
+    let sampled: Vec<&Point> = on_body.iter().step_by(CLOSED_STRIDE).collect();
+    let inside = sampled.iter().filter(|x| !outside(x, cloud, diag)).count();
+    !sampled.is_empty() && inside as f64 >= CLOSED_SHARE * sampled.len() as f64
+}
+
+/// `s` with every node that lies off its body part drawn back onto it: a
+/// node with a key radius `r` (`radii`, by id) whose distance `d` to the
+/// nearest point of `cloud` exceeds `ratio × r + margin` and that lies
+/// [`outside`] the surface (`diag`, its diagonal) is moved towards its
+/// nearest point until it lies `r` from it, still outside: the next
+/// step's cross-sections, which now reach it, centre it in its part. A
+/// part keeps its thickness, so such a node has been left behind in the
+/// air by a part that moved (a tentacle that swung), where no
+/// cross-section reaches it; a node as far from the points but inside
+/// (deep in a thick part) stays. Moved through the surface instead, a
+/// node entered whatever part was nearest (the mantle next to a
+/// tentacle). Only where the surface is [`closed_round`] the nodes that
+/// lie at their radius ([`ON_BODY`]): behind a single-view scan's half shells every node is
+/// outside by the rays, and drawn towards the shells the scans' skeletons
+/// lost ids.
+pub fn drawn_in(
+    s: &Skeleton,
+    radii: &HashMap<u64, f64>,
+    cloud: &Cloud,
+    diag: f64,
+    ratio: f64,
+    margin: f64,
+) -> Skeleton {
+    // Per node with a radius: its radius, nearest point and distance, and
+    // whether it is off its part.
+    let fit: Vec<Option<(f64, usize, f64, bool)>> = s
+        .ids
+        .iter()
+        .zip(&s.nodes)
+        .map(|(id, x)| {
+            let r = *radii.get(id)?;
+            let (j, d) = cloud.tree.nearest(x)?;
+            Some((r, j, d, d > ratio * r + margin))
+        })
+        .collect();
+    let on_body: Vec<Point> = s
+        .nodes
+        .iter()
+        .zip(&fit)
+        .filter(|(_, f)| f.is_some_and(|(r, _, d, _)| d <= ON_BODY * r))
+        .map(|(x, _)| *x)
+        .collect();
+    let mut out = s.clone();
+    if !fit.iter().any(|f| f.is_some_and(|(.., off)| off)) || !closed_round(&on_body, cloud, diag) {
+        return out;
+    }
+    for (x, f) in out.nodes.iter_mut().zip(&fit) {
+        let Some((r, j, d, true)) = *f else {
+            continue;
+        };
+        if outside(x, cloud, diag) {
+            let q = cloud.points[j];
+            *x = q + (*x - q) * (r / d);
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::propagate::track::TrackParams;
+
+    /// The bounding-box diagonal of [`tube`].
+    const DIAG: f64 = 2.02;
 
     fn tube() -> Cloud {
         Cloud::new(
@@ -189,5 +336,46 @@ mod tests {
         let out = crate::lab::test_shapes::line(20, 0.3);
         let kept = better_fitting(&behind, &out, &r, &cloud);
         assert_eq!(kept.nodes, behind.nodes);
+    }
+
+    #[test]
+    fn a_node_left_in_the_air_is_drawn_back_and_one_deep_inside_stays() {
+        let cloud = tube();
+        let on = crate::lab::test_shapes::line(20, 0.0);
+        let r = radii(&on, &cloud);
+        // The last six nodes 0.4 outside the tube of radius 0.1: drawn to
+        // their radius from the nearest point (0.1 above the surface); the
+        // rest, on the axis at their radius, stay.
+        let mut part = on.clone();
+        part.nodes[14..].iter_mut().for_each(|x| x.y = 0.5);
+        assert!(outside(&part.nodes[16], &cloud, DIAG));
+        let drawn = drawn_in(&part, &r, &cloud, DIAG, 2.0, 0.02);
+        assert_eq!(drawn.nodes[..14], on.nodes[..14]);
+        for x in &drawn.nodes[14..] {
+            assert!((cloud.depth(x) - 0.1).abs() < 0.02, "{x:?}");
+            assert!((x.y - 0.2).abs() < 0.02, "{x:?}");
+        }
+        // Deeper than its key radius (a node that was near the surface of a
+        // thick part at the key), but inside: the surface closes round it.
+        // (Away from the tube's open ends, through which rays leave.)
+        let thin: HashMap<u64, f64> = r.keys().map(|&id| (id, 0.02)).collect();
+        let mut mid = on.clone();
+        mid.nodes.iter_mut().for_each(|x| x.x -= 0.5);
+        assert!(!outside(&mid.nodes[10], &cloud, DIAG));
+        assert_eq!(
+            drawn_in(&mid, &thin, &cloud, DIAG, 2.0, 0.02).nodes,
+            mid.nodes
+        );
+        // Round half a shell (a scan), nothing is drawn.
+        let half: Vec<Point> = crate::lab::test_shapes::cylinder(6000)
+            .into_iter()
+            .filter(|p| p.y > 0.0)
+            .collect();
+        let shell = Cloud::new(&half, &TrackParams::default());
+        assert!(closed_round(&on.nodes, &cloud, DIAG) && !closed_round(&on.nodes, &shell, DIAG));
+        assert_eq!(
+            drawn_in(&part, &r, &shell, DIAG, 2.0, 0.02).nodes,
+            part.nodes
+        );
     }
 }

@@ -122,6 +122,14 @@ pub struct PropagateParams {
     /// Where the two passes were drawn on different graphs, or on a scan's
     /// noisy sections, the chains kinked from node to node.
     pub output_smoothing: usize,
+    /// A node farther from the frame's points than this many times its key
+    /// radius, plus `off_body_margin`, and outside the surface, is drawn
+    /// back to its part ([`crate::propagate::radius::drawn_in`]; 0 leaves
+    /// it): a part keeps its thickness, so the node was left in the air by
+    /// a part that moved.
+    pub off_body: f64,
+    /// The margin of `off_body`, a fraction of the diagonal.
+    pub off_body_margin: f64,
 }
 
 impl Default for PropagateParams {
@@ -135,6 +143,8 @@ impl Default for PropagateParams {
             rebase_lag: 8,
             time_smoothing: 1,
             output_smoothing: 2,
+            off_body: 4.0,
+            off_body_margin: 0.02,
         }
     }
 }

@@ -3,7 +3,7 @@
 
 use crate::geometry::icp::Rigid;
 use crate::propagate::articulate::branches_followed;
-use crate::propagate::radius::better_fitting;
+use crate::propagate::radius::{better_fitting, drawn_in};
 use crate::propagate::segment::{LiveFrame, SegmentParams};
 use crate::propagate::track::{track, Cloud};
 use crate::register::{moved, propagate};
@@ -32,6 +32,9 @@ pub enum Step {
     /// ([`track`]; [`crate::propagate::track::TrackParams`], the backward
     /// pass with its own rounds).
     Tracked,
+    /// Nodes left off their body part drawn back onto it
+    /// ([`drawn_in`]; [`crate::propagate::segment::PropagateParams::off_body`]).
+    DrawnIn,
 }
 
 impl Step {
@@ -43,17 +46,19 @@ impl Step {
             Step::Registered => "registered",
             Step::RadiiKept => "radii kept",
             Step::Tracked => "tracked",
+            Step::DrawnIn => "drawn in",
         }
     }
 }
 
 /// One propagation step, in order.
-pub const PROPAGATION_STEPS: [Step; 5] = [
+pub const PROPAGATION_STEPS: [Step; 6] = [
     Step::MovedRigidly,
     Step::BranchesFollowed,
     Step::Registered,
     Step::RadiiKept,
     Step::Tracked,
+    Step::DrawnIn,
 ];
 
 /// One propagation step from `prev`, a skeleton of the frame the
@@ -114,6 +119,15 @@ pub fn step_from(
                 }
                 track(&s, &f.cloud, f.diag, &p)
             }
+            Step::DrawnIn if mp.propagate.off_body > 0.0 => drawn_in(
+                &s,
+                radii,
+                &f.cloud,
+                f.diag,
+                mp.propagate.off_body,
+                mp.propagate.off_body_margin * f.diag,
+            ),
+            Step::DrawnIn => s,
         };
         observe(step, &s);
     }
