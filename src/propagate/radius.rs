@@ -247,36 +247,43 @@ pub fn drawn_in(
     ratio: f64,
     margin: f64,
 ) -> Skeleton {
-    // Per node with a radius: its radius, nearest point and distance, and
-    // whether it is off its part.
-    let fit: Vec<Option<(f64, usize, f64, bool)>> = s
+    // Per node with a radius: its radius, nearest point and distance.
+    let fit: Vec<Option<(f64, usize, f64)>> = s
         .ids
         .iter()
         .zip(&s.nodes)
         .map(|(id, x)| {
             let r = *radii.get(id)?;
             let (j, d) = cloud.tree.nearest(x)?;
-            Some((r, j, d, d > ratio * r + margin))
+            Some((r, j, d))
         })
         .collect();
+    // The nodes off their part and outside (few, and the rays cost), then
+    // whether the surface closes round the nodes on their part.
+    let off: Vec<usize> = (0..s.len())
+        .filter(|&i| {
+            fit[i].is_some_and(|(r, _, d)| d > ratio * r + margin)
+                && outside(&s.nodes[i], cloud, diag)
+        })
+        .collect();
+    let mut out = s.clone();
+    if off.is_empty() {
+        return out;
+    }
     let on_body: Vec<Point> = s
         .nodes
         .iter()
         .zip(&fit)
-        .filter(|(_, f)| f.is_some_and(|(r, _, d, _)| d <= ON_BODY * r))
+        .filter(|(_, f)| f.is_some_and(|(r, _, d)| d <= ON_BODY * r))
         .map(|(x, _)| *x)
         .collect();
-    let mut out = s.clone();
-    if !fit.iter().any(|f| f.is_some_and(|(.., off)| off)) || !closed_round(&on_body, cloud, diag) {
+    if !closed_round(&on_body, cloud, diag) {
         return out;
     }
-    for (x, f) in out.nodes.iter_mut().zip(&fit) {
-        let Some((r, j, d, true)) = *f else {
-            continue;
-        };
-        if outside(x, cloud, diag) {
+    for i in off {
+        if let Some((r, j, d)) = fit[i] {
             let q = cloud.points[j];
-            *x = q + (*x - q) * (r / d);
+            out.nodes[i] = q + (s.nodes[i] - q) * (r / d);
         }
     }
     out
