@@ -171,9 +171,9 @@ const RAY_HIT: f64 = 0.01;
 /// diagonal): more than [`INSIDE_ESCAPES`] of the [`RAYS`] from it travel
 /// a diagonal without coming within [`RAY_HIT`] of a point (each marched
 /// by its distance to the nearest point, which it cannot step through;
-/// [`Cloud::depth`], the third nearest, could). Unlike [`openness`], which is
-/// high near any wall, this tells a node just outside a wall from one
-/// just inside it.
+/// [`Cloud::depth`], the third nearest, could). Unlike [`openness`],
+/// which is high near any wall, this tells a node just outside a wall
+/// from one just inside it.
 pub fn outside(x: &Point, cloud: &Cloud, diag: f64) -> bool {
     let hit = RAY_HIT * diag;
     let mut escapes = 0;
@@ -215,9 +215,10 @@ const CLOSED_SHARE: f64 = 0.75;
 
 /// Whether the surface of `cloud` (`diag`, its diagonal) closes round the
 /// nodes `on_body`: at least [`CLOSED_SHARE`] of every
-/// [`CLOSED_STRIDE`]-th of them lies inside it (not [`outside`]). Behind a single-view scan's half
-/// shells nearly every node is outside by the rays; on a clean frame,
-/// nearly every node that lies at its radius from the points is inside.
+/// [`CLOSED_STRIDE`]-th of them lies inside it (not [`outside`]). Behind
+/// a single-view scan's half shells nearly every node is outside by the
+/// rays; on a clean frame, nearly every node that lies at its radius from
+/// the points is inside.
 pub fn closed_round(on_body: &[Point], cloud: &Cloud, diag: f64) -> bool {
     let sampled: Vec<&Point> = on_body.iter().step_by(CLOSED_STRIDE).collect();
     let inside = sampled.iter().filter(|x| !outside(x, cloud, diag)).count();
@@ -236,9 +237,9 @@ pub fn closed_round(on_body: &[Point], cloud: &Cloud, diag: f64) -> bool {
 /// (deep in a thick part) stays. Moved through the surface instead, a
 /// node entered whatever part was nearest (the mantle next to a
 /// tentacle). Only where the surface is [`closed_round`] the nodes that
-/// lie at their radius ([`ON_BODY`]): behind a single-view scan's half shells every node is
-/// outside by the rays, and drawn towards the shells the scans' skeletons
-/// lost ids.
+/// lie at their radius ([`ON_BODY`]): behind a single-view scan's half
+/// shells every node is outside by the rays, and drawn towards the shells
+/// the scans' skeletons lost ids.
 pub fn drawn_in(
     s: &Skeleton,
     radii: &HashMap<u64, f64>,
