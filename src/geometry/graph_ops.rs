@@ -103,10 +103,7 @@ fn prune_spurs_at_most(
         if !end_to_junction {
             continue;
         }
-        let len: f64 = b
-            .windows(2)
-            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
-            .sum();
+        let len = s.path_length(&b);
         if !prune(&b, len) {
             continue;
         }
@@ -290,10 +287,7 @@ pub fn spanning_forest_with_loops(
         let Some(path) = shortest_path(&s.nodes, &adj, a, b, f64::INFINITY) else {
             continue;
         };
-        let path_len: f64 = path
-            .windows(2)
-            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
-            .sum();
+        let path_len = s.path_length(&path);
         if path_len <= limit || !keep(&path) {
             continue;
         }
@@ -322,11 +316,6 @@ pub fn merge_junctions(s: &Skeleton, depth: &[f64], factor: f64) -> Skeleton {
     let mut uf = crate::types::skeleton::UnionFind::new(n);
     let mut gone = vec![false; n];
     let mut merged = false;
-    let length = |b: &[usize]| -> f64 {
-        b.windows(2)
-            .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
-            .sum()
-    };
     let mut joining: Vec<(f64, Vec<usize>)> = s
         .branches()
         .into_iter()
@@ -334,7 +323,7 @@ pub fn merge_junctions(s: &Skeleton, depth: &[f64], factor: f64) -> Skeleton {
             let (a, z) = (b[0], *b.last().unwrap());
             a != z && deg[a] >= 3 && deg[z] >= 3
         })
-        .map(|b| (length(&b), b))
+        .map(|b| (s.path_length(&b), b))
         .collect();
     joining.sort_by(|x, y| x.0.total_cmp(&y.0).then_with(|| x.1.cmp(&y.1)));
     // Each group's junctions, by its union-find root.

@@ -277,10 +277,7 @@ fn loops_closed(
             else {
                 continue;
             };
-            let length: f64 = path
-                .windows(2)
-                .map(|w| (s.nodes[w[0]] - s.nodes[w[1]]).norm())
-                .sum();
+            let length = s.path_length(&path);
             // From inside the tip's part (the tip is on the surface).
             let bridge = body.shallowest_on_segment(&s.nodes[cur], &s.nodes[k]);
             let gap = d2.sqrt();

@@ -138,15 +138,10 @@ pub fn kept_lengths(s: &Skeleton, tracked: &Skeleton, max_stretch: f64) -> Skele
     if s.ids != tracked.ids || s.nodes.len() != tracked.nodes.len() {
         return tracked.clone();
     }
-    let length = |x: &Skeleton, b: &[usize]| -> f64 {
-        b.windows(2)
-            .map(|w| (x.nodes[w[0]] - x.nodes[w[1]]).norm())
-            .sum()
-    };
     let deg = s.degrees();
     let mut out = tracked.clone();
     for b in s.branches() {
-        if length(tracked, &b) > (1.0 + max_stretch) * length(s, &b) {
+        if tracked.path_length(&b) > (1.0 + max_stretch) * s.path_length(&b) {
             for &i in b.iter().filter(|&&i| deg[i] <= 2) {
                 out.nodes[i] = s.nodes[i];
             }
@@ -385,13 +380,7 @@ mod tests {
         for (k, p) in folded.nodes.iter_mut().enumerate() {
             p.y += if k % 2 == 0 { 0.0 } else { 0.04 };
         }
-        let length = |x: &Skeleton| -> f64 {
-            x.edges
-                .iter()
-                .map(|&[a, b]| (x.nodes[a] - x.nodes[b]).norm())
-                .sum()
-        };
-        assert!(length(&folded) > 1.2 * length(&s));
+        assert!(folded.length() > 1.2 * s.length());
         assert_eq!(kept_lengths(&s, &folded, 0.05).nodes, s.nodes);
     }
 

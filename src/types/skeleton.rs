@@ -156,6 +156,15 @@ impl Skeleton {
         out
     }
 
+    /// Length of the walk through the nodes `path` (indices, consecutive
+    /// ones joined by an edge or not; input units): a branch's or a
+    /// shortest path's arc length.
+    pub fn path_length(&self, path: &[usize]) -> f64 {
+        path.windows(2)
+            .map(|w| (self.nodes[w[0]] - self.nodes[w[1]]).norm())
+            .sum()
+    }
+
     /// Total edge length (input units).
     pub fn length(&self) -> f64 {
         self.edges
