@@ -474,6 +474,15 @@ pub const SMOOTHING_STEPS: usize = 10;
 pub const RECENTRE_SMOOTHING_STEPS: usize = 2;
 /// How far a tip may be drawn back, in `spur` lengths.
 pub const TIP_TRIM_SPURS: f64 = 2.0;
+/// The level-set skeleton's centring leaves a node in place whose section
+/// is more than this many times as wide as its neighbours'
+/// ([`crate::keyframe::recentre::RecentreParams::radius_outlier`]): the
+/// level sets serve the surfaces that do not close, and on a single-view
+/// scan the nearly flat side of a thick torso fits circles of almost any
+/// size, whose centres drew spikes far behind the shell. Closed frames
+/// (the solid's skeleton) and the tracking between key frames centre
+/// without this test.
+pub const LEVEL_SET_RADIUS_OUTLIER: f64 = 2.0;
 
 /// The level-set graph `raw` made a skeleton by the [`LEVEL_SET_STEPS`];
 /// `observe(step name, skeleton)` sees it before the first (`raw`) and
@@ -511,7 +520,10 @@ fn finish_level_sets(
                     (s, centred) = crate::keyframe::recentre::recentre(
                         &s,
                         &surface.cross_sections(),
-                        &Default::default(),
+                        &crate::keyframe::recentre::RecentreParams {
+                            radius_outlier: LEVEL_SET_RADIUS_OUTLIER,
+                            ..Default::default()
+                        },
                     );
                     s = crate::geometry::graph_ops::smooth(
                         &s,
