@@ -74,9 +74,6 @@ impl<'a> Surface<'a> {
         }
     }
 
-    /// How deep `x` is: its distance to the third nearest input point, not
-    /// the nearest, so that a stray outlier inside a part (a scan's) does
-    /// not make it shallow.
     /// The surface as [`crate::keyframe::recentre::recentre`] cuts it.
     pub(crate) fn cross_sections(&self) -> crate::keyframe::recentre::CrossSections<'_> {
         crate::keyframe::recentre::CrossSections {
@@ -87,6 +84,9 @@ impl<'a> Surface<'a> {
         }
     }
 
+    /// How deep `x` is: its distance to the third nearest input point, not
+    /// the nearest, so that a stray outlier inside a part (a scan's) does
+    /// not make it shallow.
     pub(crate) fn depth(&self, x: &Point) -> f64 {
         self.tree.depth(x)
     }
