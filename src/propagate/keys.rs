@@ -286,7 +286,8 @@ pub(crate) fn completed_key(
 /// `p.propagate.conform` of the key's, and [`combine`] (weighted wholly towards the
 /// key, adding what the key frame's points support within `p.propagate.support`)
 /// adds the key's extra endpoints (`conform` and `support` are fractions
-/// of the frame's diagonal `kf.diag`). Then the result has the forward pass's
+/// of the frame's diagonal `kf.diag`), and every curve of the key lies
+/// within `conform` of the result's. Then the result has the forward pass's
 /// graph and ids, the new part attached to it, and the forward graph
 /// serves the whole segment. `None` otherwise.
 ///
@@ -317,7 +318,10 @@ pub(crate) fn extended_key(
         Some(p.propagate.support * kf.diag),
         &p.register,
     );
-    (extended.topology().endpoints == ends).then_some(extended)
+    // Every part the key draws, drawn: not the forward pass's limbs where
+    // they stop short of the key's, with only the key's new ends added.
+    (extended.topology().endpoints == ends && curves_within(key, &extended, kf.diag, p))
+        .then_some(extended)
 }
 
 #[cfg(test)]
@@ -350,6 +354,59 @@ mod tests {
         let mut s = Skeleton::new(nodes, Vec::new());
         s.edges = edges;
         s
+    }
+
+    /// Live frame 30 whose points lie on thin tubes round `s`'s edges.
+    fn frame_round(s: &Skeleton) -> LiveFrame {
+        let mut pts = Vec::new();
+        for p in s.sample(0.005) {
+            for a in 0..12 {
+                let t = a as f64 / 12.0 * std::f64::consts::TAU;
+                pts.push(p + Vector::new(0.0, 0.02 * t.cos(), 0.02 * t.sin()));
+                pts.push(p + Vector::new(0.02 * t.cos(), 0.0, 0.02 * t.sin()));
+            }
+        }
+        let p = SegmentParams::default();
+        LiveFrame {
+            index: 30,
+            key: true,
+            points: pts.len(),
+            warnings: Vec::new(),
+            skeleton: s.clone(),
+            to_prev: None,
+            diag: crate::types::frame::diagonal(&pts),
+            cloud: std::sync::Arc::new(crate::propagate::track::Cloud::new(&pts, &p.track)),
+        }
+    }
+
+    #[test]
+    fn a_key_is_extended_only_where_the_result_draws_all_of_it() {
+        // The key shows a branch more (to +z) than the forward pass, which
+        // has the rest within reach of the key's curves.
+        let mut key = forks(0.3, 0.6, true);
+        key.ids = (0..key.len() as u64).collect();
+        let mut forward = forks(0.3, 0.6, false);
+        forward.ids = (0..forward.len() as u64).collect();
+        let kf = frame_round(&key);
+        let p = SegmentParams::default();
+        let extended = extended_key(&key, &forward, &kf, &p).expect("a part only the key shows");
+        assert_eq!(extended.topology().endpoints, key.topology().endpoints);
+        // The forward pass's −y limb stops 0.2 short of the key's: drawn
+        // as that limb plus the key's new branch, the key loses its length.
+        let short: Vec<usize> = (0..forward.len()).filter(|&k| k < 21 + 6 + 2).collect();
+        let mut stub = Skeleton::new(
+            short.iter().map(|&k| forward.nodes[k]).collect(),
+            Vec::new(),
+        );
+        stub.edges = forward
+            .edges
+            .iter()
+            .filter(|e| e[0] < short.len() && e[1] < short.len())
+            .copied()
+            .collect();
+        stub.ids = (0..stub.len() as u64).collect();
+        assert!(curves_within(&stub, &key, kf.diag, &p));
+        assert!(extended_key(&key, &stub, &kf, &p).is_none());
     }
 
     #[test]
