@@ -165,6 +165,13 @@ pub enum SolidStep {
     /// Chain nodes moved to the centres of the surface's cross-sections,
     /// `recentre` rounds (the voxels place them only to a voxel).
     Centred,
+    /// Short endpoint branches that no cross-section closes round and that
+    /// end inside the body pruned, as on the level sets
+    /// (`cleanup::uncentred_spurs_pruned`, `min_centred`): a branch that
+    /// runs across a flat part (a tentacle's web, an arm fused to the
+    /// torso) is cut by every section along the part, a limb's are closed
+    /// round it.
+    UncentredPruned,
 }
 
 impl SolidStep {
@@ -176,19 +183,21 @@ impl SolidStep {
             SolidStep::SpursPruned => "spurs_pruned",
             SolidStep::JunctionsMerged => "junctions_merged",
             SolidStep::Smoothed => "smoothed",
-            SolidStep::Centred => "final",
+            SolidStep::Centred => "centred",
+            SolidStep::UncentredPruned => "final",
         }
     }
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 6] = [
+pub const SOLID_STEPS: [SolidStep; 7] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
     SolidStep::JunctionsMerged,
     SolidStep::Smoothed,
     SolidStep::Centred,
+    SolidStep::UncentredPruned,
 ];
 
 /// A tip ends against another part of the tree when a node of it lies
@@ -323,6 +332,7 @@ pub fn solid_skeleton(
     }
     let mut s = Skeleton::default();
     let mut depth: Vec<f64> = Vec::new();
+    let mut centred: Vec<bool> = Vec::new();
     for step in SOLID_STEPS {
         match step {
             SolidStep::Thinned => {
@@ -367,7 +377,7 @@ pub fn solid_skeleton(
                     diag,
                 };
                 for _ in 0..p.recentre {
-                    (s, _) =
+                    (s, centred) =
                         crate::keyframe::recentre::recentre(&s, &sections, &Default::default());
                     s = crate::geometry::graph_ops::smooth(
                         &s,
@@ -376,6 +386,12 @@ pub fn solid_skeleton(
                     );
                 }
             }
+            SolidStep::UncentredPruned if p.recentre > 0 && p.min_centred > 0.0 => {
+                let depth = |x: &Point| tree.depth(x);
+                (s, centred) = uncentred_spurs_pruned(&s, &centred, &depth, diag, p.min_centred);
+                s.ids = (0..s.len() as u64).collect();
+            }
+            SolidStep::UncentredPruned => {}
         }
         observe(step.name(), &s);
     }
@@ -573,6 +589,81 @@ mod tests {
             assert!(n.y.hypot(n.z) < 0.02, "off axis: {n}");
         }
         assert!(s.length() > 1.6, "{}", s.length());
+    }
+
+    /// Points every `step` on the surface of the box `lo..hi`.
+    fn box_surface(lo: Point, hi: Point, step: f64) -> Vec<Point> {
+        let n = |a: usize| (((hi[a] - lo[a]) / step).ceil() as usize).max(1);
+        let at = |a: usize, k: usize| lo[a] + (hi[a] - lo[a]) * k as f64 / n(a) as f64;
+        let mut pts = Vec::new();
+        for i in 0..=n(0) {
+            for j in 0..=n(1) {
+                for k in 0..=n(2) {
+                    let on = [
+                        i == 0 || i == n(0),
+                        j == 0 || j == n(1),
+                        k == 0 || k == n(2),
+                    ];
+                    if on.iter().any(|&b| b) {
+                        pts.push(Point::new(at(0, i), at(1, j), at(2, k)));
+                    }
+                }
+            }
+        }
+        pts
+    }
+
+    #[test]
+    fn a_solid_loses_the_branches_no_section_closes_round_and_keeps_its_limbs() {
+        // A square torso with limbs to ±x, and a flat fin along the +x
+        // limb: the block of limb and fin gives a short branch inside it.
+        let step = 0.01;
+        let mut pts = box_surface(
+            Point::new(-0.2, -0.2, -0.2),
+            Point::new(0.2, 0.2, 0.2),
+            step,
+        );
+        pts.extend(box_surface(
+            Point::new(0.2, -0.05, -0.05),
+            Point::new(0.8, 0.05, 0.05),
+            step,
+        ));
+        pts.extend(box_surface(
+            Point::new(-0.8, -0.05, -0.05),
+            Point::new(-0.2, 0.05, 0.05),
+            step,
+        ));
+        pts.extend(box_surface(
+            Point::new(0.3, 0.05, -0.03),
+            Point::new(0.8, 0.25, 0.03),
+            step,
+        ));
+        let diag = crate::types::frame::diagonal(&pts);
+        let tree = crate::geometry::kdtree::PointTree::new(&pts);
+        let ends = |s: &Skeleton| -> Vec<Point> {
+            let d = s.degrees();
+            (0..s.len())
+                .filter(|&k| d[k] == 1)
+                .map(|k| s.nodes[k])
+                .collect()
+        };
+        let mut centred = Vec::new();
+        let s = solid_skeleton(&pts, &KeyframeParams::default(), &mut |step, s| {
+            if step == SolidStep::Centred.name() {
+                centred = ends(s);
+            }
+        })
+        .expect("a closed body");
+        let kept = ends(&s);
+        let gone: Vec<&Point> = centred.iter().filter(|p| !kept.contains(p)).collect();
+        assert!(!gone.is_empty(), "nothing pruned: {centred:?}");
+        // What went ended inside the body, not on its surface.
+        for p in gone {
+            assert!(tree.depth(p) > cleanup::SPUR_TIP_DEPTH * diag, "{p}");
+        }
+        // The limbs stay, out to near their ends.
+        assert!(kept.iter().any(|n| n.x > 0.7), "{kept:?}");
+        assert!(kept.iter().any(|n| n.x < -0.7), "{kept:?}");
     }
 
     /// Degenerate clouds give a valid skeleton (maybe empty), no panic.
