@@ -391,9 +391,12 @@ mod tests {
         let p = SegmentParams::default();
         let extended = extended_key(&key, &forward, &kf, &p).expect("a part only the key shows");
         assert_eq!(extended.topology().endpoints, key.topology().endpoints);
-        // The forward pass's −y limb stops 0.2 short of the key's: drawn
-        // as that limb plus the key's new branch, the key loses its length.
-        let short: Vec<usize> = (0..forward.len()).filter(|&k| k < 21 + 6 + 2).collect();
+        // The forward pass's −y limb stops 0.2 short of the key's (its
+        // first two nodes kept, after the stem's 21 and the +y limb's 6):
+        // drawn as that limb plus the key's new branch, the key would lose
+        // its length.
+        let (stem, limb, kept) = (21, 6, 2);
+        let short: Vec<usize> = (0..stem + limb + kept).collect();
         let mut stub = Skeleton::new(
             short.iter().map(|&k| forward.nodes[k]).collect(),
             Vec::new(),
