@@ -388,7 +388,7 @@ pub fn solid_skeleton(
             }
             SolidStep::UncentredPruned if p.recentre > 0 && p.min_centred > 0.0 => {
                 let depth = |x: &Point| tree.depth(x);
-                (s, centred) = uncentred_spurs_pruned(&s, &centred, &depth, diag, p.min_centred);
+                (s, _) = uncentred_spurs_pruned(&s, &centred, &depth, diag, p.min_centred);
                 s.ids = (0..s.len() as u64).collect();
             }
             SolidStep::UncentredPruned => {}
