@@ -32,6 +32,12 @@ pub enum KeyExtractor {
     /// The solid's medial tree where the surface closes round a body, the
     /// level sets where it does not ([`crate::keyframe::keyframe_skeleton`]).
     Auto,
+    /// As `Auto`, but a frame whose surface does not close gets the
+    /// skeleton of the solid behind its visible side, a single-view scan's
+    /// body under the round-body prior
+    /// ([`crate::keyframe::keyframe_skeleton_seen`]). Experimental:
+    /// cleaner structure than the level sets on scans, lower recall.
+    SeenSolid,
     /// Level sets of the distance along the surface, centred on
     /// cross-sections, for every frame
     /// ([`crate::keyframe::level_set_skeleton`]).

@@ -245,3 +245,31 @@ fn same_skeleton_with_one_or_two_threads() {
     let scan = synth(Shape::Walker, 20_000, true).frame_points(27);
     assert_eq!(run(1, &scan), run(2, &scan));
 }
+
+/// The experimental extractor for open frames
+/// (`keyframe_skeleton_seen`, the solid behind a scan's visible side) on
+/// the quadruped's scan, whose capsules are what its round prior assumes:
+/// one piece, at most one loop, most of the rig recalled. Reached (poses
+/// 13, 41): recall at 3 % 68.6 and 86.1 % (the level sets: 93–94 %),
+/// precision 3.1 and 2.0 %, 8 endpoints at both, one loop at 13.
+#[test]
+fn the_solid_behind_a_quadruped_scan_is_one_piece_that_recalls_most_of_the_rig() {
+    let synth = synth(Shape::Quadruped, 20_000, true);
+    for t in POSES {
+        let s = skelstream::keyframe::keyframe_skeleton_seen(
+            &synth.frame_points(t),
+            &KeyframeParams::default(),
+        );
+        let (precision, recall) = score(&synth, t, &s);
+        let topo = s.topology();
+        let what = format!(
+            "quadruped scan t={t}: precision {:.2}% recall {:.1}% {topo:?}",
+            precision * 100.0,
+            recall * 100.0
+        );
+        assert_eq!(topo.components, 1, "{what}");
+        assert!(topo.loops <= 1, "{what}");
+        assert!(recall >= 0.6, "{what}");
+        assert!(precision <= 0.04, "{what}");
+    }
+}

@@ -41,6 +41,12 @@
 //!    instead (`cleanup::limbs_rerooted`); tips are drawn back from the surface to
 //!    the centre of their end caps.
 //!
+//! A closed body's skeleton is the solid's ([`solid_skeleton`]: the
+//! [`SOLID_STEPS`]). An open one (a single-view scan) gets the level sets
+//! above, or, as an experiment ([`keyframe_skeleton_seen`]), the skeleton
+//! of the solid behind its visible side ([`seen_solid`],
+//! [`seen_solid_skeleton`]).
+//!
 //! Everything is relative to the bounding-box diagonal and the sampling
 //! spacing, so a scaled cloud gives the scaled skeleton, and no step is
 //! random: the skeleton does not depend on a seed, and is the same whatever
@@ -52,6 +58,7 @@ pub mod bridge;
 pub mod cleanup;
 pub mod recentre;
 pub mod reeb_graph;
+pub mod seen_solid;
 pub mod solid;
 pub mod teasar;
 
@@ -136,6 +143,18 @@ pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
         .unwrap_or_else(|| level_set_skeleton(points, p, &mut |_, _| {}))
 }
 
+/// As [`keyframe_skeleton`], but a frame whose surface does not close gets
+/// the skeleton of the solid behind its visible side
+/// ([`seen_solid_skeleton`]), the level sets only where that has no
+/// extent. Not the default: on the real scans its structure is cleaner
+/// than the level sets' and its recall of what the scan shows lower
+/// (docs/results.md).
+pub fn keyframe_skeleton_seen(points: &[Point], p: &KeyframeParams) -> Skeleton {
+    solid_skeleton(points, p, &mut |_, _| {})
+        .or_else(|| seen_solid_skeleton(points, p, &mut |_, _| {}))
+        .unwrap_or_else(|| level_set_skeleton(points, p, &mut |_, _| {}))
+}
+
 /// The steps of the solid's skeleton, in the order of [`SOLID_STEPS`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SolidStep {
@@ -198,6 +217,18 @@ pub const SOLID_STEPS: [SolidStep; 7] = [
     SolidStep::Smoothed,
     SolidStep::Centred,
     SolidStep::UncentredPruned,
+];
+
+/// The skeleton of the solid behind a single-view surface, step by step:
+/// the solid's steps but the centring, whose cross-sections of a half
+/// shell are arcs round the visible side, not rings round the part (the
+/// solid's own voxels already place the axis at the middle of its depth).
+pub const SEEN_SOLID_STEPS: [SolidStep; 5] = [
+    SolidStep::Thinned,
+    SolidStep::LoopsClosed,
+    SolidStep::SpursPruned,
+    SolidStep::JunctionsMerged,
+    SolidStep::Smoothed,
 ];
 
 /// A tip ends against another part of the tree when a node of it lies
@@ -324,23 +355,86 @@ pub fn solid_skeleton(
     if points.len() < 4 {
         return None;
     }
-    let diag = crate::types::frame::diagonal(points);
     let tree = crate::geometry::kdtree::PointTree::new(points);
     let body = solid::Solid::new(points, &tree, &p.solid)?;
     if !body.closed {
         return None;
     }
+    Some(skeleton_of_solid(
+        points,
+        &tree,
+        &body,
+        p,
+        &SOLID_STEPS,
+        observe,
+    ))
+}
+
+/// The skeleton of the solid behind a surface seen from one side (a
+/// single-view scan; [`seen_solid`]), by the [`SEEN_SOLID_STEPS`], in the
+/// frame of `points`; `None` for a cloud without extent.
+pub fn seen_solid_skeleton(
+    points: &[Point],
+    p: &KeyframeParams,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Option<Skeleton> {
+    if points.len() < 4 {
+        return None;
+    }
+    let tree = crate::geometry::kdtree::PointTree::new(points);
+    let view = seen_solid::view_direction(points, &tree)?;
+    // Seen from +z: the camera up the z axis (a view straight down −z has
+    // no shortest turn onto it; half a turn about x does).
+    let turn = nalgebra::Rotation3::rotation_between(&view, &crate::types::Vector::z())
+        .unwrap_or_else(|| {
+            nalgebra::Rotation3::from_axis_angle(
+                &crate::types::Vector::x_axis(),
+                std::f64::consts::PI,
+            )
+        });
+    let turned: Vec<Point> = points.iter().map(|q| turn * q).collect();
+    let turned_tree = crate::geometry::kdtree::PointTree::new(&turned);
+    let body = seen_solid::solid_behind(&turned, &turned_tree, &p.solid)?;
+    let back = turn.inverse();
+    let mut observe_back = |step: &str, s: &Skeleton| {
+        let mut t = s.clone();
+        t.nodes.iter_mut().for_each(|n| *n = back * *n);
+        observe(step, &t);
+    };
+    let mut s = skeleton_of_solid(
+        &turned,
+        &turned_tree,
+        &body,
+        p,
+        &SEEN_SOLID_STEPS,
+        &mut observe_back,
+    );
+    s.nodes.iter_mut().for_each(|n| *n = back * *n);
+    Some(s)
+}
+
+/// The skeleton of the solid `body` of `points` by `steps` (each of
+/// [`SolidStep`] reads its own settings of `p`).
+fn skeleton_of_solid(
+    points: &[Point],
+    tree: &crate::geometry::kdtree::PointTree,
+    body: &solid::Solid,
+    p: &KeyframeParams,
+    steps: &[SolidStep],
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
+    let diag = crate::types::frame::diagonal(points);
     let mut s = Skeleton::default();
     let mut depth: Vec<f64> = Vec::new();
     let mut centred: Vec<bool> = Vec::new();
-    for step in SOLID_STEPS {
+    for &step in steps {
         match step {
             SolidStep::Thinned => {
                 (s, depth) =
                     teasar::medial_tree(&body.grid, &body.inside, &body.depth, diag, &p.teasar);
             }
             SolidStep::LoopsClosed => {
-                s = loops_closed(&s, &depth, &tree, &body, diag, p);
+                s = loops_closed(&s, &depth, tree, body, diag, p);
             }
             SolidStep::SpursPruned => {
                 for _ in 0..MAX_PRUNE_ROUNDS {
@@ -366,13 +460,13 @@ pub fn solid_skeleton(
             SolidStep::Centred => {
                 let graph = crate::geometry::neighbour_graph::NeighbourGraph::new(
                     points,
-                    &tree,
+                    tree,
                     p.neighbours,
                     p.link,
                 );
                 let sections = crate::keyframe::recentre::CrossSections {
                     points,
-                    tree: &tree,
+                    tree,
                     graph: &graph,
                     diag,
                 };
@@ -395,7 +489,7 @@ pub fn solid_skeleton(
         }
         observe(step.name(), &s);
     }
-    Some(s)
+    s
 }
 
 /// The level-set skeleton of `points`; `observe(stage, graph)` sees the

@@ -113,6 +113,9 @@ impl LiveExtractor {
 pub fn key_skeleton(frame: &Frame, config: &Config) -> Skeleton {
     match config.key_extractor {
         KeyExtractor::Auto => crate::keyframe::keyframe_skeleton(&frame.points, &config.keyframe),
+        KeyExtractor::SeenSolid => {
+            crate::keyframe::keyframe_skeleton_seen(&frame.points, &config.keyframe)
+        }
         KeyExtractor::LevelSets => {
             crate::keyframe::level_set_skeleton(&frame.points, &config.keyframe, &mut |_, _| {})
         }

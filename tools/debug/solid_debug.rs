@@ -1,6 +1,7 @@
 //! The volumetric key-frame skeleton of one frame, step by step: the
 //! solid's grid, whether it closed, and the graph after each of the
-//! `SOLID_STEPS` (a picture each with `--out=PREFIX`: `PREFIX_thinned.png`,
+//! `SOLID_STEPS` (of a frame that does not close, the solid behind its
+//! visible side and the `SEEN_SOLID_STEPS`; a picture each with `--out=PREFIX`: `PREFIX_thinned.png`,
 //! ...).
 //!
 //! `cargo run --release --example solid_debug FRAME [--out=PREFIX]`;
@@ -35,9 +36,21 @@ fn main() {
         body.closed,
         t.elapsed().as_secs_f64() * 1e3
     );
+    if !body.closed {
+        let t = std::time::Instant::now();
+        if let Some(v) = skelstream::keyframe::seen_solid::view_direction(pts, &tree) {
+            println!(
+                "seen from ({:.3}, {:.3}, {:.3}), found in {:.0} ms",
+                v.x,
+                v.y,
+                v.z,
+                t.elapsed().as_secs_f64() * 1e3
+            );
+        }
+    }
     let t = std::time::Instant::now();
     let mut last = std::time::Instant::now();
-    let s = skelstream::keyframe::solid_skeleton(pts, &p, &mut |step, g| {
+    let mut observe = |step: &str, g: &skelstream::Skeleton| {
         println!(
             "{step:>16}: {:?}, {} nodes, {:.0} ms",
             g.topology(),
@@ -50,14 +63,13 @@ fn main() {
             skelstream::output::render::render(pts, &[], Some(g), std::path::Path::new(&path), 400)
                 .unwrap_or_else(|e| panic!("{e}"));
         }
-    });
-    println!(
-        "{} in {:.0} ms",
-        if s.is_some() {
-            "solid skeleton"
-        } else {
-            "open: level sets"
-        },
-        t.elapsed().as_secs_f64() * 1e3
-    );
+    };
+    let kind = if skelstream::keyframe::solid_skeleton(pts, &p, &mut observe).is_some() {
+        "solid skeleton"
+    } else if skelstream::keyframe::seen_solid_skeleton(pts, &p, &mut observe).is_some() {
+        "open: the solid behind it"
+    } else {
+        "open: level sets"
+    };
+    println!("{kind} in {:.0} ms", t.elapsed().as_secs_f64() * 1e3);
 }
