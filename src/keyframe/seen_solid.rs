@@ -285,18 +285,7 @@ pub fn solid_behind(points: &[Point], tree: &PointTree, p: &SolidParams) -> Opti
             inside[grid.index([x, y, z])] = true;
         }
     }
-    let outside: Vec<bool> = inside.iter().map(|i| !i).collect();
-    let depth = grid
-        .squared_distance_to(&outside)
-        .into_iter()
-        .map(|d2| if d2.is_finite() { d2.sqrt() * h } else { 0.0 })
-        .collect();
-    Some(Solid {
-        grid,
-        inside,
-        depth,
-        closed: true,
-    })
+    Some(Solid::of_voxels(grid, inside, true))
 }
 
 /// `cells` of the one-layer grid `plane` grown by `layers` cells and shrunk

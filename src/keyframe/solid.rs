@@ -103,17 +103,25 @@ impl Solid {
         let solid = inside.iter().filter(|&&x| x).count();
         let interior = inside.iter().zip(&thick).filter(|(&i, &t)| i && !t).count();
         let closed = solid > 0 && interior as f64 >= p.min_interior * solid as f64;
+        Some(Solid::of_voxels(grid, inside, closed))
+    }
+
+    /// The solid of the voxels of `grid` where `inside` holds, each voxel's
+    /// depth its distance to the nearest voxel outside.
+    pub fn of_voxels(grid: Grid, inside: Vec<bool>, closed: bool) -> Self {
+        let outside: Vec<bool> = inside.iter().map(|i| !i).collect();
+        let h = grid.h;
         let depth = grid
             .squared_distance_to(&outside)
             .into_iter()
             .map(|d2| if d2.is_finite() { d2.sqrt() * h } else { 0.0 })
             .collect();
-        Some(Solid {
+        Solid {
             grid,
             inside,
             depth,
             closed,
-        })
+        }
     }
 }
 
