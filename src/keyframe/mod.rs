@@ -760,7 +760,8 @@ mod tests {
         assert!(kept.iter().any(|n| n.x < -0.7), "{kept:?}");
     }
 
-    /// Degenerate clouds give a valid skeleton (maybe empty), no panic.
+    /// Degenerate clouds give a valid skeleton (maybe empty), no panic, from
+    /// both extractors.
     #[test]
     fn degenerate_clouds_do_not_break_it() {
         let p = KeyframeParams::default();
@@ -784,13 +785,26 @@ mod tests {
                 Point::new(r * a.cos(), r * a.sin(), z)
             })
             .collect();
-        for cloud in [&line, &plane, &same, &few, &sphere, &Vec::new()] {
-            let s = keyframe_skeleton(cloud, &p);
-            assert!(s.validate().is_ok(), "{:?}", s.validate());
-            assert!(s
-                .nodes
-                .iter()
-                .all(|n| n.coords.iter().all(|c| c.is_finite())));
+        let half_sphere: Vec<Point> = sphere.iter().filter(|q| q.z > 0.0).copied().collect();
+        for cloud in [
+            &line,
+            &plane,
+            &same,
+            &few,
+            &sphere,
+            &half_sphere,
+            &Vec::new(),
+        ] {
+            for s in [
+                keyframe_skeleton(cloud, &p),
+                keyframe_skeleton_seen(cloud, &p),
+            ] {
+                assert!(s.validate().is_ok(), "{:?}", s.validate());
+                assert!(s
+                    .nodes
+                    .iter()
+                    .all(|n| n.coords.iter().all(|c| c.is_finite())));
+            }
         }
     }
 }
