@@ -106,8 +106,12 @@ pub struct PropagateParams {
     /// it).
     pub articulate: Option<ArticulateParams>,
     /// The forward chain switches to a new key skeleton this many frames
-    /// after its key frame: late enough that key extraction has usually
-    /// finished, so the live path does not wait.
+    /// after its key frame (the live path waits for the key skeleton when
+    /// it is later). The frames in between are sent live on the old chain,
+    /// with ids and a graph the key may not keep, so it is short: a key
+    /// skeleton of 20k points takes about three frames' time, and on this
+    /// machine two frames' lag neither slows a run nor delays its live
+    /// events.
     pub rebase_lag: usize,
     /// Passes of [`crate::propagate::backward::smoothed_in_time`] over a segment's final skeletons (0
     /// leaves them as the forward and backward passes give them).
@@ -140,7 +144,7 @@ impl Default for PropagateParams {
             support: 0.04,
             check_radii: true,
             articulate: Some(ArticulateParams::default()),
-            rebase_lag: 8,
+            rebase_lag: 2,
             time_smoothing: 1,
             output_smoothing: 2,
             off_body: 4.0,

@@ -10,7 +10,8 @@
 //! The window holds `2r + 1` frames and aligns each to the one before; the
 //! initial extractor runs the spatio-temporal median on every frame (the
 //! live path); the key extractor computes complete skeletons of key frames
-//! beside it, so the live path never waits for one; the merger keeps the
+//! beside it, and the live path waits for one only where it is not done
+//! `propagate.rebase_lag` frames after its key frame; the merger keeps the
 //! open segment (skeleton-sized), propagates forward and releases the live
 //! events; the closer runs each closed segment's backward pass and writes
 //! its final events, beside the forward pass of the next segment (so a
@@ -423,7 +424,7 @@ fn key_stage(
 /// +19) where the system allows it; elsewhere does nothing. At a milder
 /// priority a key frame's extraction still took enough of a two-core
 /// machine to delay the live events of the frames after it. The key
-/// skeleton arrives later, near the end of the rebase lag (after which
+/// skeleton arrives later, about the end of the rebase lag (after which
 /// the merger waits for it), and the pipeline runs no slower.
 fn lower_priority() {
     #[cfg(target_os = "linux")]
