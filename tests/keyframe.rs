@@ -250,8 +250,8 @@ fn same_skeleton_with_one_or_two_threads() {
 /// (`keyframe_skeleton_seen`, the solid behind a scan's visible side) on
 /// the quadruped's scan, whose capsules are what its round prior assumes:
 /// one piece, at most one loop, most of the rig recalled. Reached (poses
-/// 13, 41): recall at 3 % 68.6 and 86.1 % (the level sets: 93–94 %),
-/// precision 3.1 and 2.0 %, 8 endpoints at both, one loop at 13.
+/// 13, 41): recall at 3 % 72.9 and 86.1 % (the level sets: 93–94 %),
+/// precision 3.3 and 2.1 %, 11 and 9 endpoints, one loop at 13.
 #[test]
 fn the_solid_behind_a_quadruped_scan_is_one_piece_that_recalls_most_of_the_rig() {
     let synth = synth(Shape::Quadruped, 20_000, true);

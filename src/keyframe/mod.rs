@@ -360,10 +360,12 @@ pub fn solid_skeleton(
     if !body.closed {
         return None;
     }
+    let diag = crate::types::frame::diagonal(points);
     Some(skeleton_of_solid(
         points,
         &tree,
         &body,
+        diag,
         p,
         &SOLID_STEPS,
         observe,
@@ -401,10 +403,14 @@ pub fn seen_solid_skeleton(
         t.nodes.iter_mut().for_each(|n| *n = back * *n);
         observe(step, &t);
     };
+    // Lengths relative to the frame's own diagonal, as the rest of the
+    // pipeline takes them (a turned box has another).
+    let diag = crate::types::frame::diagonal(points);
     let mut s = skeleton_of_solid(
         &turned,
         &turned_tree,
         &body,
+        diag,
         p,
         &SEEN_SOLID_STEPS,
         &mut observe_back,
@@ -414,16 +420,17 @@ pub fn seen_solid_skeleton(
 }
 
 /// The skeleton of the solid `body` of `points` by `steps` (each of
-/// [`SolidStep`] reads its own settings of `p`).
+/// [`SolidStep`] reads its own settings of `p`; its lengths are fractions
+/// of `diag`).
 fn skeleton_of_solid(
     points: &[Point],
     tree: &crate::geometry::kdtree::PointTree,
     body: &solid::Solid,
+    diag: f64,
     p: &KeyframeParams,
     steps: &[SolidStep],
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
-    let diag = crate::types::frame::diagonal(points);
     let mut s = Skeleton::default();
     let mut depth: Vec<f64> = Vec::new();
     let mut centred: Vec<bool> = Vec::new();
