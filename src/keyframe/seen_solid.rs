@@ -20,9 +20,13 @@
 //!    each.
 //! 3. **Solid** ([`solid_behind`]): each cell's distance `b` to the
 //!    silhouette's outline and local radius `r` (the widest disc inside
-//!    the silhouette that covers it); the voxels from the visible surface back by the
-//!    chord of a circle of radius `r` at `b` in from its edge,
+//!    the silhouette that covers it); the voxels from the visible surface
+//!    back by the chord of a circle of radius `r` at `b` in from its edge,
 //!    `2 sqrt(b (2 r − b))`; then each voxel's depth as for a closed body.
+//!
+//! An experiment, not the default key extractor (docs/results.md): on the
+//! real scans it draws the body inside the visible side where the level
+//! sets tangle, but misses more of what the scan shows.
 
 use crate::geometry::kdtree::PointTree;
 use crate::geometry::voxels::Grid;
@@ -56,7 +60,8 @@ const STACK_BESIDE: f64 = 1.5;
 /// (and the scan's noise, about a spacing, stays below it).
 const STACK_DEPTH: f64 = 6.0;
 
-/// Neighbours whose centroid tells which side a point's surface bulges to.
+/// Neighbours whose centroid, near the silhouette, lies on the camera's
+/// side of a point ([`view_direction`]'s turn).
 const BULGE_NEIGHBOURS: usize = 16;
 
 /// Cells from the centre of a silhouette's outer cell to its outline: the
