@@ -35,8 +35,9 @@ pub enum KeyExtractor {
     /// As `Auto`, but a frame whose surface does not close gets the
     /// skeleton of the solid behind its visible side, a single-view scan's
     /// body under the round-body prior
-    /// ([`crate::keyframe::keyframe_skeleton_seen`]). Experimental:
-    /// cleaner structure than the level sets on scans, lower recall.
+    /// ([`crate::keyframe::keyframe_skeleton_seen`]). Experimental: on
+    /// the real scans it runs inside the body where the level sets tangle,
+    /// but it recalls less of what the scan shows.
     SeenSolid,
     /// Level sets of the distance along the surface, centred on
     /// cross-sections, for every frame

@@ -146,8 +146,8 @@ pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
 /// As [`keyframe_skeleton`], but a frame whose surface does not close gets
 /// the skeleton of the solid behind its visible side
 /// ([`seen_solid_skeleton`]), the level sets only where that has no
-/// extent. Not the default: on the real scans its structure is cleaner
-/// than the level sets' and its recall of what the scan shows lower
+/// extent. Not the default: on the real scans it runs inside the body
+/// where the level sets tangle, but it recalls less of what the scan shows
 /// (docs/results.md).
 pub fn keyframe_skeleton_seen(points: &[Point], p: &KeyframeParams) -> Skeleton {
     solid_skeleton(points, p, &mut |_, _| {})

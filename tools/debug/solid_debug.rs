@@ -1,8 +1,8 @@
 //! The volumetric key-frame skeleton of one frame, step by step: the
 //! solid's grid, whether it closed, and the graph after each of the
 //! `SOLID_STEPS` (of a frame that does not close, the solid behind its
-//! visible side and the `SEEN_SOLID_STEPS`; a picture each with `--out=PREFIX`: `PREFIX_thinned.png`,
-//! ...).
+//! visible side and the `SEEN_SOLID_STEPS`; a picture each with
+//! `--out=PREFIX`: `PREFIX_thinned.png`, ...).
 //!
 //! `cargo run --release --example solid_debug FRAME [--out=PREFIX]`;
 //! `SET="keyframe.medial_flux=0.4"` for any setting.
