@@ -41,6 +41,19 @@ pub struct Slab {
     pub trim_rounds: usize,
 }
 
+/// Two unit vectors `(e1, e2)` that span the plane perpendicular to unit
+/// `v`, `(e1, e2, v)` a right-handed frame: `e1 = v × x` (`v × y` where
+/// `v` lies near x, so that the product does not vanish), `e2 = v × e1`.
+pub fn plane_basis(v: &crate::types::Vector) -> (crate::types::Vector, crate::types::Vector) {
+    let helper = if v.x.abs() < 0.9 {
+        crate::types::Vector::x()
+    } else {
+        crate::types::Vector::y()
+    };
+    let e1 = v.cross(&helper).normalize();
+    (e1, v.cross(&e1))
+}
+
 /// The cross-section of the surface in `slab` (through `x`, perpendicular
 /// to the unit vector `t`): the points within `half_width` of that plane
 /// and `reach` of `x`, the connected piece (along `g`'s links inside the slab) of the one
@@ -123,14 +136,7 @@ pub fn section(
     if piece.len() < 8 {
         return None;
     }
-    // Plane basis.
-    let a = if t.x.abs() < 0.9 {
-        crate::types::Vector::x()
-    } else {
-        crate::types::Vector::y()
-    };
-    let e1 = t.cross(&a).normalize();
-    let e2 = t.cross(&e1);
+    let (e1, e2) = plane_basis(t);
     let uv: Vec<(f64, f64)> = piece
         .iter()
         .map(|&j| {

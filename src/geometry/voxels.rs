@@ -147,6 +147,26 @@ impl Grid {
         (0..3).any(|a| c[a] == 0 || c[a] + 1 == self.dims[a])
     }
 
+    /// `cells` grown by `layers` steps to the 26 neighbours (on a grid one
+    /// voxel deep, the 8 in its plane).
+    pub fn grown(&self, cells: &[bool], layers: usize) -> Vec<bool> {
+        let mut cur = cells.to_vec();
+        for _ in 0..layers {
+            let mut next = cur.clone();
+            for (i, &c) in cur.iter().enumerate() {
+                if c {
+                    for d in &NEIGHBOURS_26 {
+                        if let Some(j) = self.offset(i, *d) {
+                            next[j] = true;
+                        }
+                    }
+                }
+            }
+            cur = next;
+        }
+        cur
+    }
+
     /// The voxels reachable from the grid's outer layer through voxels
     /// where `open` holds, by face steps (6-connectivity).
     pub fn flood_from_border(&self, open: &[bool]) -> Vec<bool> {

@@ -29,6 +29,7 @@
 //! sets tangle, but misses more of what the scan shows.
 
 use crate::geometry::kdtree::PointTree;
+use crate::geometry::sections::plane_basis;
 use crate::geometry::voxels::Grid;
 use crate::keyframe::solid::{sampling_spacing, Solid, SolidParams};
 use crate::types::{Point, Vector};
@@ -182,17 +183,6 @@ fn half_sphere(n: usize) -> Vec<Vector> {
         .collect()
 }
 
-/// Two unit vectors that span the plane perpendicular to unit `v`.
-fn plane_basis(v: &Vector) -> (Vector, Vector) {
-    let helper = if v.x.abs() < 0.9 {
-        Vector::x()
-    } else {
-        Vector::y()
-    };
-    let e1 = v.cross(&helper).normalize();
-    (e1, v.cross(&e1))
-}
-
 /// The solid behind `points`, a surface seen from `+z` (the camera far up
 /// the z axis; rotate the points first): see the module documentation.
 /// Its voxels are those of a closed body's solid ([`Solid::new`]), and it
@@ -297,30 +287,9 @@ pub fn solid_behind(points: &[Point], tree: &PointTree, p: &SolidParams) -> Opti
 /// back (a morphological closing over the 8 neighbours in the plane): the
 /// gaps of the sampling filled, the silhouette's outline kept.
 fn closed_cells(plane: &Grid, cells: &[bool], layers: usize) -> Vec<bool> {
-    let step = |cur: &[bool], grow: bool| -> Vec<bool> {
-        let mut next = cur.to_vec();
-        for (i, &c) in cur.iter().enumerate() {
-            if c != grow {
-                continue;
-            }
-            for d in PLANE_NEIGHBOURS {
-                match plane.offset(i, d) {
-                    Some(j) => next[j] = grow,
-                    None if !grow => next[i] = false,
-                    None => {}
-                }
-            }
-        }
-        next
-    };
-    let mut cur = cells.to_vec();
-    for _ in 0..layers {
-        cur = step(&cur, true);
-    }
-    for _ in 0..layers {
-        cur = step(&cur, false);
-    }
-    cur
+    let grown = plane.grown(cells, layers);
+    let gaps: Vec<bool> = grown.iter().map(|c| !c).collect();
+    plane.grown(&gaps, layers).iter().map(|g| !g).collect()
 }
 
 /// Each cell's local radius: the radius of the widest disc inside the

@@ -96,7 +96,7 @@ impl Solid {
                 shell[i] = true;
             }
         }
-        let thick = thickened(&grid, &shell, p.closing);
+        let thick = grid.grown(&shell, p.closing);
         let open: Vec<bool> = thick.iter().map(|t| !t).collect();
         let outside = grid.flood_from_border(&open);
         let inside: Vec<bool> = outside.iter().map(|o| !o).collect();
@@ -137,25 +137,6 @@ impl Solid {
             })
             .fold(f64::INFINITY, f64::min)
     }
-}
-
-/// `shell` grown by `layers` steps to the 26 neighbours.
-fn thickened(grid: &Grid, shell: &[bool], layers: usize) -> Vec<bool> {
-    let mut cur = shell.to_vec();
-    for _ in 0..layers {
-        let mut next = cur.clone();
-        for (i, &c) in cur.iter().enumerate() {
-            if c {
-                for d in &crate::geometry::voxels::NEIGHBOURS_26 {
-                    if let Some(j) = grid.offset(i, *d) {
-                        next[j] = true;
-                    }
-                }
-            }
-        }
-        cur = next;
-    }
-    cur
 }
 
 #[cfg(test)]

@@ -171,13 +171,7 @@ impl Tubes {
                 let d = c.b - c.a;
                 let len = d.norm();
                 let axis = if len > 0.0 { d / len } else { Vector::y() };
-                let helper = if axis.x.abs() < 0.9 {
-                    Vector::x()
-                } else {
-                    Vector::y()
-                };
-                let e1 = axis.cross(&helper).normalize();
-                let e2 = axis.cross(&e1);
+                let (e1, e2) = crate::geometry::sections::plane_basis(&axis);
                 Tube {
                     cap: *c,
                     axis,
