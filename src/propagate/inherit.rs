@@ -116,8 +116,10 @@ pub const NEAR: Reach = Reach {
 ///    the curves of the key's branches that still have inner nodes
 ///    without an id finds its place there: the nearest point.
 /// 3. Each branch's inner nodes without an id take the ids of the places
-///    on it, as many as it has such nodes (the nearest to the curve
-///    first), in their order along it ([`in_order`]).
+///    on it, as many as it has such nodes (the oldest ids first, the
+///    elder rule: a key with fewer nodes on a part ends the ids given
+///    last, not those a user has followed longest), in their order along
+///    it ([`in_order`]).
 /// 4. In the first round only: the nodes left take the ids of `old`'s
 ///    nodes not carried over within the reach, nearest first.
 ///
@@ -405,8 +407,14 @@ impl Given {
         }
         for (c, mut cands) in placed.into_iter().enumerate() {
             let slots = &open[c];
+            // The elder rule: where a branch has fewer free nodes than
+            // places, the oldest ids (the smallest: ids are given in
+            // increasing order) are kept, so that what a user has followed
+            // longest lasts; nearest first where nodes share an id.
             cands.sort_by(|a, b| {
-                a.0.total_cmp(&b.0)
+                old.ids[a.2]
+                    .cmp(&old.ids[b.2])
+                    .then(a.0.total_cmp(&b.0))
                     .then(a.1.total_cmp(&b.1))
                     .then(a.2.cmp(&b.2))
             });
@@ -762,6 +770,35 @@ mod tests {
         assert_eq!(ids_of(&again), ids_of(&old));
         let far = with_inherited_ids(&key, &old, 0.05, FAR, &mut next);
         assert_eq!(far.len(), key.len());
+    }
+
+    #[test]
+    fn where_a_key_has_fewer_nodes_the_oldest_ids_stay() {
+        // Old: 41 nodes 0.025 apart along x, every other one an id given
+        // long ago (below 100), the ones between younger (1000 and up,
+        // lying nearer the key's line). The key: the same line with 21
+        // nodes, at the far reach (no refinement): its 19 inner nodes
+        // take the old ids, not the nearer young ones, in order.
+        let mut old = Skeleton::new(
+            (0..41)
+                .map(|k| {
+                    Point::new(
+                        0.025 * k as f64,
+                        if k % 2 == 0 { 0.004 } else { 0.001 },
+                        0.0,
+                    )
+                })
+                .collect(),
+            (0..40).map(|k| [k, k + 1]).collect(),
+        );
+        old.ids = (0..41u64)
+            .map(|k| if k % 2 == 0 { k / 2 } else { 1000 + k })
+            .collect();
+        let key = line(21, 0.0);
+        let mut next = 5000;
+        let out = with_inherited_ids(&key, &old, 0.05, FAR, &mut next);
+        let elder: Vec<u64> = (0..21).collect();
+        assert_eq!(out.ids, elder, "{:?}", out.ids);
     }
 
     #[test]
