@@ -141,12 +141,56 @@ pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64
 }
 
 /// How many of the probes of [`surrounds_hole`] (the centroid and the
-/// chords' midpoints) are [`outside`] the shape: a hole the cycle goes
-/// round holds several, a slit beside it one.
+/// chords' midpoints) lie in the opening the cycle spans: off the surface
+/// (beyond `2 eps`), and the line across the cycle through the probe (its
+/// normal, the direction its points vary least in) meets no surface point
+/// within `reach` either way ([`escapes`]). A hole the cycle goes round
+/// holds several, a slit beside it one; a cycle round a curved sheet (a
+/// web between two tentacles) none, though lines along the sheet escape
+/// from a probe beside it.
 pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> usize {
+    let Some(normal) = least_varying(cycle) else {
+        return 0;
+    };
     probes(cycle)
-        .filter(|c| outside(surface, c, eps, reach))
+        .filter(|c| {
+            surface.nearest(c).is_some_and(|(_, d)| d >= 2.0 * eps)
+                && escapes(surface, c, &normal, eps, reach)
+                && escapes(surface, c, &-normal, eps, reach)
+        })
         .count()
+}
+
+/// The unit direction `points` (at least three) vary least in: the
+/// eigenvector of the smallest eigenvalue of their scatter.
+fn least_varying(points: &[Point]) -> Option<crate::types::Vector> {
+    if points.len() < 3 {
+        return None;
+    }
+    let mean = points
+        .iter()
+        .map(|p| p.coords)
+        .sum::<crate::types::Vector>()
+        / points.len() as f64;
+    let mut c = nalgebra::Matrix3::<f64>::zeros();
+    for p in points {
+        let d = p.coords - mean;
+        c.ger(1.0, &d, &d, 1.0);
+    }
+    let eig = nalgebra::SymmetricEigen::new(c);
+    let k = eig.eigenvalues.imin();
+    Some(eig.eigenvectors.column(k).into_owned())
+}
+
+/// Whether a ray from `c` along unit `d`, marched in steps of `eps` up to
+/// `reach`, never comes within `eps` of a surface point.
+fn escapes(surface: &PointTree, c: &Point, d: &crate::types::Vector, eps: f64, reach: f64) -> bool {
+    let steps = (reach / eps).ceil() as usize;
+    (1..=steps).all(|k| {
+        surface
+            .nearest(&(c + d * (k as f64 * eps)))
+            .is_none_or(|(_, r)| r >= eps)
+    })
 }
 
 /// The centroid of a cycle of at least three points, then the midpoints
@@ -175,14 +219,6 @@ pub fn outside(surface: &PointTree, c: &Point, eps: f64, reach: f64) -> bool {
     if surface.nearest(c).is_none_or(|(_, d)| d < 2.0 * eps) {
         return false;
     }
-    let steps = (reach / eps).ceil() as usize;
-    let escapes = |d: &crate::types::Vector| {
-        (1..=steps).all(|k| {
-            surface
-                .nearest(&(c + d * (k as f64 * eps)))
-                .is_none_or(|(_, r)| r >= eps)
-        })
-    };
     let lines = [
         (1, 0, 0),
         (0, 1, 0),
@@ -200,7 +236,7 @@ pub fn outside(surface: &PointTree, c: &Point, eps: f64, reach: f64) -> bool {
     ];
     lines.iter().any(|&(x, y, z)| {
         let d = crate::types::Vector::new(x as f64, y as f64, z as f64).normalize();
-        escapes(&d) && escapes(&-d)
+        escapes(surface, c, &d, eps, reach) && escapes(surface, c, &-d, eps, reach)
     })
 }
 
@@ -390,6 +426,43 @@ mod tests {
             "{t:?}"
         );
         assert_eq!(s.len(), 28);
+    }
+
+    #[test]
+    fn a_cycle_round_a_hole_has_probes_in_it_and_one_over_a_sheet_none() {
+        // A flat sheet of points 0.02 apart on z = 0, with a hole of radius
+        // 0.3 round the origin. A cycle of radius 0.4 in the sheet goes
+        // round the hole: its probes (all at the centre) are in it. The same
+        // cycle lifted 0.1 above a sheet without a hole (the skeleton inside
+        // two tentacles, a web between them) goes round no hole, though
+        // every line along the sheet escapes from its centre.
+        let sheet = |hole: f64| -> Vec<Point> {
+            let mut pts = Vec::new();
+            for i in -50..=50 {
+                for j in -50..=50 {
+                    let p = Point::new(0.02 * i as f64, 0.02 * j as f64, 0.0);
+                    if p.coords.norm() > hole {
+                        pts.push(p);
+                    }
+                }
+            }
+            pts
+        };
+        let cycle = |z: f64| -> Vec<Point> {
+            (0..24)
+                .map(|k| {
+                    let a = k as f64 / 24.0 * std::f64::consts::TAU;
+                    Point::new(0.4 * a.cos(), 0.4 * a.sin(), z)
+                })
+                .collect()
+        };
+        let (eps, reach) = (0.03, 0.5);
+        let holed = PointTree::new(&sheet(0.3));
+        assert!(hole_probes(&cycle(0.0), &holed, eps, reach) >= 2);
+        let web = PointTree::new(&sheet(0.0));
+        let over = cycle(0.1);
+        assert!(outside(&web, &Point::new(0.0, 0.0, 0.1), eps, reach));
+        assert_eq!(hole_probes(&over, &web, eps, reach), 0);
     }
 
     #[test]
