@@ -252,10 +252,10 @@ const COVER_SLACK: f64 = 2.0;
 const LOOP_DETOUR: f64 = 4.0;
 
 /// Probes of a cycle ([`crate::keyframe::bridge::hole_probes`]: its
-/// centroid and the midpoints of its chords) that must fall outside the
-/// shape for a loop to be closed: a hole the cycle goes round holds
-/// several, the slit between a hanging arm and the torso its hand touches
-/// one.
+/// centroid and the midpoints of its chords) that must fall in the opening
+/// the cycle spans for a loop to be closed: a hole the cycle goes round
+/// holds several, the slit between a hanging arm and the torso its hand
+/// touches one, a web between two tentacles none.
 const HOLE_PROBES: usize = 2;
 
 /// Nodes from a tip along its branch over which the part's depth is taken.
