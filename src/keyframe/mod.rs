@@ -17,7 +17,8 @@
 //! 2. **Graph** (`reeb_graph::Surface::level_set_graph`): the spanning forest that
 //!    keeps the strongest contacts between pieces (a touch between two
 //!    parts is where a false cycle is cut), plus the cycles that go round
-//!    a hole ([`crate::keyframe::bridge::surrounds_hole`]); links through the contact
+//!    a hole (a probe of the cycle in the opening it spans:
+//!    [`crate::keyframe::bridge::hole_probes`]); links through the contact
 //!    between two pieces; the surface's pieces (a scan's) joined by their
 //!    shortest links.
 //! 3. **Junctions** (`cleanup::junctions_deepened`): a fork of the level sets lies

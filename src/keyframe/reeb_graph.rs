@@ -128,7 +128,7 @@ impl<'a> Surface<'a> {
         let eps = self.graph.spacing.max(1e-9 * self.diag);
         let hole = |cycle: &[usize]| {
             let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
-            crate::keyframe::bridge::surrounds_hole(&pts, &self.tree, eps, 0.3 * self.diag)
+            crate::keyframe::bridge::hole_probes(&pts, &self.tree, eps, 0.3 * self.diag) >= 1
         };
         // Strong contacts first: where two parts merely touch, the cycle
         // they make is cut at the touch.
