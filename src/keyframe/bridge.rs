@@ -144,7 +144,7 @@ pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64
 /// chords' midpoints) lie in the opening the cycle spans: off the surface
 /// (beyond `2 eps`), and the line across the cycle through the probe (its
 /// normal, the direction its points vary least in) meets no surface point
-/// within `reach` either way ([`escapes`]). A hole the cycle goes round
+/// within `reach` either way. A hole the cycle goes round
 /// holds several, a slit beside it one; a cycle round a curved sheet (a
 /// web between two tentacles) none, though lines along the sheet escape
 /// from a probe beside it.
