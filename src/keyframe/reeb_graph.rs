@@ -126,6 +126,9 @@ impl<'a> Surface<'a> {
     pub(crate) fn level_set_graph(&self, p: &KeyframeParams) -> Skeleton {
         let raw = Skeleton::new(self.centroids.clone(), self.sets.edges.clone());
         let eps = self.graph.spacing.max(1e-9 * self.diag);
+        // A cycle of level-set pieces goes round a hole when any of its
+        // probes lies in the opening it spans (the solid's loops ask for
+        // more: its tips end against a slit too).
         let hole = |cycle: &[usize]| {
             let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
             crate::keyframe::bridge::hole_probes(&pts, &self.tree, eps, 0.3 * self.diag) >= 1
