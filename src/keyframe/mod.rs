@@ -151,8 +151,13 @@ pub fn keyframe_skeleton(points: &[Point], p: &KeyframeParams) -> Skeleton {
 /// where the level sets tangle, but it recalls less of what the scan shows
 /// (docs/results.md).
 pub fn keyframe_skeleton_seen(points: &[Point], p: &KeyframeParams) -> Skeleton {
-    solid_skeleton(points, p, &mut |_, _| {})
-        .or_else(|| seen_solid_skeleton(points, p, &mut |_, _| {}))
+    let solid = (points.len() >= MIN_SOLID_POINTS).then(|| {
+        let tree = crate::geometry::kdtree::PointTree::new(points);
+        closed_solid_skeleton(points, &tree, p, &mut |_, _| {})
+            .or_else(|| behind_seen_skeleton(points, &tree, p, &mut |_, _| {}))
+    });
+    solid
+        .flatten()
         .unwrap_or_else(|| level_set_skeleton(points, p, &mut |_, _| {}))
 }
 
@@ -353,18 +358,31 @@ pub fn solid_skeleton(
     p: &KeyframeParams,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Option<Skeleton> {
-    if points.len() < 4 {
+    if points.len() < MIN_SOLID_POINTS {
         return None;
     }
     let tree = crate::geometry::kdtree::PointTree::new(points);
-    let body = solid::Solid::new(points, &tree, &p.solid)?;
+    closed_solid_skeleton(points, &tree, p, observe)
+}
+
+/// Fewest points either solid's skeleton is drawn from.
+const MIN_SOLID_POINTS: usize = 4;
+
+/// [`solid_skeleton`] of `points` with their k-d tree `tree`.
+fn closed_solid_skeleton(
+    points: &[Point],
+    tree: &crate::geometry::kdtree::PointTree,
+    p: &KeyframeParams,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Option<Skeleton> {
+    let body = solid::Solid::new(points, tree, &p.solid)?;
     if !body.closed {
         return None;
     }
     let diag = crate::types::frame::diagonal(points);
     Some(skeleton_of_solid(
         points,
-        &tree,
+        tree,
         &body,
         diag,
         p,
@@ -381,11 +399,21 @@ pub fn seen_solid_skeleton(
     p: &KeyframeParams,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Option<Skeleton> {
-    if points.len() < 4 {
+    if points.len() < MIN_SOLID_POINTS {
         return None;
     }
     let tree = crate::geometry::kdtree::PointTree::new(points);
-    let view = seen_solid::view_direction(points, &tree)?;
+    behind_seen_skeleton(points, &tree, p, observe)
+}
+
+/// [`seen_solid_skeleton`] of `points` with their k-d tree `tree`.
+fn behind_seen_skeleton(
+    points: &[Point],
+    tree: &crate::geometry::kdtree::PointTree,
+    p: &KeyframeParams,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Option<Skeleton> {
+    let view = seen_solid::view_direction(points, tree)?;
     // Seen from +z: the camera up the z axis (a view straight down −z has
     // no shortest turn onto it; half a turn about x does).
     let turn = nalgebra::Rotation3::rotation_between(&view, &crate::types::Vector::z())

@@ -31,7 +31,7 @@
 use crate::geometry::kdtree::PointTree;
 use crate::geometry::sections::plane_basis;
 use crate::geometry::voxels::Grid;
-use crate::keyframe::solid::{sampling_spacing, Solid, SolidParams};
+use crate::keyframe::solid::{sampling_spacing, voxel_box, Solid, SolidParams};
 use crate::types::{Point, Vector};
 
 /// Directions tried first for the view, spread evenly over a half sphere
@@ -188,12 +188,7 @@ fn half_sphere(n: usize) -> Vec<Vector> {
 /// Its voxels are those of a closed body's solid ([`Solid::new`]), and it
 /// counts as closed. `None` for a cloud without extent.
 pub fn solid_behind(points: &[Point], tree: &PointTree, p: &SolidParams) -> Option<Solid> {
-    let (lo, hi) = crate::types::frame::bounds(points)?;
-    let extent = (hi - lo).max();
-    if extent <= 0.0 {
-        return None;
-    }
-    let h = (p.voxel * sampling_spacing(points, tree)).max(extent / p.max_cells.max(1) as f64);
+    let (lo, hi, h) = voxel_box(points, tree, p)?;
     // The image plane: one layer of cells over x and y.
     let mut plane = Grid::covering(
         &Point::new(lo.x, lo.y, 0.0),

@@ -42,6 +42,24 @@ impl Default for SolidParams {
     }
 }
 
+/// The bounding box of `points` and the voxel side over it: [`SolidParams::voxel`]
+/// sampling spacings, or the side that keeps [`SolidParams::max_cells`]
+/// along the longest side if that is wider. `None` for a cloud without
+/// extent.
+pub fn voxel_box(
+    points: &[Point],
+    tree: &PointTree,
+    p: &SolidParams,
+) -> Option<(Point, Point, f64)> {
+    let (lo, hi) = crate::types::frame::bounds(points)?;
+    let extent = (hi - lo).max();
+    if extent <= 0.0 {
+        return None;
+    }
+    let h = (p.voxel * sampling_spacing(points, tree)).max(extent / p.max_cells.max(1) as f64);
+    Some((lo, hi, h))
+}
+
 /// A frame as a solid of voxels.
 #[derive(Debug, Clone)]
 pub struct Solid {
@@ -83,12 +101,7 @@ impl Solid {
     /// The solid `points` enclose (see the module documentation), or `None`
     /// for a frame without extent.
     pub fn new(points: &[Point], tree: &PointTree, p: &SolidParams) -> Option<Self> {
-        let (lo, hi) = crate::types::frame::bounds(points)?;
-        let extent = (hi - lo).max();
-        if extent <= 0.0 {
-            return None;
-        }
-        let h = (p.voxel * sampling_spacing(points, tree)).max(extent / p.max_cells.max(1) as f64);
+        let (lo, hi, h) = voxel_box(points, tree, p)?;
         let grid = Grid::covering(&lo, &hi, h, MARGIN + p.closing);
         let mut shell = vec![false; grid.len()];
         for q in points {
