@@ -215,13 +215,18 @@ fn scaled_by_1000_gives_the_same_skeleton_scaled() {
         assert_eq!(s.topology(), b.topology(), "{}", shape.name());
         let d = one_way(&s, &b).max(one_way(&b, &s));
         // The voxels of a scaled frame are the scaled voxels but for a
-        // point that rounds into the next one: the skeletons agree to a
-        // fraction of a voxel.
+        // point that rounds into the next one, and a voxel decides each
+        // step of the solid (a slit's voxels among them): the skeletons
+        // agree to within a voxel.
+        let tree = PointTree::new(&points);
+        let voxel = skelstream::keyframe::solid::SolidParams::default().voxel
+            * skelstream::keyframe::solid::sampling_spacing(&points, &tree);
         assert!(
-            d < 5e-3 * diag,
-            "{}: {:.2e} diag apart",
+            d < voxel,
+            "{}: {:.2e} diag apart, a voxel is {:.2e}",
             shape.name(),
-            d / diag
+            d / diag,
+            voxel / diag
         );
     }
 }

@@ -163,7 +163,7 @@ pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -
 
 /// The unit direction `points` (at least three) vary least in: the
 /// eigenvector of the smallest eigenvalue of their scatter.
-fn least_varying(points: &[Point]) -> Option<crate::types::Vector> {
+pub fn least_varying(points: &[Point]) -> Option<crate::types::Vector> {
     if points.len() < 3 {
         return None;
     }

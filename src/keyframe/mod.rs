@@ -43,7 +43,8 @@
 //!    the centre of their end caps.
 //!
 //! A closed body's skeleton is the solid's ([`solid_skeleton`]: the
-//! [`SOLID_STEPS`]). An open one (a single-view scan) gets the level sets
+//! [`SOLID_STEPS`]), drawn again on the solid parted at the slits where
+//! two parts touch when a branch crosses one ([`contact`]). An open one (a single-view scan) gets the level sets
 //! above, or, as an experiment ([`keyframe_skeleton_seen`]), the skeleton
 //! of the solid behind its visible side ([`seen_solid`],
 //! [`seen_solid_skeleton`]).
@@ -57,6 +58,7 @@
 
 pub mod bridge;
 pub mod cleanup;
+pub mod contact;
 pub mod recentre;
 pub mod reeb_graph;
 pub mod seen_solid;
@@ -368,7 +370,12 @@ pub fn solid_skeleton(
 /// Fewest points either solid's skeleton is drawn from.
 const MIN_SOLID_POINTS: usize = 4;
 
-/// [`solid_skeleton`] of `points` with their k-d tree `tree`.
+/// [`solid_skeleton`] of `points` with their k-d tree `tree`: the
+/// skeleton of the whole solid, or, where a branch of it crosses a slit
+/// between two parts that touch ([`contact::crossed_slits`]), the skeleton
+/// of the solid parted there if it has no more endpoints and loops (parting
+/// lets a branch end in its own part; a part it adds is one the rig does
+/// not have, a jaw or a flap).
 fn closed_solid_skeleton(
     points: &[Point],
     tree: &crate::geometry::kdtree::PointTree,
@@ -380,15 +387,22 @@ fn closed_solid_skeleton(
         return None;
     }
     let diag = crate::types::frame::diagonal(points);
-    Some(skeleton_of_solid(
-        points,
-        tree,
-        &body,
-        diag,
-        p,
-        &SOLID_STEPS,
-        observe,
-    ))
+    let s = skeleton_of_solid(points, tree, &body, diag, p, &SOLID_STEPS, observe);
+    let Some(slit) = &body.slit else {
+        return Some(s);
+    };
+    let cut = contact::crossed_slits(&body.grid, slit, &s);
+    if !cut.contains(&true) {
+        return Some(s);
+    }
+    let parted = body.without(&cut);
+    let t = skeleton_of_solid(points, tree, &parted, diag, p, &SOLID_STEPS, observe);
+    let (a, b) = (s.topology(), t.topology());
+    Some(if b.endpoints <= a.endpoints && b.loops <= a.loops {
+        t
+    } else {
+        s
+    })
 }
 
 /// The skeleton of the solid behind a surface seen from one side (a

@@ -6,7 +6,10 @@
 //! which fills the outside; what the flood does not reach is the solid.
 //! A surface that does not close (a single-view scan's half shell) lets the
 //! flood in everywhere: then the solid is the thickened shell alone, which
-//! [`Solid::closed`] tells.
+//! [`Solid::closed`] tells. The slits of a closed solid, where two parts
+//! touch across less than the thickened shell, are marked
+//! ([`crate::keyframe::contact`]), not removed: the key frame parts the
+//! solid there only where its skeleton needs it.
 
 use crate::geometry::kdtree::PointTree;
 use crate::geometry::voxels::Grid;
@@ -29,6 +32,10 @@ pub struct SolidParams {
     /// The surface counts as closed when voxels beyond the thickened shell
     /// make up at least this share of the solid.
     pub min_interior: f64,
+    /// Whether a closed solid's slits, where two parts touch, are marked
+    /// ([`Solid::slit`]) for the key frame to part the solid where its
+    /// skeleton crosses one ([`crate::keyframe::contact`]).
+    pub part_contacts: bool,
 }
 
 impl Default for SolidParams {
@@ -38,6 +45,7 @@ impl Default for SolidParams {
             max_cells: 160,
             closing: 1,
             min_interior: 0.02,
+            part_contacts: true,
         }
     }
 }
@@ -72,6 +80,10 @@ pub struct Solid {
     pub depth: Vec<f64>,
     /// Whether the surface closes round an interior ([`SolidParams::min_interior`]).
     pub closed: bool,
+    /// Per voxel: in a slit between two parts that touch
+    /// ([`crate::keyframe::contact::slit_voxels`]; `None` where
+    /// [`SolidParams::part_contacts`] is off or the surface does not close).
+    pub slit: Option<Vec<bool>>,
 }
 
 /// Empty voxels kept round the frame, so the flood goes all the way round.
@@ -116,7 +128,13 @@ impl Solid {
         let solid = inside.iter().filter(|&&x| x).count();
         let interior = inside.iter().zip(&thick).filter(|(&i, &t)| i && !t).count();
         let closed = solid > 0 && interior as f64 >= p.min_interior * solid as f64;
-        Some(Solid::of_voxels(grid, inside, closed))
+        let slit = (closed && p.part_contacts).then(|| {
+            let normals = crate::keyframe::contact::outward_normals(points, tree, &grid, &outside);
+            crate::keyframe::contact::slit_voxels(points, tree, &normals, &grid, &inside)
+        });
+        let mut body = Solid::of_voxels(grid, inside, closed);
+        body.slit = slit;
+        Some(body)
     }
 
     /// The solid of the voxels of `grid` where `inside` holds, each voxel's
@@ -134,7 +152,19 @@ impl Solid {
             inside,
             depth,
             closed,
+            slit: None,
         }
+    }
+
+    /// The solid without the voxels where `cut` holds.
+    pub fn without(&self, cut: &[bool]) -> Self {
+        let inside = self
+            .inside
+            .iter()
+            .zip(cut)
+            .map(|(&i, &c)| i && !c)
+            .collect();
+        Solid::of_voxels(self.grid.clone(), inside, self.closed)
     }
 }
 
@@ -155,21 +185,7 @@ impl Solid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lab::test_shapes::cylinder;
-
-    /// A closed capsule-like tube: the cylinder of the shared test shapes
-    /// with its ends capped.
-    fn capped_tube(n: usize) -> Vec<Point> {
-        let mut pts = cylinder(n);
-        for k in 0..n / 10 {
-            let a = k as f64 * 2.399_963_229_728_653;
-            let r = 0.1 * ((k as f64 + 0.5) / (n / 10) as f64).sqrt();
-            for x in [-1.0, 1.0] {
-                pts.push(Point::new(x, r * a.cos(), r * a.sin()));
-            }
-        }
-        pts
-    }
+    use crate::lab::test_shapes::{capped_tube, cylinder};
 
     #[test]
     fn a_closed_tube_is_a_solid_deepest_on_its_axis() {

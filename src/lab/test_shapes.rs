@@ -15,6 +15,20 @@ pub fn cylinder(n: usize) -> Vec<Point> {
         .collect()
 }
 
+/// The [`cylinder`] of `n` points with its ends capped by discs of
+/// `n / 10` points each: a closed tube.
+pub fn capped_tube(n: usize) -> Vec<Point> {
+    let mut pts = cylinder(n);
+    for k in 0..n / 10 {
+        let a = k as f64 * 2.399_963_229_728_653;
+        let r = 0.1 * ((k as f64 + 0.5) / (n / 10) as f64).sqrt();
+        for x in [-1.0, 1.0] {
+            pts.push(Point::new(x, r * a.cos(), r * a.sin()));
+        }
+    }
+    pts
+}
+
 /// A straight chain of `n` nodes 0.05 apart along x, at height `y`.
 pub fn line(n: usize, y: f64) -> Skeleton {
     Skeleton::new(

@@ -5,7 +5,9 @@
 //! `--out=PREFIX`: `PREFIX_thinned.png`, ...).
 //!
 //! `cargo run --release --example solid_debug FRAME [--out=PREFIX]`;
-//! `SET="keyframe.medial_flux=0.4"` for any setting.
+//! `SET="keyframe.medial_flux=0.4"` for any setting; `SLITS=FILE` writes
+//! the centres of the solid's slit voxels (`keyframe::contact`), one
+//! `x y z` a line.
 
 #[path = "../common/mod.rs"]
 mod common;
@@ -36,6 +38,20 @@ fn main() {
         body.closed,
         t.elapsed().as_secs_f64() * 1e3
     );
+    if let Ok(path) = std::env::var("SLITS") {
+        let mut off = p.solid;
+        off.part_contacts = false;
+        let whole = Solid::new(pts, &tree, &off).expect("a frame with extent");
+        let parted: Vec<String> = (0..whole.grid.len())
+            .filter(|&i| body.slit.as_ref().is_some_and(|s| s[i]))
+            .map(|i| {
+                let c = whole.grid.centre(i);
+                format!("{} {} {}", c.x, c.y, c.z)
+            })
+            .collect();
+        println!("{} voxels parted", parted.len());
+        std::fs::write(path, parted.join("\n")).unwrap_or_else(|e| panic!("{e}"));
+    }
     if !body.closed {
         let t = std::time::Instant::now();
         if let Some(v) = skelstream::keyframe::seen_solid::view_direction(pts, &tree) {
