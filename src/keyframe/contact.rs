@@ -27,19 +27,19 @@ use crate::types::{Point, Vector};
 use rayon::prelude::*;
 
 /// Neighbours a point's normal is fitted to.
-const NORMAL_NEIGHBOURS: usize = 10;
+pub const NORMAL_NEIGHBOURS: usize = 10;
 
 /// Steps of half a voxel a point's normal is followed either way to meet
 /// the flood (two voxels: past the thickened shell of its own surface).
-const ORIENT_STEPS: usize = 4;
+pub const ORIENT_STEPS: usize = 4;
 
 /// Largest |cos| between a neighbour's offset and a point's normal for the
 /// normal's side to be handed on to it: a neighbour along the surface, not
 /// across a slit or a thin part.
-const ALONG_SURFACE: f64 = 0.5;
+pub const ALONG_SURFACE: f64 = 0.5;
 
 /// Largest cos between two normals that face each other across a slit.
-const FACING: f64 = -0.5;
+pub const FACING: f64 = -0.5;
 
 /// Each point's unit normal turned outward (away from the solid), or
 /// `None` where neither side could be told. `outside` marks the grid's
@@ -115,11 +115,11 @@ pub fn outward_normals(
 /// Steps of half a voxel a point's outward normal is followed to the
 /// surface facing it: slits up to this wide are parted (the widest the
 /// thickened shell fills is about three voxels).
-const SLIT_STEPS: usize = 6;
+pub const SLIT_STEPS: usize = 6;
 
 /// Least run, in half voxels, of the solid behind each side of a slit
 /// along its normal for the slit to be parted.
-const MIN_THICK: usize = 6;
+pub const MIN_THICK: usize = 6;
 
 /// The voxels between the surface points that face each other across a
 /// slit: from each point with an outward normal ([`outward_normals`]) its

@@ -73,11 +73,11 @@ const TRIM: usize = 2;
 /// [`RecentreParams::radius_outlier`] compares a section's radius with
 /// its neighbours': a few node spacings, along which a part's thickness
 /// hardly changes.
-const OUTLIER_HOPS: usize = 3;
+pub const OUTLIER_HOPS: usize = 3;
 
 /// Fewest neighbours with a section that
 /// [`RecentreParams::radius_outlier`] compares a section with.
-const OUTLIER_NEIGHBOURS: usize = 2;
+pub const OUTLIER_NEIGHBOURS: usize = 2;
 
 /// Every chain node (degree 2) of `s` moved to the centre of the surface's
 /// cross-section through it, perpendicular to the chain

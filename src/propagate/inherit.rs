@@ -127,7 +127,7 @@ pub const NEAR: Reach = Reach {
 /// the first round than inner nodes to take them, where no other node
 /// took them either and they lie on an old branch that gave it ids (the
 /// propagation sampled the part more finely than the key), gets a node
-/// more on the edge where each of those places falls ([`refined`]), and
+/// more on the edge where each of those places falls (`refined`), and
 /// the rounds run again on the refined key: a key frame resamples a part,
 /// it does not rename it.
 ///

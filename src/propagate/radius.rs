@@ -141,7 +141,7 @@ pub fn better_fitting(
 
 /// Directions of the rays [`outside`] casts: the six axes and the eight
 /// diagonals of a cube.
-const RAYS: [[f64; 3]; 14] = [
+pub const RAYS: [[f64; 3]; 14] = [
     [1.0, 0.0, 0.0],
     [-1.0, 0.0, 0.0],
     [0.0, 1.0, 0.0],
@@ -161,11 +161,11 @@ const RAYS: [[f64; 3]; 14] = [
 /// Rays of [`RAYS`] that may leave the points from a node inside the
 /// body: a closed surface stops every ray, one through a gap between two
 /// limbs may pass.
-const INSIDE_ESCAPES: usize = 2;
+pub const INSIDE_ESCAPES: usize = 2;
 
 /// How near a ray must come to a point to hit the surface, as a fraction
 /// of the diagonal: a few spacings of the tracking cloud's points.
-const RAY_HIT: f64 = 0.01;
+pub const RAY_HIT: f64 = 0.01;
 
 /// Whether `x` lies outside the surface of `cloud` (`diag`, its
 /// diagonal): more than [`INSIDE_ESCAPES`] of the [`RAYS`] from it travel
@@ -203,15 +203,15 @@ pub fn outside(x: &Point, cloud: &Cloud, diag: f64) -> bool {
 /// A node lies on its body part, for [`drawn_in`]'s test of whether the
 /// surface closes round the skeleton, when its distance to the nearest
 /// point is at most this many times its key radius.
-const ON_BODY: f64 = 1.5;
+pub const ON_BODY: f64 = 1.5;
 
 /// Every how many nodes [`closed_round`] samples.
-const CLOSED_STRIDE: usize = 4;
+pub const CLOSED_STRIDE: usize = 4;
 
 /// Share of the sampled nodes on their body part that must lie inside for
 /// [`closed_round`]: on the clean real characters nearly all frames have
 /// more, the single-view scans' frames nearly all fewer.
-const CLOSED_SHARE: f64 = 0.75;
+pub const CLOSED_SHARE: f64 = 0.75;
 
 /// Whether the surface of `cloud` (`diag`, its diagonal) closes round the
 /// nodes `on_body`: at least [`CLOSED_SHARE`] of every

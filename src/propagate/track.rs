@@ -156,7 +156,7 @@ pub fn kept_lengths(s: &Skeleton, tracked: &Skeleton, max_stretch: f64) -> Skele
 /// laid again along the limb (`tails`), every other node (junctions,
 /// and chains where sections fail) moves with the embedded deformation
 /// (§5.3, [`deform`] with parameters `p.fill`) fitted to those moves, no
-/// farther than the moves near it ([`fill_bounds`]), and
+/// farther than the moves near it (`fill_bounds`), and
 /// chains are smoothed (two Laplacian steps, λ = 0.5). A limb that has
 /// swung beyond its old place so crawls after the part of it that still
 /// has sections, and a junction turns with the parts around it. No node

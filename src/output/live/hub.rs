@@ -2,7 +2,7 @@
 //! last frames, kept for a page that connects late, and one bounded queue
 //! per connected page.
 //!
-//! [`Hub::publish`] never blocks: it hands each client its message with
+//! `Hub::publish` never blocks: it hands each client its message with
 //! `try_send`, and a client whose queue is full misses it and is marked
 //! behind. The client's own thread, once it can write again, catches up
 //! from the kept frames ([`Hub::catch_up`]) instead of from the messages it

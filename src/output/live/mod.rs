@@ -49,7 +49,7 @@ pub const DEFAULT_ADDR: &str = "127.0.0.1:8080";
 const ACCEPT_POLL: Duration = Duration::from_millis(20);
 /// How long [`LiveServer::shutdown`] waits for the pages' threads to send
 /// what their queues hold; pages that fell behind are not waited for.
-const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
+pub const SHUTDOWN_GRACE: Duration = Duration::from_secs(2);
 /// How often a shutdown looks at the pages' threads.
 const SHUTDOWN_POLL: Duration = Duration::from_millis(10);
 /// Connections served at once (pages, their scripts, stray requests); more
