@@ -219,8 +219,12 @@ fn scaled_by_1000_gives_the_same_skeleton_scaled() {
         // step of the solid (a slit's voxels among them): the skeletons
         // agree to within a voxel.
         let tree = PointTree::new(&points);
-        let voxel = skelstream::keyframe::solid::SolidParams::default().voxel
-            * skelstream::keyframe::solid::sampling_spacing(&points, &tree);
+        let (_, _, voxel) = skelstream::keyframe::solid::voxel_box(
+            &points,
+            &tree,
+            &skelstream::keyframe::solid::SolidParams::default(),
+        )
+        .expect("a frame with extent");
         assert!(
             d < voxel,
             "{}: {:.2e} diag apart, a voxel is {:.2e}",

@@ -149,7 +149,7 @@ pub fn surrounds_hole(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64
 /// web between two tentacles) none, though lines along the sheet escape
 /// from a probe beside it.
 pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -> usize {
-    let Some(normal) = least_varying(cycle) else {
+    let Some(normal) = crate::geometry::least_varying(cycle) else {
         return 0;
     };
     probes(cycle)
@@ -159,27 +159,6 @@ pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -
                 && escapes(surface, c, &-normal, eps, reach)
         })
         .count()
-}
-
-/// The unit direction `points` (at least three) vary least in: the
-/// eigenvector of the smallest eigenvalue of their scatter.
-pub fn least_varying(points: &[Point]) -> Option<crate::types::Vector> {
-    if points.len() < 3 {
-        return None;
-    }
-    let mean = points
-        .iter()
-        .map(|p| p.coords)
-        .sum::<crate::types::Vector>()
-        / points.len() as f64;
-    let mut c = nalgebra::Matrix3::<f64>::zeros();
-    for p in points {
-        let d = p.coords - mean;
-        c.ger(1.0, &d, &d, 1.0);
-    }
-    let eig = nalgebra::SymmetricEigen::new(c);
-    let k = eig.eigenvalues.imin();
-    Some(eig.eigenvectors.column(k).into_owned())
 }
 
 /// Whether a ray from `c` along unit `d`, marched in steps of `eps` up to

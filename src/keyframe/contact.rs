@@ -17,38 +17,52 @@
 //! Not every slit parts two limbs: a mouth parts two jaws, a fold of the
 //! belly a flap from a leg, and parting them all draws those as branches.
 //! So the solid is parted only at the slits a branch drawn on the whole
-//! solid crosses ([`crossed_slits`]), and the key frame keeps the parted
-//! skeleton only where it has no more endpoints
-//! (`keyframe::closed_solid_skeleton`).
+//! solid runs through ([`crossed_slits`]), and the key frame takes the
+//! parted solid's skeleton if it has no more endpoints and leaves no part
+//! out (`keyframe::closed_solid_skeleton`).
 
 use crate::geometry::kdtree::PointTree;
 use crate::geometry::voxels::Grid;
 use crate::types::{Point, Vector};
 use rayon::prelude::*;
 
-/// Neighbours a point's normal is fitted to.
+/// Neighbours a point's normal is fitted to: enough for a plane through a
+/// random sampling, few enough to stay on one side of a thin part.
 pub const NORMAL_NEIGHBOURS: usize = 10;
 
-/// Steps of half a voxel a point's normal is followed either way to meet
-/// the flood (two voxels: past the thickened shell of its own surface).
-pub const ORIENT_STEPS: usize = 4;
+/// Step, in voxels, of every march along a normal: two steps a voxel, so
+/// no voxel is stepped over.
+pub const MARCH_STEP: f64 = 0.5;
+
+/// Step, in voxels, at which a segment is sampled for the voxels it
+/// passes through.
+pub const SAMPLE_STEP: f64 = 0.25;
 
 /// Largest |cos| between a neighbour's offset and a point's normal for the
 /// normal's side to be handed on to it: a neighbour along the surface, not
 /// across a slit or a thin part.
 pub const ALONG_SURFACE: f64 = 0.5;
 
-/// Largest cos between two normals that face each other across a slit.
+/// Largest cos between two normals that face each other across a slit
+/// (120°: two surfaces that meet at an angle, as an arm does the torso
+/// at the armpit, still face each other).
 pub const FACING: f64 = -0.5;
 
-/// Each point's unit normal turned outward (away from the solid), or
-/// `None` where neither side could be told. `outside` marks the grid's
-/// flooded voxels.
+/// Each point's unit normal (the direction its [`NORMAL_NEIGHBOURS`] vary
+/// least in) turned outward, away from the solid, or `None` where neither
+/// side could be told. `outside` marks the grid's flooded voxels, `closing` the
+/// layers the shell was thickened by: a normal is followed
+/// [`MARCH_STEP`] at a time up to `closing` + 1 voxels either way (past
+/// the thickened shell of its own surface), and turned to the side where
+/// it meets the flood first; the others take the side of a neighbour
+/// along the surface ([`ALONG_SURFACE`]), breadth-first from those that
+/// met it (in the points' order).
 pub fn outward_normals(
     points: &[Point],
     tree: &PointTree,
     grid: &Grid,
     outside: &[bool],
+    closing: usize,
 ) -> Vec<Option<Vector>> {
     let neighbours: Vec<Vec<usize>> = points
         .par_iter()
@@ -63,16 +77,18 @@ pub fn outward_normals(
         .par_iter()
         .map(|nb| {
             let pts: Vec<Point> = nb.iter().map(|&i| points[i]).collect();
-            crate::keyframe::bridge::least_varying(&pts)
+            crate::geometry::least_varying(&pts)
         })
         .collect();
     let out_at = |x: &Point| grid.voxel_of(x).is_none_or(|i| outside[i]);
+    let orient_steps = ((closing + 1) as f64 / MARCH_STEP).round() as usize;
     let mut known = vec![false; points.len()];
     let mut queue = std::collections::VecDeque::new();
     for (i, p) in points.iter().enumerate() {
         let Some(n) = normal[i] else { continue };
-        let first =
-            |d: Vector| (1..=ORIENT_STEPS).find(|&k| out_at(&(p + d * (0.5 * k as f64 * grid.h))));
+        let first = |d: Vector| {
+            (1..=orient_steps).find(|&k| out_at(&(p + d * (MARCH_STEP * k as f64 * grid.h))))
+        };
         let side = match (first(n), first(-n)) {
             (Some(a), Some(b)) if a < b => Some(n),
             (Some(a), Some(b)) if b < a => Some(-n),
@@ -86,7 +102,7 @@ pub fn outward_normals(
             queue.push_back(i);
         }
     }
-    // Handed on along the surface, nearest first from the points that met
+    // Handed on along the surface, breadth-first from the points that met
     // the flood.
     while let Some(i) = queue.pop_front() {
         let ni = normal[i].expect("a known point has a normal");
@@ -112,34 +128,39 @@ pub fn outward_normals(
         .collect()
 }
 
-/// Steps of half a voxel a point's outward normal is followed to the
-/// surface facing it: slits up to this wide are parted (the widest the
-/// thickened shell fills is about three voxels).
-pub const SLIT_STEPS: usize = 6;
+/// Distance, in voxels, within which a march along a normal meets a point.
+pub const MET: f64 = 0.5;
 
-/// Least run, in half voxels, of the solid behind each side of a slit
-/// along its normal for the slit to be parted.
-pub const MIN_THICK: usize = 6;
+/// Least run, in voxels, of the solid behind each side of a slit along
+/// its normal for the slit to be parted: two parts that touch, not an ear
+/// or a fin against the head or the body (their run behind is their
+/// thickness).
+pub const MIN_THICK: f64 = 3.0;
 
-/// The voxels between the surface points that face each other across a
-/// slit: from each point with an outward normal ([`outward_normals`]) its
-/// normal is followed in steps of half a voxel until it meets a point
-/// (within half a voxel), leaves the solid (`inside`) or goes
-/// [`SLIT_STEPS`] far; a point met whose normal faces the first
-/// ([`FACING`]) closes a slit, and every voxel `inside` along the segment
-/// between the two is in it, where the solid is at least [`MIN_THICK`]
-/// deep behind both (two parts that touch, not an ear against the head).
+/// The voxels between surface points that face each other across a slit.
+/// From each point with an outward normal ([`outward_normals`]) the normal
+/// is followed [`MARCH_STEP`] at a time, while it stays in the solid
+/// (`inside`), up to 2 `closing` + 1 voxels (the widest slit the thickened
+/// shell fills); the first point met (within [`MET`] voxels) that lies ahead
+/// and whose normal faces the first ([`FACING`]) closes a slit, and every
+/// voxel `inside` on the segment between the two is in it, where the
+/// solid runs on behind both for [`MIN_THICK`] voxels. The march ends at
+/// the first point met: one that does not face it is of its own part.
 pub fn slit_voxels(
     points: &[Point],
     tree: &PointTree,
     normals: &[Option<Vector>],
     grid: &Grid,
     inside: &[bool],
+    closing: usize,
 ) -> Vec<bool> {
     let h = grid.h;
+    let step = MARCH_STEP * h;
+    let thick_steps = (MIN_THICK / MARCH_STEP).round() as usize;
+    let slit_steps = ((2 * closing + 1) as f64 / MARCH_STEP).round() as usize;
     let thick = |q: &Point, n: &Vector| {
-        (1..=MIN_THICK).all(|k| {
-            grid.voxel_of(&(q - n * (0.5 * h * k as f64)))
+        (1..=thick_steps).all(|k| {
+            grid.voxel_of(&(q - n * (step * k as f64)))
                 .is_some_and(|v| inside[v])
         })
     };
@@ -149,18 +170,19 @@ pub fn slit_voxels(
         .map(|a| {
             let p = &points[a];
             let na = normals[a]?;
-            for k in 1..=SLIT_STEPS {
-                let x = p + na * (0.5 * h * k as f64);
+            for k in 1..=slit_steps {
+                let x = p + na * (step * k as f64);
                 if grid.voxel_of(&x).is_none_or(|v| !inside[v]) {
                     return None;
                 }
                 let (b, d) = tree.nearest(&x)?;
-                if d > 0.5 * h || (points[b] - p).dot(&na) <= 0.0 {
+                if d > MET * h || (points[b] - p).dot(&na) <= 0.0 {
                     continue;
                 }
-                let facing =
-                    normals[b].is_some_and(|nb| nb.dot(&na) < FACING && thick(&points[b], &nb));
-                return (facing && thick(p, &na)).then_some(b);
+                let facing = normals[b].filter(|nb| nb.dot(&na) < FACING);
+                return facing
+                    .filter(|nb| thick(&points[b], nb) && thick(p, &na))
+                    .map(|_| b);
             }
             None
         })
@@ -168,37 +190,66 @@ pub fn slit_voxels(
     let mut slit = vec![false; grid.len()];
     for (a, b) in across.into_iter().enumerate() {
         let Some(b) = b else { continue };
-        let (p, q) = (points[a], points[b]);
-        let steps = ((q - p).norm() / (0.25 * h)).ceil().max(1.0) as usize;
-        for s in 0..=steps {
-            let y = p + (q - p) * (s as f64 / steps as f64);
-            if let Some(v) = grid.voxel_of(&y).filter(|&v| inside[v]) {
-                slit[v] = true;
-            }
+        for v in voxels_on_segment(grid, &points[a], &points[b]) {
+            slit[v] |= inside[v];
         }
     }
     slit
 }
 
+/// The voxels of `grid` the segment `p`–`q` passes through, sampled every
+/// [`SAMPLE_STEP`] voxels (a voxel may come more than once).
+fn voxels_on_segment<'a>(grid: &'a Grid, p: &Point, q: &Point) -> impl Iterator<Item = usize> + 'a {
+    let (p, q) = (*p, *q);
+    let steps = ((q - p).norm() / (SAMPLE_STEP * grid.h)).ceil().max(1.0) as usize;
+    (0..=steps).filter_map(move |k| grid.voxel_of(&(p + (q - p) * (k as f64 / steps as f64))))
+}
+
+/// Voxels of `body` that no run of neighbours (26-connected) joins to
+/// its deepest voxel: what a medial tree grown from there
+/// ([`crate::keyframe::teasar::medial_tree`]) leaves out.
+pub fn left_out(body: &crate::keyframe::solid::Solid) -> usize {
+    let Some(root) = (0..body.grid.len())
+        .filter(|&i| body.inside[i])
+        .max_by(|&a, &b| body.depth[a].total_cmp(&body.depth[b]).then(b.cmp(&a)))
+    else {
+        return 0;
+    };
+    let mut reached = vec![false; body.grid.len()];
+    reached[root] = true;
+    let mut stack = vec![root];
+    let mut joined = 1;
+    while let Some(v) = stack.pop() {
+        for d in &crate::geometry::voxels::NEIGHBOURS_26 {
+            if let Some(w) = body
+                .grid
+                .offset(v, *d)
+                .filter(|&w| body.inside[w] && !reached[w])
+            {
+                reached[w] = true;
+                joined += 1;
+                stack.push(w);
+            }
+        }
+    }
+    body.inside.iter().filter(|&&i| i).count() - joined
+}
+
 /// The voxels of the connected pieces (26-connected) of `slit` that an
-/// edge of `s` passes through (sampled every quarter voxel): the slits a
-/// branch drawn on the unparted solid crosses from one part into another.
+/// edge of `s` passes through: the slits a branch drawn on the unparted
+/// solid runs through (from one part into the other, or along the slit,
+/// which a branch in the middle of a part does not).
 pub fn crossed_slits(
     grid: &Grid,
     slit: &[bool],
     s: &crate::types::skeleton::Skeleton,
 ) -> Vec<bool> {
-    let mut seeds = Vec::new();
-    for &[a, b] in &s.edges {
-        let (p, q) = (s.nodes[a], s.nodes[b]);
-        let steps = ((q - p).norm() / (0.25 * grid.h)).ceil().max(1.0) as usize;
-        for k in 0..=steps {
-            let x = p + (q - p) * (k as f64 / steps as f64);
-            if let Some(v) = grid.voxel_of(&x).filter(|&v| slit[v]) {
-                seeds.push(v);
-            }
-        }
-    }
+    let mut seeds: Vec<usize> = s
+        .edges
+        .iter()
+        .flat_map(|&[a, b]| voxels_on_segment(grid, &s.nodes[a], &s.nodes[b]))
+        .filter(|&v| slit[v])
+        .collect();
     let mut cut = vec![false; grid.len()];
     while let Some(v) = seeds.pop() {
         if cut[v] {
@@ -239,7 +290,13 @@ mod tests {
         let tree = PointTree::new(&pts);
         let s = Solid::new(&pts, &tree, &SolidParams::default()).unwrap();
         let outside: Vec<bool> = s.inside.iter().map(|i| !i).collect();
-        let normals = outward_normals(&pts, &tree, &s.grid, &outside);
+        let normals = outward_normals(
+            &pts,
+            &tree,
+            &s.grid,
+            &outside,
+            SolidParams::default().closing,
+        );
         let mut known = 0;
         for (p, n) in pts.iter().zip(&normals).filter(|(p, _)| p.x.abs() < 0.9) {
             if let Some(n) = n {
@@ -281,6 +338,42 @@ mod tests {
         let s = Solid::new(&one, &tree, &SolidParams::default()).unwrap();
         let slit = s.slit.as_ref().unwrap();
         assert_eq!(slit.iter().filter(|&&x| x).count(), 0);
+    }
+
+    #[test]
+    fn tubes_apart_have_no_slit_and_a_thicker_shell_still_finds_one() {
+        // Wider than the thickened shell: the flood goes between them.
+        let pts = two_tubes(0.1);
+        let tree = PointTree::new(&pts);
+        let s = Solid::new(&pts, &tree, &SolidParams::default()).unwrap();
+        let between = s.grid.voxel_of(&Point::new(0.0, 0.15, 0.0)).unwrap();
+        assert!(!s.inside[between]);
+        assert!(!s.slit.as_ref().unwrap().contains(&true));
+        // A shell thickened by two layers: the marches reach past it.
+        let pts = two_tubes(0.01);
+        let tree = PointTree::new(&pts);
+        let thick = SolidParams {
+            closing: 2,
+            ..SolidParams::default()
+        };
+        let s = Solid::new(&pts, &tree, &thick).unwrap();
+        let between = s.grid.voxel_of(&Point::new(0.0, 0.105, 0.0)).unwrap();
+        assert!(s.slit.as_ref().unwrap()[between]);
+    }
+
+    #[test]
+    fn a_tree_from_the_deepest_voxel_leaves_out_a_separate_tube() {
+        let one = capped_tube(12_000);
+        let tree = PointTree::new(&one);
+        let s = Solid::new(&one, &tree, &SolidParams::default()).unwrap();
+        assert_eq!(left_out(&s), 0);
+        let pts = two_tubes(0.1);
+        let tree = PointTree::new(&pts);
+        let s = Solid::new(&pts, &tree, &SolidParams::default()).unwrap();
+        let solid = s.inside.iter().filter(|&&i| i).count();
+        // One of the two, about half the solid.
+        let out = left_out(&s) as f64 / solid as f64;
+        assert!((out - 0.5).abs() < 0.05, "{out}");
     }
 
     #[test]

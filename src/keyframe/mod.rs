@@ -371,11 +371,13 @@ pub fn solid_skeleton(
 const MIN_SOLID_POINTS: usize = 4;
 
 /// [`solid_skeleton`] of `points` with their k-d tree `tree`: the
-/// skeleton of the whole solid, or, where a branch of it crosses a slit
-/// between two parts that touch ([`contact::crossed_slits`]), the skeleton
-/// of the solid parted there if it has no more endpoints and loops (parting
-/// lets a branch end in its own part; a part it adds is one the rig does
-/// not have, a jaw or a flap).
+/// skeleton of the whole solid, or, where a branch of it runs through a
+/// slit between two parts that touch ([`contact::crossed_slits`]), the
+/// skeleton of the solid parted there if it has no more endpoints and
+/// loops and the parting cuts off no more than [`MAX_CUT_OFF`] of the
+/// solid (parting lets a branch end in its own part; a part it adds is one
+/// the rig does not have, a jaw or a flap). `observe` sees the steps of
+/// the skeleton taken.
 fn closed_solid_skeleton(
     points: &[Point],
     tree: &crate::geometry::kdtree::PointTree,
@@ -387,23 +389,37 @@ fn closed_solid_skeleton(
         return None;
     }
     let diag = crate::types::frame::diagonal(points);
-    let s = skeleton_of_solid(points, tree, &body, diag, p, &SOLID_STEPS, observe);
-    let Some(slit) = &body.slit else {
-        return Some(s);
-    };
-    let cut = contact::crossed_slits(&body.grid, slit, &s);
-    if !cut.contains(&true) {
-        return Some(s);
+    let mut steps = Vec::new();
+    let mut seen = |step: &str, s: &Skeleton| steps.push((step.to_string(), s.clone()));
+    let mut s = skeleton_of_solid(points, tree, &body, diag, p, &SOLID_STEPS, &mut seen);
+    if let Some(slit) = &body.slit {
+        let cut = contact::crossed_slits(&body.grid, slit, &s);
+        if cut.contains(&true) {
+            let parted = body.without(&cut);
+            let solid = parted.inside.iter().filter(|&&i| i).count();
+            let cut_off = contact::left_out(&parted).saturating_sub(contact::left_out(&body));
+            let mut parted_steps = Vec::new();
+            let mut seen =
+                |step: &str, s: &Skeleton| parted_steps.push((step.to_string(), s.clone()));
+            let t = skeleton_of_solid(points, tree, &parted, diag, p, &SOLID_STEPS, &mut seen);
+            let (a, b) = (s.topology(), t.topology());
+            if b.endpoints <= a.endpoints
+                && b.loops <= a.loops
+                && cut_off as f64 <= MAX_CUT_OFF * solid as f64
+            {
+                (s, steps) = (t, parted_steps);
+            }
+        }
     }
-    let parted = body.without(&cut);
-    let t = skeleton_of_solid(points, tree, &parted, diag, p, &SOLID_STEPS, observe);
-    let (a, b) = (s.topology(), t.topology());
-    Some(if b.endpoints <= a.endpoints && b.loops <= a.loops {
-        t
-    } else {
-        s
-    })
+    for (step, g) in &steps {
+        observe(step, g);
+    }
+    Some(s)
 }
+
+/// Largest share of a parted solid that the parting may cut off from the
+/// piece its skeleton is drawn on (crumbs of a slit's rim, not a part).
+const MAX_CUT_OFF: f64 = 0.005;
 
 /// The skeleton of the solid behind a surface seen from one side (a
 /// single-view scan; [`seen_solid`]), by the [`SEEN_SOLID_STEPS`], in the

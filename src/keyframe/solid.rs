@@ -129,8 +129,9 @@ impl Solid {
         let interior = inside.iter().zip(&thick).filter(|(&i, &t)| i && !t).count();
         let closed = solid > 0 && interior as f64 >= p.min_interior * solid as f64;
         let slit = (closed && p.part_contacts).then(|| {
-            let normals = crate::keyframe::contact::outward_normals(points, tree, &grid, &outside);
-            crate::keyframe::contact::slit_voxels(points, tree, &normals, &grid, &inside)
+            let normals =
+                crate::keyframe::contact::outward_normals(points, tree, &grid, &outside, p.closing);
+            crate::keyframe::contact::slit_voxels(points, tree, &normals, &grid, &inside, p.closing)
         });
         let mut body = Solid::of_voxels(grid, inside, closed);
         body.slit = slit;
@@ -156,8 +157,10 @@ impl Solid {
         }
     }
 
-    /// The solid without the voxels where `cut` holds.
+    /// The solid without the voxels where `cut` (one flag a voxel) holds,
+    /// its depths measured anew; it has no slits of its own.
     pub fn without(&self, cut: &[bool]) -> Self {
+        debug_assert_eq!(cut.len(), self.inside.len());
         let inside = self
             .inside
             .iter()

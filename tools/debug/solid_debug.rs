@@ -39,18 +39,21 @@ fn main() {
         t.elapsed().as_secs_f64() * 1e3
     );
     if let Ok(path) = std::env::var("SLITS") {
-        let mut off = p.solid;
-        off.part_contacts = false;
-        let whole = Solid::new(pts, &tree, &off).expect("a frame with extent");
-        let parted: Vec<String> = (0..whole.grid.len())
-            .filter(|&i| body.slit.as_ref().is_some_and(|s| s[i]))
-            .map(|i| {
-                let c = whole.grid.centre(i);
-                format!("{} {} {}", c.x, c.y, c.z)
-            })
-            .collect();
-        println!("{} voxels parted", parted.len());
-        std::fs::write(path, parted.join("\n")).unwrap_or_else(|e| panic!("{e}"));
+        let slits: Vec<String> = match &body.slit {
+            Some(slit) => (0..body.grid.len())
+                .filter(|&i| slit[i])
+                .map(|i| {
+                    let c = body.grid.centre(i);
+                    format!("{} {} {}", c.x, c.y, c.z)
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        println!(
+            "{} slit voxels (none where the surface is open)",
+            slits.len()
+        );
+        std::fs::write(path, slits.join("\n")).unwrap_or_else(|e| panic!("{e}"));
     }
     if !body.closed {
         let t = std::time::Instant::now();
