@@ -167,6 +167,26 @@ impl Grid {
         cur
     }
 
+    /// The voxels where `open` holds that a run of neighbours (any of the
+    /// 26, every voxel of it open) joins to one of `seeds` (seeds where
+    /// `open` does not hold are passed over).
+    pub fn reached_from(&self, open: &[bool], seeds: impl IntoIterator<Item = usize>) -> Vec<bool> {
+        let mut reached = vec![false; self.len()];
+        let mut stack: Vec<usize> = seeds.into_iter().filter(|&v| open[v]).collect();
+        while let Some(v) = stack.pop() {
+            if reached[v] {
+                continue;
+            }
+            reached[v] = true;
+            for d in &NEIGHBOURS_26 {
+                if let Some(w) = self.offset(v, *d).filter(|&w| open[w] && !reached[w]) {
+                    stack.push(w);
+                }
+            }
+        }
+        reached
+    }
+
     /// The voxels reachable from the grid's outer layer through voxels
     /// where `open` holds, by face steps (6-connectivity).
     pub fn flood_from_border(&self, open: &[bool]) -> Vec<bool> {

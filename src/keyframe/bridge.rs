@@ -153,12 +153,24 @@ pub fn hole_probes(cycle: &[Point], surface: &PointTree, eps: f64, reach: f64) -
         return 0;
     };
     probes(cycle)
-        .filter(|c| {
-            surface.nearest(c).is_some_and(|(_, d)| d >= 2.0 * eps)
-                && escapes(surface, c, &normal, eps, reach)
-                && escapes(surface, c, &-normal, eps, reach)
-        })
+        .filter(|c| off_surface(surface, c, eps) && open_along(surface, c, &normal, eps, reach))
         .count()
+}
+
+/// Whether `c` lies beyond `2 eps` of every surface point.
+fn off_surface(surface: &PointTree, c: &Point, eps: f64) -> bool {
+    surface.nearest(c).is_some_and(|(_, d)| d >= 2.0 * eps)
+}
+
+/// Whether the line through `c` along unit `d` [`escapes`] both ways.
+fn open_along(
+    surface: &PointTree,
+    c: &Point,
+    d: &crate::types::Vector,
+    eps: f64,
+    reach: f64,
+) -> bool {
+    escapes(surface, c, d, eps, reach) && escapes(surface, c, &-d, eps, reach)
 }
 
 /// Whether a ray from `c` along unit `d`, marched in steps of `eps` up to
@@ -195,7 +207,7 @@ fn probes(cycle: &[Point]) -> impl Iterator<Item = Point> + '_ {
 /// an open scan (missing back side) rays escape one way only. A point on
 /// the surface (within `2 eps`) is not outside.
 pub fn outside(surface: &PointTree, c: &Point, eps: f64, reach: f64) -> bool {
-    if surface.nearest(c).is_none_or(|(_, d)| d < 2.0 * eps) {
+    if !off_surface(surface, c, eps) {
         return false;
     }
     let lines = [
@@ -215,7 +227,7 @@ pub fn outside(surface: &PointTree, c: &Point, eps: f64, reach: f64) -> bool {
     ];
     lines.iter().any(|&(x, y, z)| {
         let d = crate::types::Vector::new(x as f64, y as f64, z as f64).normalize();
-        escapes(surface, c, &d, eps, reach) && escapes(surface, c, &-d, eps, reach)
+        open_along(surface, c, &d, eps, reach)
     })
 }
 

@@ -215,24 +215,8 @@ pub fn left_out(body: &crate::keyframe::solid::Solid) -> usize {
     else {
         return 0;
     };
-    let mut reached = vec![false; body.grid.len()];
-    reached[root] = true;
-    let mut stack = vec![root];
-    let mut joined = 1;
-    while let Some(v) = stack.pop() {
-        for d in &crate::geometry::voxels::NEIGHBOURS_26 {
-            if let Some(w) = body
-                .grid
-                .offset(v, *d)
-                .filter(|&w| body.inside[w] && !reached[w])
-            {
-                reached[w] = true;
-                joined += 1;
-                stack.push(w);
-            }
-        }
-    }
-    body.inside.iter().filter(|&&i| i).count() - joined
+    let joined = body.grid.reached_from(&body.inside, [root]);
+    body.inside.iter().filter(|&&i| i).count() - joined.iter().filter(|&&j| j).count()
 }
 
 /// The voxels of the connected pieces (26-connected) of `slit` that an
@@ -244,25 +228,11 @@ pub fn crossed_slits(
     slit: &[bool],
     s: &crate::types::skeleton::Skeleton,
 ) -> Vec<bool> {
-    let mut seeds: Vec<usize> = s
+    let seeds = s
         .edges
         .iter()
-        .flat_map(|&[a, b]| voxels_on_segment(grid, &s.nodes[a], &s.nodes[b]))
-        .filter(|&v| slit[v])
-        .collect();
-    let mut cut = vec![false; grid.len()];
-    while let Some(v) = seeds.pop() {
-        if cut[v] {
-            continue;
-        }
-        cut[v] = true;
-        for d in &crate::geometry::voxels::NEIGHBOURS_26 {
-            if let Some(w) = grid.offset(v, *d).filter(|&w| slit[w] && !cut[w]) {
-                seeds.push(w);
-            }
-        }
-    }
-    cut
+        .flat_map(|&[a, b]| voxels_on_segment(grid, &s.nodes[a], &s.nodes[b]));
+    grid.reached_from(slit, seeds)
 }
 
 #[cfg(test)]

@@ -389,19 +389,22 @@ fn closed_solid_skeleton(
         return None;
     }
     let diag = crate::types::frame::diagonal(points);
-    let mut steps = Vec::new();
-    let mut seen = |step: &str, s: &Skeleton| steps.push((step.to_string(), s.clone()));
-    let mut s = skeleton_of_solid(points, tree, &body, diag, p, &SOLID_STEPS, &mut seen);
+    // Each skeleton with the steps it went through, shown for the one taken.
+    let draw = |body: &solid::Solid| {
+        let mut steps = Vec::new();
+        let s = skeleton_of_solid(points, tree, body, diag, p, &SOLID_STEPS, &mut |step, s| {
+            steps.push((step.to_string(), s.clone()))
+        });
+        (s, steps)
+    };
+    let (mut s, mut steps) = draw(&body);
     if let Some(slit) = &body.slit {
         let cut = contact::crossed_slits(&body.grid, slit, &s);
         if cut.contains(&true) {
             let parted = body.without(&cut);
             let solid = parted.inside.iter().filter(|&&i| i).count();
             let cut_off = contact::left_out(&parted).saturating_sub(contact::left_out(&body));
-            let mut parted_steps = Vec::new();
-            let mut seen =
-                |step: &str, s: &Skeleton| parted_steps.push((step.to_string(), s.clone()));
-            let t = skeleton_of_solid(points, tree, &parted, diag, p, &SOLID_STEPS, &mut seen);
+            let (t, parted_steps) = draw(&parted);
             let (a, b) = (s.topology(), t.topology());
             if b.endpoints <= a.endpoints
                 && b.loops <= a.loops
