@@ -75,10 +75,14 @@ fn matched(
 pub struct Reach {
     /// Multiples of the inherit distance, one round each, nearest first.
     pub rounds: &'static [f64],
-    /// Whether a key branch with more old nodes of one old branch near it
-    /// than inner nodes for their ids is refined to take them all.
-    pub refine: bool,
 }
+
+/// How many ids more than it has inner nodes a key branch may take by
+/// refinement ([`with_inherited_ids`]), as a fraction of those nodes. A
+/// key frame resamples a part rather than renaming it; the bound keeps a
+/// part the propagation bunched (a limb it drew short, a few new ids a
+/// segment) from growing denser from key to key without end.
+pub const MAX_REFINED: f64 = 0.5;
 
 /// Where the key replaces the propagated graph (the key rule
 /// [`crate::propagate::keys::KeyRule::AsItIs`]): rounds at 1, 2 and 3
@@ -86,22 +90,15 @@ pub struct Reach {
 /// part (a limb tracked a little short, a torso drawn a little high) lies
 /// farther from the key's curves than the inherit distance, on the same
 /// part of the body: the later rounds give its id to a key node still
-/// without one, after every nearer node has been served. No refinement:
-/// a part this key draws shorter than the last one would keep its nodes
-/// squeezed at the tip, and the skeleton grew denser from key to key.
+/// without one, after every nearer node has been served.
 pub const FAR: Reach = Reach {
     rounds: &[1.0, 2.0, 3.0],
-    refine: false,
 };
 
 /// Where the key is drawn on the propagated graph: one round at the
 /// inherit distance (a part only the key shows is new, a branch that grows
-/// in, and takes no id from a part farther off), and a branch the
-/// propagation sampled more finely than the key refined to keep its ids.
-pub const NEAR: Reach = Reach {
-    rounds: &[1.0],
-    refine: true,
-};
+/// in, and takes no id from a part farther off).
+pub const NEAR: Reach = Reach { rounds: &[1.0] };
 
 /// The key skeleton `key` with the ids of `old` (the propagated skeleton
 /// of the same frame), new ids from `next` for what only the key has.
@@ -123,13 +120,16 @@ pub const NEAR: Reach = Reach {
 /// 4. In the first round only: the nodes left take the ids of `old`'s
 ///    nodes not carried over within the reach, nearest first.
 ///
-/// With `reach.refine`, a branch that had more old nodes placed on it in
-/// the first round than inner nodes to take them, where no other node
-/// took them either and they lie on an old branch that gave it ids (the
-/// propagation sampled the part more finely than the key), gets a node
-/// more on the edge where each of those places falls (`refined`), and
-/// the rounds run again on the refined key: a key frame resamples a part,
-/// it does not rename it.
+/// A branch that had more old nodes placed on it in the first round than
+/// inner nodes to take them, where no other node took them either and
+/// they lie on an old branch that gave it ids (the propagation sampled
+/// the part more finely than the key, or bunched its nodes), is redrawn
+/// with that many inner nodes more, at most [`MAX_REFINED`] of its own,
+/// all evenly spaced along its curve (`refined`), and the rounds run
+/// again on the refined key: a key frame resamples a part, it does not
+/// rename it. Evenly, not where the old nodes fell: nodes bunched at the
+/// tip of a limb the propagation drew short spread along the limb the
+/// key draws.
 ///
 /// What is left gets new ids. The curves are the key's, and so are the
 /// nodes but the refined ones; a node of `old` farther than the last reach
@@ -142,7 +142,7 @@ pub fn with_inherited_ids(
     reach: Reach,
     next: &mut u64,
 ) -> Skeleton {
-    let spacing = median_edge(key);
+    let spacing = key.median_edge();
     if old.is_empty() || spacing <= 0.0 || radius <= 0.0 {
         let mut k = key.clone();
         inherit_ids(&mut k, old, radius, next);
@@ -152,7 +152,7 @@ pub fn with_inherited_ids(
     let branches = key.branches();
     let old = OldGraph::new(old);
     let mut given = Given::rounds(key, &branches, &old, radius, reach.rounds, step);
-    let mut out = if reach.refine && given.overflow.iter().any(|o| !o.is_empty()) {
+    let mut out = if given.overflow.iter().any(|o| !o.is_empty()) {
         let refined = refined(key, &branches, &given.overflow);
         given = Given::rounds(
             &refined,
@@ -174,35 +174,43 @@ pub fn with_inherited_ids(
     out
 }
 
-/// `key` with a chain node more for each of `places[c]` (arc lengths
-/// along its branch `c` of `branches`): the edge of the branch where a
-/// place falls is split, into equal pieces, once for each place on it.
-/// The curves stay the key's; the new nodes' ids are placeholders for
-/// [`with_inherited_ids`] to give.
+/// `key` with each branch `c` of `branches` that has places in
+/// `places[c]` (arc lengths along it; only their count matters) redrawn
+/// with that many inner nodes more, at most [`MAX_REFINED`] of its own
+/// (at least one), all of its inner nodes evenly spaced along its curve;
+/// other branches as they are. The curves stay the key's; the new nodes'
+/// ids are placeholders for [`with_inherited_ids`] to give.
 fn refined(key: &Skeleton, branches: &[Vec<usize>], places: &[Vec<f64>]) -> Skeleton {
     let mut out = Skeleton {
         edges: Vec::with_capacity(key.edges.len()),
         ..key.clone()
     };
     for (b, places) in branches.iter().zip(places) {
+        if places.is_empty() || b.len() < 2 {
+            out.edges.extend(b.windows(2).map(|w| [w[0], w[1]]));
+            continue;
+        }
         let curve = Curve::new(key, b);
-        let mut pieces = vec![1usize; b.len() - 1];
-        for &s in places {
-            let e = curve.at.partition_point(|&a| a <= s).clamp(1, b.len() - 1) - 1;
-            pieces[e] += 1;
-        }
-        for (e, w) in b.windows(2).enumerate() {
-            let (a, z) = (key.nodes[w[0]], key.nodes[w[1]]);
-            let mut prev = w[0];
-            for k in 1..pieces[e] {
-                out.nodes.push(a + (z - a) * (k as f64 / pieces[e] as f64));
-                out.ids.push(u64::MAX);
-                let n = out.nodes.len() - 1;
-                out.edges.push([prev, n]);
-                prev = n;
+        let own = b.len() - 2;
+        let most = (own.max(1) as f64 * MAX_REFINED).ceil() as usize;
+        let inner = own + places.len().min(most);
+        let mut chain = vec![b[0]];
+        for k in 1..=inner {
+            let p = curve.point(curve.length * k as f64 / (inner + 1) as f64);
+            match b.get(k).filter(|_| k < b.len() - 1) {
+                Some(&i) => {
+                    out.nodes[i] = p;
+                    chain.push(i);
+                }
+                None => {
+                    out.nodes.push(p);
+                    out.ids.push(u64::MAX);
+                    chain.push(out.nodes.len() - 1);
+                }
             }
-            out.edges.push([prev, w[1]]);
         }
+        chain.push(b[b.len() - 1]);
+        out.edges.extend(chain.windows(2).map(|w| [w[0], w[1]]));
     }
     out
 }
@@ -584,20 +592,6 @@ impl Retired {
     }
 }
 
-/// The median edge length of `s` (0 without edges).
-fn median_edge(s: &Skeleton) -> f64 {
-    let mut len: Vec<f64> = s
-        .edges
-        .iter()
-        .map(|&[a, b]| (s.nodes[a] - s.nodes[b]).norm())
-        .collect();
-    if len.is_empty() {
-        return 0.0;
-    }
-    len.sort_by(f64::total_cmp);
-    len[len.len() / 2]
-}
-
 /// A branch as a curve parametrised by arc length.
 struct Curve {
     points: Vec<Point>,
@@ -739,18 +733,23 @@ mod tests {
 
     #[test]
     fn a_key_sampled_more_coarsely_is_refined_and_keeps_every_id() {
-        // Old: 41 nodes 0.025 apart along x; the key: the same line with 21
-        // nodes 0.05 apart. The key's branch is refined where the old
-        // nodes spill over: every old id stays, in order, on the key's
-        // line. A key of the same coarse sampling on that result gives the
-        // same count again: a part keeps its node count from key to key.
-        // At the far reach there is no refinement.
-        let old = Skeleton::new(
-            (0..41)
-                .map(|k| Point::new(0.025 * k as f64, 0.002, 0.0))
-                .collect(),
-            (0..40).map(|k| [k, k + 1]).collect(),
-        );
+        // Old: 29 nodes 1/28 apart along x; the key: the same line with 21
+        // nodes 0.05 apart. The key's branch is refined to take the old
+        // nodes that spill over (8, within MAX_REFINED of its 19 inner
+        // ones): every old id stays, in order, on the key's line. A key of
+        // the same coarse sampling on that result gives the same count
+        // again: a part keeps its node count from key to key. Old nodes
+        // twice as dense (41) are more than the bound: the key takes half
+        // again its inner nodes, not more.
+        let along_x = |n: usize| {
+            Skeleton::new(
+                (0..n)
+                    .map(|k| Point::new(k as f64 / (n - 1) as f64, 0.002, 0.0))
+                    .collect(),
+                (0..n - 1).map(|k| [k, k + 1]).collect(),
+            )
+        };
+        let old = along_x(29);
         let key = line(21, 0.0);
         let mut next = 1000;
         let out = with_inherited_ids(&key, &old, 0.05, NEAR, &mut next);
@@ -769,7 +768,11 @@ mod tests {
         assert_eq!(again.len(), old.len());
         assert_eq!(ids_of(&again), ids_of(&old));
         let far = with_inherited_ids(&key, &old, 0.05, FAR, &mut next);
-        assert_eq!(far.len(), key.len());
+        assert_eq!(ids_of(&far), ids_of(&old));
+        let dense = with_inherited_ids(&key, &along_x(41), 0.05, FAR, &mut next);
+        let inner = key.len() - 2;
+        let most = (inner as f64 * MAX_REFINED).ceil() as usize;
+        assert_eq!(dense.len(), key.len() + most);
     }
 
     #[test]
@@ -777,8 +780,9 @@ mod tests {
         // Old: 41 nodes 0.025 apart along x, every other one an id given
         // long ago (below 100), the ones between younger (1000 and up,
         // lying nearer the key's line). The key: the same line with 21
-        // nodes, at the far reach (no refinement): its 19 inner nodes
-        // take the old ids, not the nearer young ones, in order.
+        // nodes, refined by as many as MAX_REFINED allows (10): its 29
+        // inner nodes take every old id and the oldest young ones, not
+        // the youngest, in order along the line.
         let mut old = Skeleton::new(
             (0..41)
                 .map(|k| {
@@ -797,8 +801,23 @@ mod tests {
         let key = line(21, 0.0);
         let mut next = 5000;
         let out = with_inherited_ids(&key, &old, 0.05, FAR, &mut next);
-        let elder: Vec<u64> = (0..21).collect();
-        assert_eq!(out.ids, elder, "{:?}", out.ids);
+        let most = ((key.len() - 2) as f64 * MAX_REFINED).ceil() as u64;
+        let kept: std::collections::HashSet<u64> =
+            (0..21).chain((0..most).map(|k| 1001 + 2 * k)).collect();
+        assert_eq!(ids_of(&out), kept, "{:?}", out.ids);
+        let mut order: Vec<(f64, u64)> =
+            out.nodes.iter().map(|p| p.x).zip(out.ids.clone()).collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let old_x: std::collections::HashMap<u64, f64> = old
+            .ids
+            .iter()
+            .copied()
+            .zip(old.nodes.iter().map(|p| p.x))
+            .collect();
+        assert!(
+            order.windows(2).all(|w| old_x[&w[0].1] < old_x[&w[1].1]),
+            "{order:?}"
+        );
     }
 
     #[test]

@@ -173,6 +173,21 @@ impl Skeleton {
             .sum()
     }
 
+    /// The median edge length (input units; 0 without edges): the node
+    /// spacing a resampled skeleton was drawn at.
+    pub fn median_edge(&self) -> f64 {
+        let mut len: Vec<f64> = self
+            .edges
+            .iter()
+            .map(|&[a, b]| (self.nodes[a] - self.nodes[b]).norm())
+            .collect();
+        if len.is_empty() {
+            return 0.0;
+        }
+        len.sort_by(f64::total_cmp);
+        len[len.len() / 2]
+    }
+
     /// Points along every edge, at most `step` apart, nodes included:
     /// the skeleton as a curve, for distance queries. Isolated nodes are
     /// included as single points.
