@@ -24,7 +24,10 @@ use crate::types::Point;
 /// added, attached where they join, as far as the frame's points support
 /// them: through nodes within `support` (input units) of some point of
 /// `surface` (a k-d tree of the frame's points); with `support` `None`
-/// none is added (the blend on `forward`'s graph alone). A piece is kept only
+/// none is added (the blend on `forward`'s graph alone). A piece that
+/// joins the rest at more than one place is a stretch of a part forward
+/// has too, under other ids (`joins_of_pieces`), and is not added. A
+/// piece is kept only
 /// where some node of it is farther from forward's nodes than twice its
 /// distance to the surface plus 1% of the diagonal (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
@@ -78,10 +81,11 @@ pub fn combine(
     let surface_tree = surface;
     let supported = |q: &Point| surface_tree.nearest(q).is_some_and(|(_, d)| d <= support);
     let adj = backward.adjacency();
+    let joins = joins_of_pieces(backward, &adj, &known);
     let mut placed: std::collections::HashMap<usize, usize> = Default::default();
     let mut queue: std::collections::VecDeque<(usize, usize)> = Default::default();
     for (j, &id) in backward.ids.iter().enumerate() {
-        if known.contains(&id) {
+        if known.contains(&id) || joins[j] > 1 {
             continue;
         }
         for &k in &adj[j] {
@@ -151,6 +155,46 @@ pub fn combine(
     } else {
         crate::geometry::graph_ops::keep_nodes(&out, &keep)
     }
+}
+
+/// For each node of `backward` whose id is not `known` (forward's), the
+/// number of edges by which its piece (the connected nodes with such ids)
+/// joins nodes with known ids; 0 for the others. A new part joins the rest
+/// at one place; a piece joined at two or more is a stretch of a part
+/// forward has too, sampled differently (a key's refined branch), and
+/// added as a branch of its own it would be a spur.
+fn joins_of_pieces(
+    backward: &Skeleton,
+    adj: &[Vec<usize>],
+    known: &std::collections::HashSet<u64>,
+) -> Vec<usize> {
+    let unknown = |j: usize| !known.contains(&backward.ids[j]);
+    let mut joins = vec![0; backward.len()];
+    let mut seen = vec![false; backward.len()];
+    for start in (0..backward.len()).filter(|&j| unknown(j)) {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        let mut piece = vec![start];
+        let mut count = 0;
+        let mut k = 0;
+        while k < piece.len() {
+            for &n in &adj[piece[k]] {
+                if !unknown(n) {
+                    count += 1;
+                } else if !seen[n] {
+                    seen[n] = true;
+                    piece.push(n);
+                }
+            }
+            k += 1;
+        }
+        for j in piece {
+            joins[j] = count;
+        }
+    }
+    joins
 }
 
 /// Which nodes of `out` stay after [`combine`] added pieces to forward:
@@ -290,5 +334,41 @@ mod tests {
         let t = out.topology();
         assert_eq!((t.endpoints, t.junctions), (4, 2), "both tips added");
         assert!(has_node(&out, Point::new(0.09, 0.5, 0.06)), "spur tip kept");
+    }
+
+    #[test]
+    fn a_piece_joined_at_both_ends_is_a_resampled_stretch_not_a_part() {
+        // Backward: the forked branch, with two of the line's nodes (ids 8
+        // and 9) under new ids, as a key's refined branch has them.
+        // Forward: the line 0.03 aside (another placement), with other
+        // ids there, and no branch. The branch is a part of its own,
+        // joined at one place: added. The renamed stretch of the line is
+        // joined at both ends: added, it would hang two one-node spurs
+        // beside the line.
+        let (line, mut backward) = line_and_forked_branch();
+        backward.ids[8] = 2000;
+        backward.ids[9] = 2001;
+        let joins = joins_of_pieces(
+            &backward,
+            &backward.adjacency(),
+            &line
+                .ids
+                .iter()
+                .copied()
+                .filter(|&id| id != 8 && id != 9)
+                .collect(),
+        );
+        assert_eq!((joins[8], joins[9]), (2, 2));
+        assert_eq!(joins[line.len()], 1, "the branch joins at one place");
+        let mut forward = line.clone();
+        forward.ids[8] = 3000;
+        forward.ids[9] = 3001;
+        for p in &mut forward.nodes {
+            p.x += 0.03;
+        }
+        let out = combined(&forward, &backward);
+        assert!(!out.ids.contains(&2000) && !out.ids.contains(&2001));
+        let t = out.topology();
+        assert_eq!((t.endpoints, t.junctions), (4, 2), "only the branch added");
     }
 }
