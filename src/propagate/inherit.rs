@@ -132,7 +132,7 @@ pub const NEAR: Reach = Reach { rounds: &[1.0] };
 /// key draws.
 ///
 /// What is left gets new ids. The curves are the key's, and so are the
-/// nodes but the refined ones; a node of `old` farther than the last reach
+/// nodes but those of refined branches; a node of `old` farther than the last reach
 /// from the key's curves (a part the key does not show) is not carried
 /// over. A key without edges is given ids node by node.
 pub fn with_inherited_ids(
