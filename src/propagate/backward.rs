@@ -4,7 +4,7 @@
 //! along each body point's path in time.
 
 use crate::output::event::{Event, Stage};
-use crate::propagate::combine::combine;
+use crate::propagate::combine::{combine, thinned_to_known};
 use crate::propagate::segment::{Entry, LiveFrame, SegmentParams, SegmentStore};
 use crate::propagate::step::{motion_from, motion_to_prev, step_from};
 use crate::propagate::track::Cloud;
@@ -176,6 +176,17 @@ impl Closing {
                         // The blend on base's graph alone: its ids.
                         Addition::Dropped => combined = without(&combined),
                     }
+                }
+                // On the closing key's graph, a part the live skeleton
+                // carried with fewer nodes is drawn with those
+                // ([`thinned_to_known`]): the key's finer sampling of it would
+                // replace the ids a live viewer showed with new ones.
+                if !forward_graph {
+                    let live: std::collections::HashSet<u64> =
+                        e.forward.ids.iter().copied().collect();
+                    let known: Vec<bool> =
+                        combined.ids.iter().map(|id| live.contains(id)).collect();
+                    combined = thinned_to_known(&combined, &combined.branches(), &known);
                 }
                 let combined = p.shown(&combined);
                 growing &= !forward_graph || combined.len() > base.len();

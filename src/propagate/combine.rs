@@ -157,6 +157,50 @@ pub fn combine(
     }
 }
 
+/// The least share of a branch's inner nodes another skeleton must have
+/// for the branch to be drawn with those alone ([`thinned_to_known`]): a final
+/// on the closing key's graph shows a part the live skeleton carried with
+/// fewer nodes (a limb it drew short) with the live ids rather than the
+/// key's new ones, at most half of its nodes left out; a branch with
+/// fewer is mostly a part of its own.
+pub const MIN_KNOWN: f64 = 0.5;
+
+/// `s` drawn with the nodes another skeleton has (`known`, per node of
+/// `s`) where that one has most of a part: each branch of `branches` at
+/// least [`MIN_KNOWN`] of whose inner nodes are known, but not all,
+/// keeps those alone, where they are, joined in their order; a branch
+/// with fewer is a part of its own (or a new one) and stays as it is.
+/// The kept nodes keep their places and ids.
+pub fn thinned_to_known(s: &Skeleton, branches: &[Vec<usize>], known: &[bool]) -> Skeleton {
+    let mut out = Skeleton {
+        edges: Vec::with_capacity(s.edges.len()),
+        ..s.clone()
+    };
+    let mut keep = vec![true; s.len()];
+    for b in branches {
+        let inner: &[usize] = if b.len() > 2 { &b[1..b.len() - 1] } else { &[] };
+        let with: Vec<usize> = inner.iter().copied().filter(|&i| known[i]).collect();
+        let least = ((inner.len() as f64 * MIN_KNOWN).ceil() as usize).max(1);
+        if with.len() == inner.len() || with.len() < least {
+            out.edges.extend(b.windows(2).map(|w| [w[0], w[1]]));
+            continue;
+        }
+        for &i in inner.iter().filter(|&&i| !known[i]) {
+            keep[i] = false;
+        }
+        let chain: Vec<usize> = std::iter::once(b[0])
+            .chain(with)
+            .chain(std::iter::once(b[b.len() - 1]))
+            .collect();
+        out.edges.extend(chain.windows(2).map(|w| [w[0], w[1]]));
+    }
+    if keep.iter().all(|&k| k) {
+        out
+    } else {
+        crate::geometry::graph_ops::keep_nodes(&out, &keep)
+    }
+}
+
 /// For each node of `backward` whose id is not `known` (forward's), the
 /// number of edges by which its piece (the connected nodes with such ids)
 /// joins nodes with known ids; 0 for the others. A new part joins the rest
@@ -259,6 +303,27 @@ fn kept_paths(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_branch_mostly_known_keeps_its_known_nodes_where_they_are() {
+        // A limb of 21 nodes, the live skeleton's ids on its first 13 and
+        // its tip: 12 of 19 inner nodes known. It is drawn with those, the
+        // last known one joined to the tip, nothing moved.
+        let s = crate::lab::test_shapes::line(21, 0.0);
+        let known: Vec<bool> = (0..21).map(|k| k <= 12 || k == 20).collect();
+        let out = thinned_to_known(&s, &s.branches(), &known);
+        assert_eq!(out.len(), 14);
+        assert_eq!(out.topology(), s.topology());
+        for (p, id) in out.nodes.iter().zip(&out.ids) {
+            assert!(known[*id as usize]);
+            assert_eq!(*p, s.nodes[*id as usize]);
+        }
+        assert!((out.length() - s.length()).abs() < 1e-12);
+        // Five known inner nodes of 19 are another part lying near: the
+        // branch stays as it is.
+        let few: Vec<bool> = (0..21).map(|k| k <= 5).collect();
+        assert_eq!(thinned_to_known(&s, &s.branches(), &few).len(), 21);
+    }
 
     /// A vertical line 1 long (ids 0..21) and, on a copy of it, a branch
     /// from its middle 0.3 long along x with a spur 0.06 long along z from
