@@ -1,7 +1,10 @@
 //! A frame's final skeleton from its forward and backward skeletons (the
 //! paper's §5.5, bi-directional propagation): blended by shared ids,
 //! weighted towards the nearer key frame, with what only the backward pass
-//! has added where it is a part of the body of its own.
+//! has added where it is a part of the body of its own; on the closing
+//! key's graph, a part both show is drawn with the forward pass's nodes
+//! ([`thinned_to_known`]), so that the final keeps the ids a live viewer
+//! saw.
 
 use crate::geometry::kdtree::PointTree;
 use crate::register::correspond::{correspond, Branched};
