@@ -186,7 +186,7 @@ impl Closing {
                         e.forward.ids.iter().copied().collect();
                     let known: Vec<bool> =
                         combined.ids.iter().map(|id| live.contains(id)).collect();
-                    combined = thinned_to_known(&combined, &combined.branches(), &known);
+                    combined = thinned_to_known(&combined, &known);
                 }
                 let combined = p.shown(&combined);
                 growing &= !forward_graph || combined.len() > base.len();

@@ -30,8 +30,7 @@ use crate::types::Point;
 /// none is added (the blend on `forward`'s graph alone). A piece that
 /// joins the rest at more than one place is a stretch of a part forward
 /// has too, under other ids (`joins_of_pieces`), and is not added. A
-/// piece is kept only
-/// where some node of it is farther from forward's nodes than twice its
+/// piece is kept only where some node of it is farther from forward's nodes than twice its
 /// distance to the surface plus 1% of the diagonal (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
 /// `backward` has endpoints more than `forward`: a new branch is a new
@@ -161,26 +160,26 @@ pub fn combine(
 }
 
 /// The least share of a branch's inner nodes another skeleton must have
-/// for the branch to be drawn with those alone ([`thinned_to_known`]): a final
-/// on the closing key's graph shows a part the live skeleton carried with
+/// for the branch to be drawn with those alone ([`thinned_to_known`]): a
+/// final on the closing key's graph shows a part the live skeleton carried with
 /// fewer nodes (a limb it drew short) with the live ids rather than the
 /// key's new ones, at most half of its nodes left out; a branch with
 /// fewer is mostly a part of its own.
 pub const MIN_KNOWN: f64 = 0.5;
 
 /// `s` drawn with the nodes another skeleton has (`known`, per node of
-/// `s`) where that one has most of a part: each branch of `branches` at
-/// least [`MIN_KNOWN`] of whose inner nodes are known, but not all,
+/// `s`) where that one has most of a part: each branch of `s` at least
+/// [`MIN_KNOWN`] of whose inner nodes are known, but not all,
 /// keeps those alone, where they are, joined in their order; a branch
 /// with fewer is a part of its own (or a new one) and stays as it is.
 /// The kept nodes keep their places and ids.
-pub fn thinned_to_known(s: &Skeleton, branches: &[Vec<usize>], known: &[bool]) -> Skeleton {
+pub fn thinned_to_known(s: &Skeleton, known: &[bool]) -> Skeleton {
     let mut out = Skeleton {
         edges: Vec::with_capacity(s.edges.len()),
         ..s.clone()
     };
     let mut keep = vec![true; s.len()];
-    for b in branches {
+    for b in s.branches() {
         let inner: &[usize] = if b.len() > 2 { &b[1..b.len() - 1] } else { &[] };
         let with: Vec<usize> = inner.iter().copied().filter(|&i| known[i]).collect();
         let least = ((inner.len() as f64 * MIN_KNOWN).ceil() as usize).max(1);
@@ -314,7 +313,7 @@ mod tests {
         // last known one joined to the tip, nothing moved.
         let s = crate::lab::test_shapes::line(21, 0.0);
         let known: Vec<bool> = (0..21).map(|k| k <= 12 || k == 20).collect();
-        let out = thinned_to_known(&s, &s.branches(), &known);
+        let out = thinned_to_known(&s, &known);
         assert_eq!(out.len(), 14);
         assert_eq!(out.topology(), s.topology());
         for (p, id) in out.nodes.iter().zip(&out.ids) {
@@ -325,7 +324,7 @@ mod tests {
         // Five known inner nodes of 19 are another part lying near: the
         // branch stays as it is.
         let few: Vec<bool> = (0..21).map(|k| k <= 5).collect();
-        assert_eq!(thinned_to_known(&s, &s.branches(), &few).len(), 21);
+        assert_eq!(thinned_to_known(&s, &few).len(), 21);
     }
 
     /// A vertical line 1 long (ids 0..21) and, on a copy of it, a branch
