@@ -10,6 +10,7 @@ pub mod graph_ops;
 pub mod icp;
 pub mod kdtree;
 pub mod level_sets;
+pub mod limb_end;
 pub mod neighbour_graph;
 pub mod sections;
 pub mod surface;

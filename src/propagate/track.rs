@@ -10,6 +10,7 @@
 //! chains, so ids stay on their body point.
 
 use crate::geometry::kdtree::PointTree;
+use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray};
 use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::keyframe::recentre::CrossSections;
 use crate::register::deform::{deform, DeformParams, Fit};
@@ -257,9 +258,9 @@ fn fill_bounds(x: &Skeleton, d: &[Option<Vector>], radius: f64) -> Vec<f64> {
 /// (walking inwards) and the centred node up to five further in give the
 /// limb's direction `u` after re-centring (`y`). A limb's rounded tip has
 /// no closed cross-section, so the nodes from the endpoint to `k` are
-/// placed on the ray from `k` along `u`, spread as they were, out to one
-/// radius short of where the surface points around the ray end (the tip
-/// of a tube of that radius round a bone ending there). Where no tip is
+/// placed on the ray from `k` along `u`, spread as they were, out to the
+/// centre of its end cap ([`crate::geometry::limb_end`], the rule the key
+/// frames end their limbs by too). Where no tip is
 /// found within twice the old tail's length, the tail turns rigidly with
 /// the limb instead (at most 30° a round). Moved with its nearest centred
 /// node alone, a tail would bend away from a limb that swung, or poke out
@@ -308,13 +309,16 @@ fn tails(
         let length = arc[0];
         let origin = y.nodes[a];
         let radius = surface.depth(&origin);
-        let moved = match tip(surface, &origin, &u, radius, 2.0 * length + 2.0 * radius) {
-            Some(s) => {
-                let reach = (s - radius).max(0.0);
-                (0..k)
-                    .map(|i| origin + u * (reach * arc[i] / length.max(1e-12)))
-                    .collect()
-            }
+        let end = surface_end(
+            surface.points,
+            surface.tree,
+            &origin,
+            &u,
+            radius,
+            2.0 * length + 2.0 * radius,
+        );
+        let moved = match end {
+            Some(end) => tail_on_ray(&origin, &u, cap_centre(end, radius), &arc[..k]),
             None => {
                 let angle = before.dot(&u).clamp(-1.0, 1.0).acos();
                 let axis = before.cross(&u).try_normalize(1e-12);
@@ -332,37 +336,6 @@ fn tails(
         out.push((tail, moved));
     }
     out
-}
-
-/// How far along the ray from `origin` in the unit direction `u` the
-/// surface around it goes: the farthest of the points within `1.5 radius`
-/// of the ray, ahead of `origin` and within `limit` of it, reached without
-/// a gap of more than `radius` along the ray (a limb, not another part
-/// across its line). `None` when the points run on to `limit`.
-fn tip(
-    surface: &CrossSections,
-    origin: &Point,
-    u: &Vector,
-    radius: f64,
-    limit: f64,
-) -> Option<f64> {
-    let mut along: Vec<f64> = Vec::new();
-    surface.tree.within(origin, limit, |j, _| {
-        let d = surface.points[j] - origin;
-        let s = d.dot(u);
-        if s >= 0.0 && (d - u * s).norm() <= 1.5 * radius {
-            along.push(s);
-        }
-    });
-    along.sort_by(f64::total_cmp);
-    let mut end = 0.0;
-    for s in along {
-        if s - end > radius {
-            return Some(end);
-        }
-        end = s;
-    }
-    (end < limit - radius).then_some(end)
 }
 
 #[cfg(test)]
