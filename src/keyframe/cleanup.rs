@@ -3,6 +3,7 @@
 //! bumps and uncentred spurs pruned, limbs carried into their junctions,
 //! tips drawn into their end caps.
 
+use crate::geometry::kdtree::PointTree;
 use crate::keyframe::reeb_graph::Surface;
 use crate::keyframe::KeyframeParams;
 use crate::types::skeleton::Skeleton;
@@ -89,6 +90,75 @@ pub(crate) fn pruned(s: &Skeleton, surface: &Surface, p: &KeyframeParams) -> Ske
         s = next;
     }
     s
+}
+
+/// Nodes in from a limb's tip at which [`tips_drawn_in`] first takes the
+/// limb's axis: past the tip's cap, whose nodes no section centres.
+pub const TIP_AXIS_NODES: usize = 3;
+
+/// Nodes in from a limb's tip at which [`tips_drawn_in`] gives up looking
+/// for a node of the axis with the surface a radius beyond it (a limb
+/// that long outside the points is no limb to mend here).
+pub const TIP_AXIS_MAX_NODES: usize = 12;
+
+/// Nodes beyond the axis node that give the axis its direction.
+pub const TIP_DIRECTION_NODES: usize = 5;
+
+/// Every limb's tip drawn back onto its axis to the centre of its end cap,
+/// where the tracking ends limbs too ([`crate::geometry::limb_end`]): the
+/// first node from [`TIP_AXIS_NODES`] in (up to [`TIP_AXIS_MAX_NODES`])
+/// beyond which the surface round the line through it and the
+/// [`TIP_DIRECTION_NODES`] before it runs on for more than one radius
+/// (that node's depth) is the axis's last; the tail from the tip to it is
+/// laid on that line, spread as it was, out to one radius short of the
+/// surface's end. Only ever drawn in: a tip short of its cap stays. A
+/// solid's farthest voxels lie in the shell it is thickened by, outside
+/// the points; a key frame drawn to them would give every limb a stretch
+/// the propagation takes back at the next frame and the next key frame
+/// adds again, with new ids.
+pub(crate) fn tips_drawn_in(s: &Skeleton, points: &[Point], tree: &PointTree) -> Skeleton {
+    use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray};
+    let deg = s.degrees();
+    let mut out = s.clone();
+    for b in s.branches() {
+        let chain: Vec<usize> = if deg[b[0]] == 1 {
+            b
+        } else if deg[b[b.len() - 1]] == 1 {
+            b.into_iter().rev().collect()
+        } else {
+            continue;
+        };
+        // Path length from the tip in, node by node.
+        let mut from_tip = vec![0.0; chain.len()];
+        for i in 1..chain.len() {
+            from_tip[i] = from_tip[i - 1] + (s.nodes[chain[i]] - s.nodes[chain[i - 1]]).norm();
+        }
+        let last = TIP_AXIS_MAX_NODES.min(chain.len().saturating_sub(2));
+        for k in TIP_AXIS_NODES..=last {
+            let m = (k + TIP_DIRECTION_NODES).min(chain.len() - 1);
+            let origin = s.nodes[chain[k]];
+            let Some(u) = (origin - s.nodes[chain[m]]).try_normalize(1e-12) else {
+                break;
+            };
+            let radius = tree.depth(&origin);
+            let limit = 2.0 * from_tip[k] + 2.0 * radius;
+            let Some(end) = surface_end(points, tree, &origin, &u, radius, limit) else {
+                break;
+            };
+            let reach = cap_centre(end, radius);
+            if reach >= from_tip[k] {
+                break;
+            }
+            if reach > 0.0 {
+                let arc: Vec<f64> = (0..k).map(|i| from_tip[k] - from_tip[i]).collect();
+                for (&i, q) in chain.iter().zip(tail_on_ray(&origin, &u, reach, &arc)) {
+                    out.nodes[i] = q;
+                }
+                break;
+            }
+        }
+    }
+    out
 }
 
 /// Every tip drawn back along its branch to the centre of its end cap: a
@@ -461,6 +531,41 @@ pub(crate) fn limbs_rerooted(s: &Skeleton, surface: &Surface) -> Skeleton {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A chain along the x axis from `tip_x` in to x = −0.5 (nodes 0.05
+    /// apart, the tip node 0), forked there by two one-edge stubs.
+    fn limb_to(tip_x: f64) -> Skeleton {
+        let n = ((tip_x + 0.5) / 0.05).round() as usize + 1;
+        let mut nodes: Vec<Point> = (0..n)
+            .map(|k| Point::new(tip_x - k as f64 * 0.05, 0.0, 0.0))
+            .collect();
+        nodes.push(Point::new(-0.55, 0.03, 0.0));
+        nodes.push(Point::new(-0.55, -0.03, 0.0));
+        let mut edges: Vec<[usize; 2]> = (0..n - 1).map(|k| [k, k + 1]).collect();
+        edges.push([n - 1, n]);
+        edges.push([n - 1, n + 1]);
+        Skeleton::new(nodes, edges)
+    }
+
+    #[test]
+    fn a_tip_outside_the_surface_is_drawn_in_to_its_cap_centre_and_one_inside_stays() {
+        // A closed tube of radius 0.1 capped at x = ±1: its cap centre on
+        // the axis is about x = 0.9.
+        let pts = crate::lab::test_shapes::capped_tube(8000);
+        let tree = PointTree::new(&pts);
+        let out = tips_drawn_in(&limb_to(1.1), &pts, &tree);
+        let tip = out.nodes[0];
+        assert!((tip.x - 0.9).abs() < 0.03 && tip.y.abs() < 1e-9, "{tip}");
+        // The tail stays in order along the axis, and the rest in place.
+        assert!(out.nodes[1].x < tip.x && out.nodes[2].x < out.nodes[1].x);
+        assert_eq!(
+            out.nodes[TIP_AXIS_MAX_NODES + 6],
+            limb_to(1.1).nodes[TIP_AXIS_MAX_NODES + 6]
+        );
+        // A tip short of its cap is left where it is.
+        let short = limb_to(0.7);
+        assert_eq!(tips_drawn_in(&short, &pts, &tree).nodes, short.nodes);
+    }
 
     /// A trunk along z (21 nodes 0.05 apart, ids 100–120, centred) with
     /// branches 0.01 a node from its middle node 10 (diagonal 1), each

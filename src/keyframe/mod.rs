@@ -66,7 +66,7 @@ pub mod solid;
 pub mod teasar;
 
 use crate::keyframe::cleanup::{
-    junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_trimmed,
+    junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_drawn_in, tips_trimmed,
     uncentred_spurs_pruned,
 };
 use crate::keyframe::reeb_graph::Surface;
@@ -199,6 +199,11 @@ pub enum SolidStep {
     /// torso) is cut by every section along the part, a limb's are closed
     /// round it.
     UncentredPruned,
+    /// Every limb's tip drawn back onto its axis to the centre of its end
+    /// cap (`cleanup::tips_drawn_in`), where the tracking ends limbs: the
+    /// solid's farthest voxels lie in its thickened shell, outside the
+    /// points.
+    TipsDrawnIn,
 }
 
 impl SolidStep {
@@ -211,13 +216,14 @@ impl SolidStep {
             SolidStep::JunctionsMerged => "junctions_merged",
             SolidStep::Smoothed => "smoothed",
             SolidStep::Centred => "centred",
-            SolidStep::UncentredPruned => "final",
+            SolidStep::UncentredPruned => "uncentred_pruned",
+            SolidStep::TipsDrawnIn => "final",
         }
     }
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 7] = [
+pub const SOLID_STEPS: [SolidStep; 8] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
@@ -225,6 +231,7 @@ pub const SOLID_STEPS: [SolidStep; 7] = [
     SolidStep::Smoothed,
     SolidStep::Centred,
     SolidStep::UncentredPruned,
+    SolidStep::TipsDrawnIn,
 ];
 
 /// The skeleton of the solid behind a single-view surface, step by step:
@@ -555,6 +562,7 @@ fn skeleton_of_solid(
                 s.ids = (0..s.len() as u64).collect();
             }
             SolidStep::UncentredPruned => {}
+            SolidStep::TipsDrawnIn => s = tips_drawn_in(&s, points, tree),
         }
         observe(step.name(), &s);
     }
