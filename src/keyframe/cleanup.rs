@@ -118,16 +118,8 @@ pub const TIP_DIRECTION_NODES: usize = 5;
 /// adds again, with new ids.
 pub(crate) fn tips_drawn_in(s: &Skeleton, points: &[Point], tree: &PointTree) -> Skeleton {
     use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray};
-    let deg = s.degrees();
     let mut out = s.clone();
-    for b in s.branches() {
-        let chain: Vec<usize> = if deg[b[0]] == 1 {
-            b
-        } else if deg[b[b.len() - 1]] == 1 {
-            b.into_iter().rev().collect()
-        } else {
-            continue;
-        };
+    for chain in s.limbs() {
         // Path length from the tip in, node by node.
         let mut from_tip = vec![0.0; chain.len()];
         for i in 1..chain.len() {

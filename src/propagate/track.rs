@@ -271,16 +271,8 @@ fn tails(
     centred: &[bool],
     surface: &CrossSections,
 ) -> Vec<(Vec<usize>, Vec<Point>)> {
-    let deg = x.degrees();
     let mut out = Vec::new();
-    for b in x.branches() {
-        let chain: Vec<usize> = if deg[b[0]] == 1 {
-            b
-        } else if deg[b[b.len() - 1]] == 1 {
-            b.into_iter().rev().collect()
-        } else {
-            continue;
-        };
+    for chain in x.limbs() {
         let Some(k) = chain.iter().position(|&i| centred[i]) else {
             continue;
         };

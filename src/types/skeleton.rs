@@ -156,6 +156,25 @@ impl Skeleton {
         out
     }
 
+    /// The branches that end in an endpoint (limbs, in the order of
+    /// [`Self::branches`]), each from its endpoint in; a branch with an
+    /// endpoint at both ends is taken from its first.
+    pub fn limbs(&self) -> Vec<Branch> {
+        let deg = self.degrees();
+        self.branches()
+            .into_iter()
+            .filter_map(|b| {
+                if deg[b[0]] == 1 {
+                    Some(b)
+                } else if deg[b[b.len() - 1]] == 1 {
+                    Some(b.into_iter().rev().collect())
+                } else {
+                    None
+                }
+            })
+            .collect()
+    }
+
     /// Length of the walk through the nodes `path` (indices, consecutive
     /// ones joined by an edge or not; input units): a branch's or a
     /// shortest path's arc length.
@@ -281,6 +300,19 @@ impl UnionFind {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn limbs_run_from_their_endpoints_in_and_skip_branches_between_forks() {
+        // Two forks (1, 2) joined by an edge, each with two leaves.
+        let pts: Vec<Point> = (0..6).map(|k| Point::new(k as f64, 0.0, 0.0)).collect();
+        let s = Skeleton::new(pts, vec![[1, 0], [1, 3], [1, 2], [2, 4], [5, 2]]);
+        let limbs = s.limbs();
+        assert_eq!(limbs.len(), 4);
+        for l in &limbs {
+            assert_eq!(s.degrees()[l[0]], 1, "{l:?}");
+            assert_eq!(s.degrees()[l[1]], 3, "{l:?}");
+        }
+    }
 
     fn p(x: f64) -> Point {
         Point::new(x, 0.0, 0.0)
