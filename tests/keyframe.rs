@@ -282,3 +282,32 @@ fn the_solid_behind_a_quadruped_scan_is_one_piece_that_recalls_most_of_the_rig()
         assert!(precision <= 0.04, "{what}");
     }
 }
+
+/// Every limb of a closed body ends inside it: no key-frame tip lies
+/// outside the surface of its frame (`propagate::radius::outside`, the
+/// rays the propagation tells a node in the air by). The solid's farthest
+/// voxels lie in its thickened shell, a voxel or two beyond the points;
+/// tips drawn there were taken back by the tracking at the next frame.
+#[test]
+fn key_tips_of_closed_bodies_lie_inside_their_surface() {
+    use skelstream::propagate::radius::outside;
+    use skelstream::propagate::track::{Cloud, TrackParams};
+    for shape in [Shape::Walker, Shape::Quadruped, Shape::Octopus] {
+        let synth = synth(shape, 20_000, false);
+        for t in POSES {
+            let frame = skelstream::Frame::new(t, "synth", synth.frame_points(t));
+            let s = skeleton(&frame.points);
+            let cloud = Cloud::new(&frame.points, &TrackParams::default());
+            let deg = s.degrees();
+            let tips: Vec<usize> = (0..s.len()).filter(|&i| deg[i] == 1).collect();
+            assert!(tips.len() >= 4, "{shape:?} pose {t}: {} tips", tips.len());
+            for i in tips {
+                assert!(
+                    !outside(&s.nodes[i], &cloud, frame.diagonal()),
+                    "{shape:?} pose {t}: tip {} outside",
+                    s.nodes[i]
+                );
+            }
+        }
+    }
+}
