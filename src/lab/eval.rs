@@ -45,6 +45,11 @@
 //!   rotated), and move the sample to `t+1`; the drift is the distance from
 //!   the node at `t+1` to that prediction. The report gives the mean over
 //!   all such nodes and pairs, `None` when no id repeats.
+//! - `id_part_changes`: for the same ids of the same pairs, the share
+//!   whose node at `t+1` lies nearest a bone that is neither the bone of
+//!   the sample nearest its node at `t` nor shares a joint with it: an id
+//!   handed to another part of the body (a leg's id on the other leg),
+//!   which `id_drift`, a mean distance, dilutes. `None` when no id repeats.
 //! - `id_kept`: for frames `t ≥ 1` with `t-1` and `t` present, the fraction
 //!   of frame `t`'s distinct ids also in frame `t-1`; the report gives the
 //!   mean over such frames, `None` when there is none.
@@ -131,6 +136,11 @@ pub struct Report {
     /// node with the same id from `t` (fraction of diag), over all repeated
     /// ids of all consecutive present frame pairs. `None` when no id repeats.
     pub id_drift: Option<f64>,
+    /// Share of the repeated ids of all consecutive present frame pairs that
+    /// moved to another part of the rig: to a bone neither the one they
+    /// were nearest nor one sharing a joint with it. `None` when no id
+    /// repeats.
+    pub id_part_changes: Option<f64>,
     /// Mean over frames `t ≥ 1` (with `t-1` and `t` present and frame `t`
     /// carrying ids) of the fraction of frame `t`'s distinct ids that frame
     /// `t-1` also has. `None` when there is no such frame.
@@ -315,6 +325,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
     let chosen = select(events, stage, n);
     let step = SAMPLE_STEP * gt.diag;
     let sampler = BoneSampler::new(gt, step);
+    let bones = gt.bones();
 
     let mut per_frame = Vec::with_capacity(n);
     let mut acc = Totals::default();
@@ -333,7 +344,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
                 } else {
                     Some(&data[i - 1])
                 };
-                before.and_then(|b| pair_score(b, &data[i]))
+                before.and_then(|b| pair_score(b, &data[i], &bones))
             })
             .collect();
         for (i, (d, p)) in data.iter().zip(&pairs).enumerate() {
@@ -431,8 +442,8 @@ impl Report {
         }
         format!(
             "stage {stage}  frames {}  coverage {}  precision {}  {recall} {}  jitter {}  \
-             connected {}  topo_flips {}  id_drift {}  id_kept {kept}  loops {}  \
-             extra_ends {}  length {}  id_survival {}  id_lifetime {}{live}",
+             connected {}  topo_flips {}  id_drift {}  id_part_changes {}  id_kept {kept}  \
+             loops {}  extra_ends {}  length {}  id_survival {}  id_lifetime {}{live}",
             self.frames,
             pct(self.coverage, 1),
             pct(self.precision, 2),
@@ -441,6 +452,7 @@ impl Report {
             pct(self.connected, 1),
             pct(self.topo_flips, 1),
             pct(self.id_drift.unwrap_or(f64::NAN), 2),
+            pct(self.id_part_changes.unwrap_or(f64::NAN), 2),
             num(self.loops, false),
             num(self.extra_ends, true),
             num(self.length, false),
@@ -694,13 +706,15 @@ struct PairScore {
     flip: bool,
     /// Sum and count of id drifts over repeated ids.
     drift: (f64, usize),
+    /// Repeated ids that moved to another part of the rig, and of how many.
+    part_changes: (usize, usize),
     /// Fraction of the later frame's ids also in the earlier one.
     kept: Option<f64>,
 }
 
 /// Pair metrics of frames `a` (at `t`) and `b` (at `t+1`); `None` unless
 /// both are present.
-fn pair_score(a: &FrameData, b: &FrameData) -> Option<PairScore> {
+fn pair_score(a: &FrameData, b: &FrameData, bones: &[(usize, usize)]) -> Option<PairScore> {
     let (sa, sb) = (a.skel.as_ref()?, b.skel.as_ref()?);
 
     let mut jitter = (0.0, 0);
@@ -743,6 +757,7 @@ fn pair_score(a: &FrameData, b: &FrameData) -> Option<PairScore> {
         .filter(|&i| b.bone_start[a.samples[i].bone].is_some())
         .collect();
     let mut drift = (0.0, 0);
+    let mut part_changes = (0, 0);
     if !common.is_empty() && order_b.iter().any(|(id, _)| map_a.contains_key(id)) {
         let pts: Vec<[f64; 3]> = common
             .iter()
@@ -753,6 +768,14 @@ fn pair_score(a: &FrameData, b: &FrameData) -> Option<PairScore> {
             .collect();
         let tree: ImmutableKdTree<f64, 3> =
             ImmutableKdTree::new_from_slice(&pts).expect("sample count fits u32");
+        // Every sample of `b`, for the bone an id's node ends nearest.
+        let pts_b: Vec<[f64; 3]> = b.samples.iter().map(|s| [s.at.x, s.at.y, s.at.z]).collect();
+        let tree_b: ImmutableKdTree<f64, 3> =
+            ImmutableKdTree::new_from_slice(&pts_b).expect("sample count fits u32");
+        let joined = |x: usize, y: usize| {
+            let ((p, q), (u, v)) = (bones[x], bones[y]);
+            x == y || p == u || p == v || q == u || q == v
+        };
         for &(id, kb) in &order_b {
             let Some(&ka) = map_a.get(&id) else { continue };
             let node_a = sa.nodes[ka];
@@ -766,12 +789,20 @@ fn pair_score(a: &FrameData, b: &FrameData) -> Option<PairScore> {
             let predicted = moved + (node_a - s.at);
             drift.0 += (sb.nodes[kb] - predicted).norm();
             drift.1 += 1;
+            let node_b = sb.nodes[kb];
+            let nb = tree_b
+                .query(&[node_b.x, node_b.y, node_b.z])
+                .nearest_one::<SquaredEuclidean<f64>>()
+                .execute();
+            part_changes.0 += usize::from(!joined(s.bone, b.samples[nb.item as usize].bone));
+            part_changes.1 += 1;
         }
     }
     Some(PairScore {
         jitter,
         flip,
         drift,
+        part_changes,
         kept,
     })
 }
@@ -787,6 +818,7 @@ struct Totals {
     pairs: usize,
     flips: usize,
     drift: (f64, usize),
+    part_changes: (usize, usize),
     kept: (f64, usize),
     loops: (f64, usize),
     extra_ends: (f64, usize),
@@ -838,6 +870,8 @@ impl Totals {
             self.jitter.1 += p.jitter.1;
             self.drift.0 += p.drift.0 / diag;
             self.drift.1 += p.drift.1;
+            self.part_changes.0 += p.part_changes.0;
+            self.part_changes.1 += p.part_changes.1;
             if p.jitter.1 > 0 {
                 jitter = Some(p.jitter.0 / diag / p.jitter.1 as f64);
             }
@@ -882,6 +916,8 @@ impl Totals {
             connected: mean(self.connected as f64, frames),
             topo_flips: mean(self.flips as f64, self.pairs),
             id_drift: (self.drift.1 > 0).then(|| self.drift.0 / self.drift.1 as f64),
+            id_part_changes: (self.part_changes.1 > 0)
+                .then(|| self.part_changes.0 as f64 / self.part_changes.1 as f64),
             id_kept: (self.kept.1 > 0).then(|| self.kept.0 / self.kept.1 as f64),
             tau,
             loops: mean(self.loops.0, self.loops.1),
@@ -1459,15 +1495,46 @@ mod tests {
     }
 
     #[test]
+    fn an_id_handed_to_another_part_counts_as_a_part_change() {
+        // A straight rig of four bones along x (joints at x = 0..4), still.
+        let gt = GroundTruth {
+            joints: (0..5).map(|j| format!("j{j}")).collect(),
+            parents: vec![-1, 0, 1, 2, 3],
+            frames: vec![(0..5).map(|j| [j as f64, 0.0, 0.0]).collect(); 2],
+            active: vec![],
+            diag: DIAG,
+            links: vec![],
+        };
+        let two = |x: [f64; 2]| {
+            let mut s = Skeleton::new(
+                vec![Point::new(x[0], 0.0, 0.0), Point::new(x[1], 0.0, 0.0)],
+                vec![[0, 1]],
+            );
+            s.ids = vec![7, 8];
+            s
+        };
+        // Ids 7 and 8 swap the first bone for the last: both change part.
+        let swapped = final_events(&[two([0.5, 3.5]), two([3.5, 0.5])]);
+        let r = evaluate(&gt, &swapped, Stage::Final);
+        assert_eq!(r.id_part_changes, Some(1.0));
+        // Moved along their bones, or onto the next bone: no change.
+        let along = final_events(&[two([0.5, 3.5]), two([1.2, 3.4])]);
+        assert_eq!(
+            evaluate(&gt, &along, Stage::Final).id_part_changes,
+            Some(0.0)
+        );
+    }
+
+    #[test]
     fn summary_line_format() {
         let gt = chain_gt(5);
         let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
         assert_eq!(
             r.summary_line(),
             "stage final  frames 5  coverage 100.0%  precision 0.00%  recall 100.0%  \
-             jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  id_kept 1.000  \
-             loops 0.00  extra_ends +0.00  length 1.00  id_survival 1.000  id_lifetime 5.0  \
-             id_live_final -"
+             jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  \
+             id_part_changes 0.00%  id_kept 1.000  loops 0.00  extra_ends +0.00  length 1.00  \
+             id_survival 1.000  id_lifetime 5.0  id_live_final -"
         );
         // Events without ids: identity metrics are undefined.
         let events: Vec<Event> = exact(&gt, 4)
@@ -1486,7 +1553,10 @@ mod tests {
             .collect();
         let r = evaluate(&gt, &events, Stage::Final);
         assert_eq!((r.id_drift, r.id_kept), (None, None));
-        assert!(r.summary_line().contains("id_drift -  id_kept -  loops"));
+        assert_eq!(r.id_part_changes, None);
+        assert!(r
+            .summary_line()
+            .contains("id_drift -  id_part_changes -  id_kept -  loops"));
         let json = serde_json::to_string(&r).unwrap();
         assert!(
             json.starts_with(r#"{"stage":"final","frames":5,"#),

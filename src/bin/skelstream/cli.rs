@@ -49,7 +49,7 @@ enum Command {
     Skeleton(SkeletonArgs),
     /// Score skeleton events against a ground-truth rig (gt.json): coverage,
     /// precision, recall at 3% (`--tau`), jitter, connected, topo_flips,
-    /// id_drift, id_kept, loops, extra_ends, length (with `--seen`: seen,
+    /// id_drift, id_part_changes, id_kept, loops, extra_ends, length (with `--seen`: seen,
     /// recall_seen). One summary line on stdout.
     Eval(EvalArgs),
     /// Synthesize an animated articulated shape with its ground-truth rig:
