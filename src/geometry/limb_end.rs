@@ -48,10 +48,10 @@ pub fn cap_centre(end: f64, radius: f64) -> f64 {
     (end - radius).max(0.0)
 }
 
-/// A limb's tail, the nodes `tail` from its tip in, laid on the ray from
-/// `origin` along `u` out to `reach`, spread as they were: `arc[i]` is
-/// node `i`'s path length from `origin` along the old tail (`arc[0]`, the
-/// tip's, the longest).
+/// The new places of a limb's tail nodes (from its tip in), laid on the
+/// ray from `origin` along `u` out to `reach` and spread as they were:
+/// `arc[i]` is tail node `i`'s path length from `origin` along the old
+/// tail (`arc[0]`, the tip's, the longest; input units).
 pub fn tail_on_ray(origin: &Point, u: &Vector, reach: f64, arc: &[f64]) -> Vec<Point> {
     let length = arc.first().copied().unwrap_or(0.0).max(1e-12);
     arc.iter()
