@@ -92,11 +92,11 @@ pub(crate) fn pruned(s: &Skeleton, surface: &Surface, p: &KeyframeParams) -> Ske
     s
 }
 
-/// Nodes in from a limb's tip at which [`tips_drawn_in`] first takes the
+/// Nodes in from a limb's tip at which `tips_drawn_in` first takes the
 /// limb's axis: past the tip's cap, whose nodes no section centres.
 pub const TIP_AXIS_NODES: usize = 3;
 
-/// Nodes in from a limb's tip at which [`tips_drawn_in`] gives up looking
+/// Nodes in from a limb's tip at which `tips_drawn_in` gives up looking
 /// for a node of the axis with the surface a radius beyond it (a limb
 /// that long outside the points is no limb to mend here).
 pub const TIP_AXIS_MAX_NODES: usize = 12;
