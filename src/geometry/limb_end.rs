@@ -7,6 +7,11 @@
 use crate::geometry::kdtree::PointTree;
 use crate::types::{Point, Vector};
 
+/// Nodes further in from a limb's last axis node that give the axis its
+/// direction: far enough to average over a node's placement, near enough
+/// to follow a limb that bends.
+pub const AXIS_DIRECTION_NODES: usize = 5;
+
 /// How far along the ray from `origin` in the unit direction `u` the
 /// surface around it goes: the farthest of the points within
 /// `1.5 radius` of the ray, ahead of `origin` and within `limit` of it,

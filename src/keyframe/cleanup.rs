@@ -101,14 +101,11 @@ pub const TIP_AXIS_NODES: usize = 3;
 /// that long outside the points is no limb to mend here).
 pub const TIP_AXIS_MAX_NODES: usize = 12;
 
-/// Nodes beyond the axis node that give the axis its direction.
-pub const TIP_DIRECTION_NODES: usize = 5;
-
 /// Every limb's tip drawn back onto its axis to the centre of its end cap,
 /// where the tracking ends limbs too ([`crate::geometry::limb_end`]): the
 /// first node from [`TIP_AXIS_NODES`] in (up to [`TIP_AXIS_MAX_NODES`])
 /// beyond which the surface round the line through it and the
-/// [`TIP_DIRECTION_NODES`] before it runs on for more than one radius
+/// [`crate::geometry::limb_end::AXIS_DIRECTION_NODES`] before it runs on for more than one radius
 /// (that node's depth) is the axis's last; the tail from the tip to it is
 /// laid on that line, spread as it was, out to one radius short of the
 /// surface's end. Only ever drawn in: a tip short of its cap stays. A
@@ -117,7 +114,7 @@ pub const TIP_DIRECTION_NODES: usize = 5;
 /// the propagation takes back at the next frame and the next key frame
 /// adds again, with new ids.
 pub(crate) fn tips_drawn_in(s: &Skeleton, points: &[Point], tree: &PointTree) -> Skeleton {
-    use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray};
+    use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray, AXIS_DIRECTION_NODES};
     let mut out = s.clone();
     for chain in s.limbs() {
         // Path length from the tip in, node by node.
@@ -127,7 +124,7 @@ pub(crate) fn tips_drawn_in(s: &Skeleton, points: &[Point], tree: &PointTree) ->
         }
         let last = TIP_AXIS_MAX_NODES.min(chain.len().saturating_sub(2));
         for k in TIP_AXIS_NODES..=last {
-            let m = (k + TIP_DIRECTION_NODES).min(chain.len() - 1);
+            let m = (k + AXIS_DIRECTION_NODES).min(chain.len() - 1);
             let origin = s.nodes[chain[k]];
             let Some(u) = (origin - s.nodes[chain[m]]).try_normalize(1e-12) else {
                 break;

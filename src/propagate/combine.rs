@@ -30,8 +30,9 @@ use crate::types::Point;
 /// none is added (the blend on `forward`'s graph alone). A piece that
 /// joins the rest at more than one place is a stretch of a part forward
 /// has too, under other ids (`joins_of_pieces`), and is not added. A
-/// piece is kept only where some node of it is farther from forward's nodes than twice its
-/// distance to the surface plus 1% of the diagonal (in a part of the body
+/// piece is kept only where some node of it is farther from forward's
+/// nodes than twice its distance to the surface plus 1% of the diagonal
+/// (in a part of the body
 /// of its own), and only as many pieces, the farthest reaching first, as
 /// `backward` has endpoints more than `forward`: a new branch is a new
 /// endpoint. Of a kept piece that forks, only as many of its tips (the

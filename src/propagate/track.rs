@@ -10,7 +10,7 @@
 //! chains, so ids stay on their body point.
 
 use crate::geometry::kdtree::PointTree;
-use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray};
+use crate::geometry::limb_end::{cap_centre, surface_end, tail_on_ray, AXIS_DIRECTION_NODES};
 use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::keyframe::recentre::CrossSections;
 use crate::register::deform::{deform, DeformParams, Fit};
@@ -255,9 +255,10 @@ fn fill_bounds(x: &Skeleton, d: &[Option<Vector>], radius: f64) -> Vec<f64> {
 
 /// The uncentred end of every limb, laid again from the centred part
 /// before it. For a chain from an endpoint, its first centred node `k`
-/// (walking inwards) and the centred node up to five further in give the
-/// limb's direction `u` after re-centring (`y`). A limb's rounded tip has
-/// no closed cross-section, so the nodes from the endpoint to `k` are
+/// (walking inwards) and the centred node up to [`AXIS_DIRECTION_NODES`]
+/// further in give the limb's direction `u` after re-centring (`y`). A
+/// limb's rounded tip has no closed cross-section, so the nodes from the
+/// endpoint to `k` are
 /// placed on the ray from `k` along `u`, spread as they were, out to the
 /// centre of its end cap ([`crate::geometry::limb_end`], the rule the key
 /// frames end their limbs by too). Where no tip is
@@ -279,7 +280,7 @@ fn tails(
         if k == 0 {
             continue;
         }
-        let Some(m) = (k + 1..chain.len().min(k + 6))
+        let Some(m) = (k + 1..chain.len().min(k + 1 + AXIS_DIRECTION_NODES))
             .rev()
             .find(|&m| centred[chain[m]])
         else {
