@@ -64,6 +64,7 @@ pub mod reeb_graph;
 pub mod seen_solid;
 pub mod solid;
 pub mod teasar;
+pub mod thin_parts;
 
 use crate::keyframe::cleanup::{
     junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_drawn_in, tips_trimmed,
@@ -111,6 +112,12 @@ pub struct KeyframeParams {
     /// Junctions joined by a branch shorter than this many times their
     /// depth are merged (0 turns junction placement off).
     pub junction_merge: f64,
+    /// A part of the surface the solid's skeleton does not reach is grafted
+    /// on from the level sets when it reaches at least `spur` from where
+    /// it joins and is at least this many times as long as it lies deep
+    /// ([`thin_parts`]: a tail against a thigh, an ear against a head; 0
+    /// grafts none). Beyond the paper.
+    pub thin_parts: f64,
     /// How a closed frame is made a solid ([`solid::SolidParams`]).
     pub solid: solid::SolidParams,
     /// Which parts of the solid become branches ([`teasar::TeasarParams`]).
@@ -130,6 +137,7 @@ impl Default for KeyframeParams {
             recentre: 3,
             min_centred: 0.2,
             junction_merge: 1.5,
+            thin_parts: 15.0,
             solid: solid::SolidParams::default(),
             teasar: teasar::TeasarParams::default(),
         }
@@ -199,6 +207,12 @@ pub enum SolidStep {
     /// torso) is cut by every section along the part, a limb's are closed
     /// round it.
     UncentredPruned,
+    /// The thin parts the solid welds to what they touch or is too coarse
+    /// to hold (a tail against a thigh, an ear against a head) grafted on
+    /// from the surface's level sets ([`thin_parts`],
+    /// [`KeyframeParams::thin_parts`]); the level sets are drawn only
+    /// when some point lies outside the body the skeleton describes.
+    ThinPartsGrafted,
     /// Every limb's tip drawn back onto its axis to the centre of its end
     /// cap (`cleanup::tips_drawn_in`), where the tracking ends limbs: the
     /// solid's farthest voxels lie in its thickened shell, outside the
@@ -217,13 +231,14 @@ impl SolidStep {
             SolidStep::Smoothed => "smoothed",
             SolidStep::Centred => "centred",
             SolidStep::UncentredPruned => "uncentred_pruned",
+            SolidStep::ThinPartsGrafted => "thin_parts_grafted",
             SolidStep::TipsDrawnIn => "final",
         }
     }
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 8] = [
+pub const SOLID_STEPS: [SolidStep; 9] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
@@ -231,6 +246,7 @@ pub const SOLID_STEPS: [SolidStep; 8] = [
     SolidStep::Smoothed,
     SolidStep::Centred,
     SolidStep::UncentredPruned,
+    SolidStep::ThinPartsGrafted,
     SolidStep::TipsDrawnIn,
 ];
 
@@ -396,31 +412,50 @@ fn closed_solid_skeleton(
         return None;
     }
     let diag = crate::types::frame::diagonal(points);
-    // Each skeleton with the steps it went through, shown for the one taken.
-    let draw = |body: &solid::Solid| {
-        let mut steps = Vec::new();
-        let s = skeleton_of_solid(points, tree, body, diag, p, &SOLID_STEPS, &mut |step, s| {
-            steps.push((step.to_string(), s.clone()))
-        });
-        (s, steps)
-    };
-    let (mut s, mut steps) = draw(&body);
-    if let Some(slit) = &body.slit {
-        let cut = contact::crossed_slits(&body.grid, slit, &s);
-        if cut.contains(&true) {
-            let parted = body.without(&cut);
-            let solid = parted.inside.iter().filter(|&&i| i).count();
-            let cut_off = contact::left_out(&parted).saturating_sub(contact::left_out(&body));
-            let (t, parted_steps) = draw(&parted);
-            let (a, b) = (s.topology(), t.topology());
-            if b.endpoints <= a.endpoints
-                && b.loops <= a.loops
-                && cut_off as f64 <= MAX_CUT_OFF * solid as f64
-            {
-                (s, steps) = (t, parted_steps);
+    // The level sets the thin parts are taken from are drawn beside the
+    // solid's first steps, on another thread where there is one; each
+    // skeleton is kept with the steps it went through, shown for the one
+    // taken.
+    let surface = std::sync::OnceLock::new();
+    let (s, steps) = rayon::scope(|scope| {
+        if p.thin_parts > 0.0 {
+            scope.spawn(|_| {
+                surface.get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}));
+            });
+        }
+        let draw = |body: &solid::Solid| {
+            let mut steps = Vec::new();
+            let s = skeleton_of_solid(
+                points,
+                tree,
+                body,
+                diag,
+                p,
+                &SOLID_STEPS,
+                &surface,
+                &mut |step, s| steps.push((step.to_string(), s.clone())),
+            );
+            (s, steps)
+        };
+        let (mut s, mut steps) = draw(&body);
+        if let Some(slit) = &body.slit {
+            let cut = contact::crossed_slits(&body.grid, slit, &s);
+            if cut.contains(&true) {
+                let parted = body.without(&cut);
+                let solid = parted.inside.iter().filter(|&&i| i).count();
+                let cut_off = contact::left_out(&parted).saturating_sub(contact::left_out(&body));
+                let (t, parted_steps) = draw(&parted);
+                let (a, b) = (s.topology(), t.topology());
+                if b.endpoints <= a.endpoints
+                    && b.loops <= a.loops
+                    && cut_off as f64 <= MAX_CUT_OFF * solid as f64
+                {
+                    (s, steps) = (t, parted_steps);
+                }
             }
         }
-    }
+        (s, steps)
+    });
     for (step, g) in &steps {
         observe(step, g);
     }
@@ -482,6 +517,7 @@ fn behind_seen_skeleton(
         diag,
         p,
         &SEEN_SOLID_STEPS,
+        &std::sync::OnceLock::new(),
         &mut observe_back,
     );
     s.nodes.iter_mut().for_each(|n| *n = back * *n);
@@ -490,7 +526,10 @@ fn behind_seen_skeleton(
 
 /// The skeleton of the solid `body` of `points` by `steps` (each of
 /// [`SolidStep`] reads its own settings of `p`; its lengths are fractions
-/// of `diag`).
+/// of `diag`). `surface` holds the level-set skeleton of `points` once it
+/// is drawn (by a step, or beside the solid's steps), for every drawing of
+/// the same frame.
+#[allow(clippy::too_many_arguments)]
 fn skeleton_of_solid(
     points: &[Point],
     tree: &crate::geometry::kdtree::PointTree,
@@ -498,6 +537,7 @@ fn skeleton_of_solid(
     diag: f64,
     p: &KeyframeParams,
     steps: &[SolidStep],
+    surface: &std::sync::OnceLock<Skeleton>,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
     let mut s = Skeleton::default();
@@ -562,6 +602,21 @@ fn skeleton_of_solid(
                 s.ids = (0..s.len() as u64).collect();
             }
             SolidStep::UncentredPruned => {}
+            SolidStep::ThinPartsGrafted if p.thin_parts > 0.0 => {
+                s = thin_parts::thin_parts_grafted(
+                    &s,
+                    points,
+                    tree,
+                    p.spur * diag,
+                    p.thin_parts,
+                    || {
+                        surface
+                            .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}))
+                            .clone()
+                    },
+                );
+            }
+            SolidStep::ThinPartsGrafted => {}
             SolidStep::TipsDrawnIn => s = tips_drawn_in(&s, points, tree),
         }
         observe(step.name(), &s);
