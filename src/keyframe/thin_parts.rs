@@ -399,46 +399,48 @@ mod tests {
         (tube(a, b, 0.15, STEP), chain(a, b, 0.02))
     }
 
+    /// The torso with a tube of `radius` hanging from its middle down to
+    /// `z` (rings `step` apart): its points, the torso's axis (the solid's
+    /// skeleton, without the part), and the axis with the part's (the
+    /// level sets').
+    fn torso_with_part(radius: f64, z: f64, step: f64) -> (Vec<Point>, Skeleton, Skeleton) {
+        let (mut points, axis) = torso();
+        let end = Point::new(1.0, 0.0, z);
+        points.extend(tube(Point::new(1.0, 0.0, -0.15), end, radius, step));
+        let surface = joined(&axis, &chain(Point::new(1.0, 0.0, -0.12), end, 0.02), 50);
+        (points, axis, surface)
+    }
+
+    /// [`thin_parts_grafted`] of `points` with `axis` for the skeleton and
+    /// `surface` for the level sets, spur 0.1, slenderness 15.
+    fn grafted(points: &[Point], axis: &Skeleton, surface: &Skeleton) -> Skeleton {
+        let tree = PointTree::new(points);
+        thin_parts_grafted(axis, points, &tree, 0.1, 15.0, || surface.clone())
+    }
+
     #[test]
     fn a_tail_the_skeleton_misses_is_grafted_and_a_torso_it_explains_is_not() {
         // A tail of radius 0.015 hanging 0.6 down from the torso's middle:
         // the solid's skeleton (the axis) does not have it, the level sets
         // (the axis and the tail) do.
-        let (mut points, axis) = torso();
-        let (root, end) = (Point::new(1.0, 0.0, -0.15), Point::new(1.0, 0.0, -0.75));
-        points.extend(tube(root, end, 0.015, STEP));
-        let tree = PointTree::new(&points);
-        let tail = chain(Point::new(1.0, 0.0, -0.12), end, 0.02);
-        let surface = joined(&axis, &tail, 50);
-        let out = thin_parts_grafted(&axis, &points, &tree, 0.1, 15.0, || surface.clone());
+        let (points, axis, surface) = torso_with_part(0.015, -0.75, STEP);
+        let out = grafted(&points, &axis, &surface);
         assert_eq!(out.topology().endpoints, 3, "{:?}", out.topology());
         assert_eq!(out.topology().components, 1);
         let lowest = out.nodes.iter().map(|n| n.z).fold(f64::INFINITY, f64::min);
-        assert!((lowest - end.z).abs() < 0.03, "lowest node at z = {lowest}");
+        assert!((lowest + 0.75).abs() < 0.03, "lowest node at z = {lowest}");
         // The level sets' own axis adds nothing: the torso is explained.
-        let out = thin_parts_grafted(&axis, &points, &tree, 0.1, 15.0, || axis.clone());
-        assert_eq!(out, axis);
+        assert_eq!(grafted(&points, &axis, &axis), axis);
     }
 
     #[test]
     fn a_thick_or_short_part_is_not_grafted() {
         // A stump of radius 0.1, 0.5 long: 5 times as long as it is deep.
-        let (mut points, axis) = torso();
-        let (root, end) = (Point::new(1.0, 0.0, -0.15), Point::new(1.0, 0.0, -0.65));
-        points.extend(tube(root, end, 0.1, STEP));
-        let tree = PointTree::new(&points);
-        let stump = chain(Point::new(1.0, 0.0, -0.12), end, 0.02);
-        let surface = joined(&axis, &stump, 50);
-        let out = thin_parts_grafted(&axis, &points, &tree, 0.1, 15.0, || surface.clone());
-        assert_eq!(out, axis);
+        let (points, axis, surface) = torso_with_part(0.1, -0.65, STEP);
+        assert_eq!(grafted(&points, &axis, &surface), axis);
         // A thin one shorter than the spur length.
-        let (mut points, axis) = torso();
-        let end = Point::new(1.0, 0.0, -0.22);
-        points.extend(tube(root, end, 0.015, STEP / 2.0));
-        let tree = PointTree::new(&points);
-        let surface = joined(&axis, &chain(Point::new(1.0, 0.0, -0.12), end, 0.02), 50);
-        let out = thin_parts_grafted(&axis, &points, &tree, 0.1, 15.0, || surface.clone());
-        assert_eq!(out, axis);
+        let (points, axis, surface) = torso_with_part(0.015, -0.22, STEP / 2.0);
+        assert_eq!(grafted(&points, &axis, &surface), axis);
     }
 
     #[test]
@@ -449,22 +451,9 @@ mod tests {
         let axis = chain(Point::new(0.0, 0.0, 0.0), Point::new(1.95, 0.0, 0.0), 0.02);
         let (root, end) = (Point::new(2.0, 0.0, 0.0), Point::new(2.0, 0.6, 0.0));
         points.extend(tube(root, end, 0.015, STEP));
-        let tree = PointTree::new(&points);
         let foot = chain(Point::new(2.0, 0.03, 0.0), end, 0.02);
-        let surface = joined(&axis, &foot, axis.len() - 1);
-        let out = thin_parts_grafted(&axis, &points, &tree, 0.1, 15.0, || surface.clone());
-        let deg = out.degrees();
-        let ends: Vec<Point> = (0..out.len())
-            .filter(|&i| deg[i] == 1)
-            .map(|i| out.nodes[i])
-            .collect();
-        assert_eq!(
-            out.topology().endpoints,
-            2,
-            "{:?} {:?}",
-            out.topology(),
-            ends
-        );
+        let out = grafted(&points, &axis, &joined(&axis, &foot, axis.len() - 1));
+        assert_eq!(out.topology().endpoints, 2, "{:?}", out.topology());
         assert_eq!(out.topology().junctions, 0);
         let far = out
             .nodes
