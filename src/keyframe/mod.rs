@@ -115,8 +115,8 @@ pub struct KeyframeParams {
     /// A part of the surface the solid's skeleton does not reach is grafted
     /// on from the level sets when it reaches at least `spur` from where
     /// it joins and is at least this many times as long as it lies deep
-    /// ([`thin_parts`]: a tail against a thigh, an ear against a head; 0
-    /// grafts none). Beyond the paper.
+    /// ([`thin_parts`]: a tail against a thigh or along the rump; 0 grafts
+    /// none, and the level sets are not drawn). Beyond the paper.
     pub thin_parts: f64,
     /// How a closed frame is made a solid ([`solid::SolidParams`]).
     pub solid: solid::SolidParams,
@@ -208,10 +208,10 @@ pub enum SolidStep {
     /// round it.
     UncentredPruned,
     /// The thin parts the solid welds to what they touch or is too coarse
-    /// to hold (a tail against a thigh, an ear against a head) grafted on
-    /// from the surface's level sets ([`thin_parts`],
-    /// [`KeyframeParams::thin_parts`]); the level sets are drawn only
-    /// when some point lies outside the body the skeleton describes.
+    /// to hold (a tail against a thigh or along the rump) grafted on from
+    /// the surface's level sets ([`thin_parts`],
+    /// [`KeyframeParams::thin_parts`]), which a closed frame draws beside
+    /// the solid's first steps.
     ThinPartsGrafted,
     /// Every limb's tip drawn back onto its axis to the centre of its end
     /// cap (`cleanup::tips_drawn_in`), where the tracking ends limbs: the
@@ -416,12 +416,10 @@ fn closed_solid_skeleton(
     // solid's first steps, on another thread where there is one; each
     // skeleton is kept with the steps it went through, shown for the one
     // taken.
-    let surface = std::sync::OnceLock::new();
+    let surface = LevelSetsOnce::default();
     let (s, steps) = rayon::scope(|scope| {
         if p.thin_parts > 0.0 {
-            scope.spawn(|_| {
-                surface.get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}));
-            });
+            scope.spawn(|_| surface.draw_beside(points, p));
         }
         let draw = |body: &solid::Solid| {
             let mut steps = Vec::new();
@@ -517,18 +515,48 @@ fn behind_seen_skeleton(
         diag,
         p,
         &SEEN_SOLID_STEPS,
-        &std::sync::OnceLock::new(),
+        &LevelSetsOnce::default(),
         &mut observe_back,
     );
     s.nodes.iter_mut().for_each(|n| *n = back * *n);
     Some(s)
 }
 
+/// The level-set skeleton of one frame, drawn once for every drawing of its
+/// solid: by a task beside the solid's steps, or by the step that needs it
+/// if that comes first.
+#[derive(Default)]
+struct LevelSetsOnce {
+    /// Whether a drawing has started.
+    claimed: std::sync::atomic::AtomicBool,
+    skeleton: std::sync::OnceLock<Skeleton>,
+}
+
+impl LevelSetsOnce {
+    /// Draws it if no one has started to (the task beside the steps): a
+    /// task that runs only after the step has claimed it must not wait for
+    /// it, as it may run inside that very drawing's wait for its own work.
+    fn draw_beside(&self, points: &[Point], p: &KeyframeParams) {
+        if !self.claimed.swap(true, std::sync::atomic::Ordering::AcqRel) {
+            self.skeleton
+                .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}));
+        }
+    }
+
+    /// The level-set skeleton, drawn here unless the task beside has
+    /// started it (then it is done, or running on another thread).
+    fn get(&self, points: &[Point], p: &KeyframeParams) -> &Skeleton {
+        self.claimed
+            .store(true, std::sync::atomic::Ordering::Release);
+        self.skeleton
+            .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}))
+    }
+}
+
 /// The skeleton of the solid `body` of `points` by `steps` (each of
 /// [`SolidStep`] reads its own settings of `p`; its lengths are fractions
 /// of `diag`). `surface` holds the level-set skeleton of `points` once it
-/// is drawn (by a step, or beside the solid's steps), for every drawing of
-/// the same frame.
+/// is drawn, for every drawing of the same frame.
 #[allow(clippy::too_many_arguments)]
 fn skeleton_of_solid(
     points: &[Point],
@@ -537,7 +565,7 @@ fn skeleton_of_solid(
     diag: f64,
     p: &KeyframeParams,
     steps: &[SolidStep],
-    surface: &std::sync::OnceLock<Skeleton>,
+    surface: &LevelSetsOnce,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
     let mut s = Skeleton::default();
@@ -609,11 +637,7 @@ fn skeleton_of_solid(
                     tree,
                     p.spur * diag,
                     p.thin_parts,
-                    || {
-                        surface
-                            .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}))
-                            .clone()
-                    },
+                    || surface.get(points, p).clone(),
                 );
             }
             SolidStep::ThinPartsGrafted => {}

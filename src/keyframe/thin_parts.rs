@@ -1,6 +1,5 @@
 //! The thin parts a solid's skeleton misses, taken from the surface's
-//! level sets: a tail that hangs against a thigh, an ear flat against a
-//! head.
+//! level sets: a tail that hangs against a thigh or lies along the rump.
 //!
 //! The solid's voxels are a few sampling spacings wide and its shell is
 //! thickened before the flood ([`super::solid`]), so a part thinner than
