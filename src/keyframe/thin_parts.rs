@@ -152,7 +152,9 @@ struct ThinPart {
 }
 
 /// The thin parts of `surface` that `s` does not explain (steps 2 and 3 of
-/// the module documentation), in the order of their first node.
+/// the module documentation), largest first; a part that shares a node
+/// with a larger one is left out (a tail's unexplained tip is a run of its
+/// own, and hangs off the tail's upper run too).
 fn thin_parts(
     s: &Skeleton,
     surface: &Skeleton,
@@ -259,6 +261,15 @@ fn thin_parts(
             .expect("a node joined to the rest");
         parts.push(ThinPart { nodes: part, root });
     }
+    parts.sort_by(|a, b| b.nodes.len().cmp(&a.nodes.len()));
+    let mut taken = vec![false; surface.len()];
+    parts.retain(|part| {
+        let free = part.nodes.iter().all(|&i| !taken[i]);
+        if free {
+            part.nodes.iter().for_each(|&i| taken[i] = true);
+        }
+        free
+    });
     parts
 }
 
@@ -474,5 +485,31 @@ mod tests {
         assert_eq!(root, vec![12]);
         // A run between two pieces larger than itself is none.
         assert!(hanging(&[9, 10], &adj).is_none());
+    }
+    #[test]
+    fn a_tail_unexplained_in_two_runs_is_grafted_once() {
+        // A tail 1.1 long whose stretch from z = -0.8 to -0.95 lies inside
+        // the balls of a short part the skeleton has beside it: its
+        // level-set nodes are two unexplained runs, and the tip's hangs
+        // off the upper one's.
+        let (mut points, axis) = torso();
+        let (top, bottom) = (Point::new(1.09, 0.0, -0.8), Point::new(1.09, 0.0, -0.95));
+        points.extend(tube(top, bottom, 0.06, STEP));
+        let end = Point::new(1.0, 0.0, -1.25);
+        points.extend(tube(Point::new(1.0, 0.0, -0.15), end, 0.015, STEP));
+        let s = joined(&axis, &chain(top, bottom, 0.02), 70);
+        let tail = chain(Point::new(1.0, 0.0, -0.12), end, 0.02);
+        let out = grafted(&points, &s, &joined(&s, &tail, 50));
+        let mut positions: Vec<[i64; 3]> = out
+            .nodes
+            .iter()
+            .map(|n| [(n.x * 1e6) as i64, (n.y * 1e6) as i64, (n.z * 1e6) as i64])
+            .collect();
+        let count = positions.len();
+        positions.sort_unstable();
+        positions.dedup();
+        assert_eq!(positions.len(), count, "a node grafted twice");
+        assert!(count > s.len(), "nothing grafted");
+        assert_eq!(out.topology().loops, 0);
     }
 }
