@@ -261,7 +261,7 @@ fn thin_parts(
             .expect("a node joined to the rest");
         parts.push(ThinPart { nodes: part, root });
     }
-    parts.sort_by(|a, b| b.nodes.len().cmp(&a.nodes.len()));
+    parts.sort_by_key(|part| std::cmp::Reverse(part.nodes.len()));
     let mut taken = vec![false; surface.len()];
     parts.retain(|part| {
         let free = part.nodes.iter().all(|&i| !taken[i]);
