@@ -190,7 +190,7 @@ pub(crate) fn tips_trimmed(s: &Skeleton, surface: &Surface, limit: f64) -> Skele
 /// parts meeting there have their common joint; on the way it follows the
 /// ridge of the distance (the medial axis). Starts with `x`.
 pub(crate) fn ascent(surface: &Surface, x: &Point, slack: f64) -> Vec<Point> {
-    let (points, tree) = (surface.points, &surface.tree);
+    let (points, tree) = (surface.points, surface.tree);
     let mut path = vec![*x];
     let d0 = surface.depth(x);
     let limit = 2.0 * d0 + slack;

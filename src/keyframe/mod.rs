@@ -66,6 +66,8 @@ pub mod solid;
 pub mod teasar;
 pub mod thin_parts;
 
+use crate::geometry::kdtree::PointTree;
+use crate::geometry::neighbour_graph::NeighbourGraph;
 use crate::keyframe::cleanup::{
     junctions_deepened, limbs_extended, limbs_rerooted, pruned, tips_drawn_in, tips_trimmed,
     uncentred_spurs_pruned,
@@ -416,10 +418,10 @@ fn closed_solid_skeleton(
     // solid's first steps, on another thread where there is one; each
     // skeleton is kept with the steps it went through, shown for the one
     // taken.
-    let surface = LevelSetsOnce::default();
+    let surface = FrameSurface::new(points, tree, p);
     let (s, steps) = rayon::scope(|scope| {
         if p.thin_parts > 0.0 {
-            scope.spawn(|_| surface.draw_beside(points, p));
+            scope.spawn(|_| surface.draw_beside(p));
         }
         let draw = |body: &solid::Solid| {
             let mut steps = Vec::new();
@@ -430,7 +432,7 @@ fn closed_solid_skeleton(
                 diag,
                 p,
                 &SOLID_STEPS,
-                &surface,
+                Some(&surface),
                 &mut |step, s| steps.push((step.to_string(), s.clone())),
             );
             (s, steps)
@@ -515,48 +517,68 @@ fn behind_seen_skeleton(
         diag,
         p,
         &SEEN_SOLID_STEPS,
-        &LevelSetsOnce::default(),
+        None,
         &mut observe_back,
     );
     s.nodes.iter_mut().for_each(|n| *n = back * *n);
     Some(s)
 }
 
-/// The level-set skeleton of one frame, drawn once for every drawing of its
-/// solid: by a task beside the solid's steps, or by the step that needs it
-/// if that comes first.
-#[derive(Default)]
-struct LevelSetsOnce {
-    /// Whether a drawing has started.
+/// What the steps of a frame's every drawing share of its surface: the
+/// neighbour graph the centring cuts sections along, built once, and the
+/// level-set skeleton on the same graph, drawn once: by a task beside the
+/// solid's steps, or by the step that needs it if that comes first.
+struct FrameSurface<'a> {
+    points: &'a [Point],
+    tree: &'a PointTree,
+    graph: NeighbourGraph,
+    /// Whether a drawing of the level sets has started.
     claimed: std::sync::atomic::AtomicBool,
-    skeleton: std::sync::OnceLock<Skeleton>,
+    level_sets: std::sync::OnceLock<Skeleton>,
 }
 
-impl LevelSetsOnce {
-    /// Draws it if no one has started to (the task beside the steps): a
-    /// task that runs only after the step has claimed it must not wait for
-    /// it, as it may run inside that very drawing's wait for its own work.
-    fn draw_beside(&self, points: &[Point], p: &KeyframeParams) {
+impl<'a> FrameSurface<'a> {
+    /// The surface of `points` (with their tree), its graph built with
+    /// `p.neighbours` and `p.link`.
+    fn new(points: &'a [Point], tree: &'a PointTree, p: &KeyframeParams) -> Self {
+        FrameSurface {
+            points,
+            tree,
+            graph: NeighbourGraph::new(points, tree, p.neighbours, p.link),
+            claimed: Default::default(),
+            level_sets: Default::default(),
+        }
+    }
+
+    /// Draws the level sets if no one has started to (the task beside the
+    /// steps): a task that runs only after the step has claimed them must
+    /// not wait for them, as it may run inside that very drawing's wait
+    /// for its own work.
+    fn draw_beside(&self, p: &KeyframeParams) {
         if !self.claimed.swap(true, std::sync::atomic::Ordering::AcqRel) {
-            self.skeleton
-                .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}));
+            self.level_sets.get_or_init(|| self.draw(p));
         }
     }
 
     /// The level-set skeleton, drawn here unless the task beside has
     /// started it (then it is done, or running on another thread).
-    fn get(&self, points: &[Point], p: &KeyframeParams) -> &Skeleton {
+    fn level_sets(&self, p: &KeyframeParams) -> &Skeleton {
         self.claimed
             .store(true, std::sync::atomic::Ordering::Release);
-        self.skeleton
-            .get_or_init(|| level_set_skeleton(points, p, &mut |_, _| {}))
+        self.level_sets.get_or_init(|| self.draw(p))
+    }
+
+    fn draw(&self, p: &KeyframeParams) -> Skeleton {
+        level_set_skeleton_on(self.points, self.tree, &self.graph, p, &mut |_, _| {})
     }
 }
 
 /// The skeleton of the solid `body` of `points` by `steps` (each of
 /// [`SolidStep`] reads its own settings of `p`; its lengths are fractions
-/// of `diag`). `surface` holds the level-set skeleton of `points` once it
-/// is drawn, for every drawing of the same frame.
+/// of `diag`). `surface` is that of `points`, shared by every drawing of
+/// the same frame; without it (the solid behind a single-view scan, whose
+/// sections are arcs) the steps that cut the surface, [`SolidStep::Centred`]
+/// and [`SolidStep::ThinPartsGrafted`], are left out.
 #[allow(clippy::too_many_arguments)]
 fn skeleton_of_solid(
     points: &[Point],
@@ -565,7 +587,7 @@ fn skeleton_of_solid(
     diag: f64,
     p: &KeyframeParams,
     steps: &[SolidStep],
-    surface: &LevelSetsOnce,
+    surface: Option<&FrameSurface>,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
     let mut s = Skeleton::default();
@@ -602,16 +624,11 @@ fn skeleton_of_solid(
                 s.ids = (0..s.len() as u64).collect();
             }
             SolidStep::Centred => {
-                let graph = crate::geometry::neighbour_graph::NeighbourGraph::new(
-                    points,
-                    tree,
-                    p.neighbours,
-                    p.link,
-                );
+                let Some(surface) = surface else { continue };
                 let sections = crate::keyframe::recentre::CrossSections {
                     points,
                     tree,
-                    graph: &graph,
+                    graph: &surface.graph,
                     diag,
                 };
                 for _ in 0..p.recentre {
@@ -631,13 +648,14 @@ fn skeleton_of_solid(
             }
             SolidStep::UncentredPruned => {}
             SolidStep::ThinPartsGrafted if p.thin_parts > 0.0 => {
+                let Some(surface) = surface else { continue };
                 s = thin_parts::thin_parts_grafted(
                     &s,
                     points,
                     tree,
                     p.spur * diag,
                     p.thin_parts,
-                    || surface.get(points, p).clone(),
+                    || surface.level_sets(p).clone(),
                 );
             }
             SolidStep::ThinPartsGrafted => {}
@@ -659,7 +677,24 @@ pub fn level_set_skeleton(
     if points.len() < 4 || crate::types::frame::diagonal(points) <= 0.0 {
         return Skeleton::default();
     }
-    let surface = Surface::new(points, p);
+    let tree = PointTree::new(points);
+    let graph = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
+    level_set_skeleton_on(points, &tree, &graph, p, observe)
+}
+
+/// [`level_set_skeleton`] of `points` with their tree and neighbour graph
+/// (`p.neighbours`, `p.link`).
+fn level_set_skeleton_on(
+    points: &[Point],
+    tree: &PointTree,
+    graph: &NeighbourGraph,
+    p: &KeyframeParams,
+    observe: &mut dyn FnMut(&str, &Skeleton),
+) -> Skeleton {
+    if points.len() < 4 || crate::types::frame::diagonal(points) <= 0.0 {
+        return Skeleton::default();
+    }
+    let surface = Surface::new(points, tree, graph, p);
     let raw = surface.level_set_graph(p);
     finish_level_sets(&raw, &surface, p, observe)
 }

@@ -15,8 +15,8 @@ use crate::types::Point;
 pub(crate) struct Surface<'a> {
     pub(crate) points: &'a [Point],
     pub(crate) diag: f64,
-    pub(crate) tree: PointTree,
-    pub(crate) graph: NeighbourGraph,
+    pub(crate) tree: &'a PointTree,
+    pub(crate) graph: &'a NeighbourGraph,
     pub(crate) sets: LevelSets,
     pub(crate) centroids: Vec<Point>,
 }
@@ -26,10 +26,15 @@ impl<'a> Surface<'a> {
     /// `p.min_piece` of the points, the distance along the surface from a
     /// far point (the far end of a double sweep), binned into bands
     /// `p.band` wide ([`LevelSets`]).
-    pub(crate) fn new(points: &'a [Point], p: &KeyframeParams) -> Self {
+    /// `tree` and `g` are those of `points`, `g` with `p.neighbours` and
+    /// `p.link` ([`NeighbourGraph::new`]).
+    pub(crate) fn new(
+        points: &'a [Point],
+        tree: &'a PointTree,
+        g: &'a NeighbourGraph,
+        p: &KeyframeParams,
+    ) -> Self {
         let diag = crate::types::frame::diagonal(points);
-        let tree = PointTree::new(points);
-        let g = NeighbourGraph::new(points, &tree, p.neighbours, p.link);
         let (label, count) = g.components();
         let mut size = vec![0usize; count];
         for &l in &label {
@@ -55,7 +60,7 @@ impl<'a> Surface<'a> {
         }
         let sources: Vec<usize> = far.iter().copied().filter(|&i| i != usize::MAX).collect();
         let f = g.distances(&sources);
-        let sets = LevelSets::new(&g, &f, p.band * diag);
+        let sets = LevelSets::new(g, &f, p.band * diag);
         let centroids: Vec<Point> = sets
             .members
             .iter()
@@ -78,8 +83,8 @@ impl<'a> Surface<'a> {
     pub(crate) fn cross_sections(&self) -> crate::keyframe::recentre::CrossSections<'_> {
         crate::keyframe::recentre::CrossSections {
             points: self.points,
-            tree: &self.tree,
-            graph: &self.graph,
+            tree: self.tree,
+            graph: self.graph,
             diag: self.diag,
         }
     }
@@ -131,7 +136,7 @@ impl<'a> Surface<'a> {
         // more: its tips end against a slit too).
         let hole = |cycle: &[usize]| {
             let pts: Vec<Point> = cycle.iter().map(|&i| raw.nodes[i]).collect();
-            crate::keyframe::bridge::hole_probes(&pts, &self.tree, eps, 0.3 * self.diag) >= 1
+            crate::keyframe::bridge::hole_probes(&pts, self.tree, eps, 0.3 * self.diag) >= 1
         };
         // Strong contacts first: where two parts merely touch, the cycle
         // they make is cut at the touch.
