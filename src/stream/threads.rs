@@ -368,6 +368,13 @@ fn window_stage(
     time
 }
 
+/// Worker threads of the key extractor's own pool: two, so that the level
+/// sets are drawn beside the solid's steps and a key frame the live path
+/// waits for takes both cores while the rest of the stage graph is stalled
+/// on it; at the lowest priority (the CLI's [`Housekeeping`]) they take
+/// only what the live path leaves.
+const KEY_WORKERS: usize = 2;
+
 /// Complete skeletons of key frames (or the user's, which need no work).
 fn key_stage(
     config: &Config,
@@ -382,14 +389,14 @@ fn key_stage(
             return time;
         }
     }
-    // Its own single worker (in the shared pool a key frame's long
-    // extraction would queue ahead of the live path's work), at a lower
-    // scheduling priority where asked.
+    // Its own workers (in the shared pool a key frame's long extraction
+    // would queue ahead of the live path's work), at a lower scheduling
+    // priority where asked.
     if lower {
         lower_priority();
     }
     let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(1)
+        .num_threads(KEY_WORKERS)
         .thread_name(|_| "key-worker".into())
         .start_handler(move |_| {
             if lower {
