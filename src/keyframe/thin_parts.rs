@@ -205,18 +205,12 @@ fn thin_parts(
         if !outside[start] || seen[start] {
             continue;
         }
-        let mut run = vec![start];
         seen[start] = true;
-        let mut k = 0;
-        while k < run.len() {
-            for &j in &adj[run[k]] {
-                if outside[j] && !seen[j] {
-                    seen[j] = true;
-                    run.push(j);
-                }
-            }
-            k += 1;
-        }
+        let run = reached(start, &adj, |j| {
+            let admit = outside[j] && !seen[j];
+            seen[j] |= admit;
+            admit
+        });
         let Some((part, root)) = hanging(&run, &adj) else {
             continue;
         };
@@ -293,18 +287,14 @@ fn hanging(run: &[usize], adj: &[Vec<usize>]) -> Option<(Vec<usize>, Vec<usize>)
                 continue;
             }
             let label = pieces.len();
-            let mut members = vec![j];
             piece.insert(j, label);
-            let mut k = 0;
-            while k < members.len() {
-                for &m in &adj[members[k]] {
-                    if !in_run.contains(&m) && !piece.contains_key(&m) {
-                        piece.insert(m, label);
-                        members.push(m);
-                    }
+            let members = reached(j, adj, |m| {
+                let admit = !in_run.contains(&m) && !piece.contains_key(&m);
+                if admit {
+                    piece.insert(m, label);
                 }
-                k += 1;
-            }
+                admit
+            });
             pieces.push(members);
         }
     }
@@ -326,6 +316,23 @@ fn hanging(run: &[usize], adj: &[Vec<usize>]) -> Option<(Vec<usize>, Vec<usize>)
         .filter(|&i| adj[i].iter().any(|j| piece.get(j) == Some(&main)))
         .collect();
     Some((part, root))
+}
+
+/// The nodes reached from `start` along the graph of adjacency `adj`
+/// through those `admit` lets in (it marks what it admits, so that no node
+/// is let in twice), breadth first, `start` first.
+fn reached(start: usize, adj: &[Vec<usize>], mut admit: impl FnMut(usize) -> bool) -> Vec<usize> {
+    let mut out = vec![start];
+    let mut k = 0;
+    while k < out.len() {
+        for &j in &adj[out[k]] {
+            if admit(j) {
+                out.push(j);
+            }
+        }
+        k += 1;
+    }
+    out
 }
 
 /// For each node on the last `spur` of a limb of `s` (adjacency `adj`),
