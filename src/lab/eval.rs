@@ -178,8 +178,25 @@ pub struct Report {
     /// live viewer keeps when the finals replace the live skeletons).
     /// `None` for other stages or without forward events.
     pub id_live_final: Option<f64>,
+    /// Recall per chain of the rig ([`GroundTruth::chains`]), in the rig's
+    /// order: which limbs the skeleton misses, where `recall` alone says
+    /// how much.
+    pub chains: Vec<ChainRecall>,
     /// One score per GT frame, in frame order.
     pub per_frame: Vec<FrameScore>,
+}
+
+/// The recall of one chain of the rig over the whole sequence.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ChainRecall {
+    /// The chain's name: the joint it ends in.
+    pub name: String,
+    /// Its share of the rig's samples over all frames (its share of the
+    /// rig's length).
+    pub share: f64,
+    /// Share of its samples over all frames within `tau` of the skeleton
+    /// (a missing frame's count as missed).
+    pub recall: f64,
 }
 
 /// How [`evaluate_with`] scores.
@@ -326,6 +343,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
     let step = SAMPLE_STEP * gt.diag;
     let sampler = BoneSampler::new(gt, step);
     let bones = gt.bones();
+    let chains = gt.chains();
 
     let mut per_frame = Vec::with_capacity(n);
     let mut acc = Totals::default();
@@ -334,7 +352,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
         let end = (start + CHUNK).min(n);
         let mut data: Vec<FrameData> = (start..end)
             .into_par_iter()
-            .map(|t| frame_data(gt, &sampler, t, chosen[t], o))
+            .map(|t| frame_data(gt, &sampler, &chains, t, chosen[t], o))
             .collect();
         let pairs: Vec<Option<PairScore>> = (0..data.len())
             .into_par_iter()
@@ -353,6 +371,17 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
         prev = data.pop();
     }
     let mut r = acc.report(stage, n, per_frame, o.tau);
+    let samples: usize = acc.chains.iter().map(|c| c.1).sum();
+    r.chains = chains
+        .0
+        .into_iter()
+        .zip(&acc.chains)
+        .map(|(name, &(hits, count))| ChainRecall {
+            name,
+            share: mean(count as f64, samples),
+            recall: mean(hits as f64, count),
+        })
+        .collect();
     let ids = |c: &[Option<&SkeletonEvent>]| -> Vec<Option<std::collections::HashSet<u64>>> {
         c.iter()
             .map(|e| {
@@ -403,6 +432,25 @@ fn lasting(sets: &[Option<std::collections::HashSet<u64>>]) -> (Option<f64>, Opt
 }
 
 impl Report {
+    /// One line per chain of the rig, largest share first (ties in the
+    /// rig's order): `chain Tail_7  share 12.3%  recall@6% 53.0%`.
+    pub fn chain_lines(&self) -> Vec<String> {
+        let mut chains: Vec<&ChainRecall> = self.chains.iter().collect();
+        chains.sort_by(|a, b| b.share.total_cmp(&a.share));
+        chains
+            .into_iter()
+            .map(|c| {
+                format!(
+                    "chain {}  share {}  recall@{} {}",
+                    c.name,
+                    pct(c.share, 1),
+                    pct(self.tau, 0),
+                    pct(c.recall, 1)
+                )
+            })
+            .collect()
+    }
+
     /// One human-readable line: lengths and fractions as percentages,
     /// `id_kept` as a fraction, `-` for undefined values. Example:
     /// `stage final  frames 60  coverage 100.0%  precision 0.62%  recall 97.1%
@@ -575,6 +623,8 @@ struct FrameData {
     precision: Option<f64>,
     /// Fraction of GT samples near the skeleton.
     recall: f64,
+    /// Per chain of the rig: samples within the recall radius, samples.
+    chain_hits: Vec<(usize, usize)>,
     /// Topology counts (zero when absent).
     topo: Topology,
     /// Endpoints minus the rig's leaves, when present.
@@ -590,12 +640,23 @@ struct FrameData {
 fn frame_data(
     gt: &GroundTruth,
     sampler: &BoneSampler,
+    chains: &(Vec<String>, Vec<usize>),
     t: usize,
     event: Option<&SkeletonEvent>,
     o: &EvalOptions,
 ) -> FrameData {
     let step = sampler.step;
     let samples = sampler.samples(gt, t);
+    let radius = o.tau * gt.diag;
+    let chain_hits = |samples: &[BoneSample], hit: &dyn Fn(usize) -> bool| {
+        let mut out = vec![(0, 0); chains.0.len()];
+        for (i, s) in samples.iter().enumerate() {
+            let c = &mut out[chains.1[s.bone]];
+            c.0 += usize::from(hit(i));
+            c.1 += 1;
+        }
+        out
+    };
     let mask = o.seen.as_ref().and_then(|by| by.mask(t, &samples, gt.diag));
     let seen = mask
         .as_ref()
@@ -611,6 +672,7 @@ fn frame_data(
     let Some(sk) = skel else {
         return FrameData {
             skel: None,
+            chain_hits: chain_hits(&samples, &|_| false),
             samples,
             bone_start,
             offsets: Vec::new(),
@@ -644,7 +706,6 @@ fn frame_data(
         .iter()
         .map(|s| curve.nearest(&s.at, &mut scratch) - s.at)
         .collect();
-    let radius = o.tau * gt.diag;
     let recall = if samples.is_empty() {
         1.0
     } else {
@@ -660,6 +721,7 @@ fn frame_data(
         (!seen.is_empty())
             .then(|| seen.iter().filter(|o| o.norm() <= radius).count() as f64 / seen.len() as f64)
     });
+    let chain_hits = chain_hits(&samples, &|i| offsets[i].norm() <= radius);
     let topo = sk.topology();
     let rig_length: f64 = gt.segments(t).iter().map(|[a, b]| (b - a).norm()).sum();
     FrameData {
@@ -673,6 +735,7 @@ fn frame_data(
         offsets,
         precision,
         recall,
+        chain_hits,
         topo,
     }
 }
@@ -825,6 +888,8 @@ struct Totals {
     length: (f64, usize),
     seen: (f64, usize),
     recall_seen: (f64, usize),
+    /// Per chain: samples recalled, samples.
+    chains: Vec<(usize, usize)>,
 }
 
 impl Totals {
@@ -839,6 +904,11 @@ impl Totals {
             self.precision.1 += 1;
         }
         self.recall += d.recall;
+        self.chains.resize(d.chain_hits.len(), (0, 0));
+        for (total, hits) in self.chains.iter_mut().zip(&d.chain_hits) {
+            total.0 += hits.0;
+            total.1 += hits.1;
+        }
         if present && d.topo.components == 1 {
             self.connected += 1;
         }
@@ -929,6 +999,7 @@ impl Totals {
             recall_seen: (self.recall_seen.1 > 0)
                 .then(|| mean(self.recall_seen.0, self.recall_seen.1)),
             id_live_final: None,
+            chains: Vec::new(),
             per_frame,
         }
     }
@@ -1144,6 +1215,32 @@ mod tests {
             false,
             s,
         ))
+    }
+
+    #[test]
+    fn a_missing_limb_shows_in_its_chain_recall() {
+        // Three limbs; the skeleton is the rig without limb 0.
+        let gt = star_gt(4, 3);
+        let sks: Vec<Skeleton> = (0..4)
+            .map(|t| {
+                let rig = gt.skeleton(t);
+                let keep: Vec<bool> = (0..rig.len()).map(|i| !(1..=3).contains(&i)).collect();
+                crate::geometry::graph_ops::keep_nodes(&rig, &keep)
+            })
+            .collect();
+        let r = evaluate(&gt, &final_events(&sks), Stage::Final);
+        let names: Vec<&str> = r.chains.iter().map(|c| c.name.as_str()).collect();
+        assert_eq!(names, vec!["l0j2", "l1j2", "l2j2"]);
+        assert!(r.chains[0].recall < 0.2, "{:?}", r.chains[0]);
+        assert!(r.chains[1..].iter().all(|c| c.recall == 1.0));
+        assert!(r.chains.iter().all(|c| (c.share - 1.0 / 3.0).abs() < 0.02));
+        let total: f64 = r.chains.iter().map(|c| c.share * c.recall).sum();
+        assert!((total - r.recall).abs() < 1e-9, "{total} vs {}", r.recall);
+        let lines = r.chain_lines();
+        assert_eq!(lines.len(), 3);
+        assert!(lines
+            .iter()
+            .any(|l| l.starts_with("chain l0j2  share ") && l.contains("recall@3% ")));
     }
 
     fn final_events(sks: &[Skeleton]) -> Vec<Event> {

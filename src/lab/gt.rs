@@ -4,6 +4,7 @@
 use crate::types::skeleton::Skeleton;
 use crate::types::Point;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
 use std::path::Path;
 
 /// Ground truth of an animated sequence: a joint hierarchy and the joint
@@ -226,6 +227,36 @@ impl GroundTruth {
         out
     }
 
+    /// The rig's chains, the runs of bones between its forks and leaves:
+    /// their names and, per bone of [`Self::bones`], the chain it is on. A
+    /// chain is named after the joint it ends in away from the root (a
+    /// leaf, or the joint where it forks again): `Tail_7`, `Hand_L`.
+    pub fn chains(&self) -> (Vec<String>, Vec<usize>) {
+        let n = self.joints.len();
+        let mut children = vec![Vec::new(); n];
+        for (j, &p) in self.parents.iter().enumerate() {
+            if p >= 0 && (p as usize) < n {
+                children[p as usize].push(j);
+            }
+        }
+        let mut names: Vec<String> = Vec::new();
+        let mut index = HashMap::new();
+        let chain = self
+            .bones()
+            .into_iter()
+            .map(|(_, mut c)| {
+                while let [only] = children[c][..] {
+                    c = only;
+                }
+                *index.entry(c).or_insert_with(|| {
+                    names.push(self.joints[c].clone());
+                    names.len() - 1
+                })
+            })
+            .collect();
+        (names, chain)
+    }
+
     fn samples_on_bone(&self, p: usize, c: usize, step: f64) -> usize {
         let longest = (0..self.frames.len())
             .map(|t| (self.joint(t, c) - self.joint(t, p)).norm())
@@ -250,6 +281,23 @@ mod tests {
             diag: 2.0,
             links: vec![],
         }
+    }
+
+    #[test]
+    fn chains_run_between_forks_and_leaves() {
+        // a - b - c forks into c - d - e and c - f.
+        let joints: Vec<String> = ["a", "b", "c", "d", "e", "f"].map(String::from).into();
+        let gt = GroundTruth {
+            parents: vec![-1, 0, 1, 2, 3, 2],
+            frames: vec![vec![[0.0; 3]; joints.len()]],
+            joints,
+            active: vec![],
+            diag: 1.0,
+            links: vec![],
+        };
+        let (names, chain) = gt.chains();
+        assert_eq!(names, vec!["c", "e", "f"]);
+        assert_eq!(chain, vec![0, 0, 1, 1, 2]);
     }
 
     #[test]

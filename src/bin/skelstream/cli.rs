@@ -128,6 +128,11 @@ struct EvalArgs {
     /// what it shows).
     #[arg(long, num_args = 2, value_names = ["SCAN_FRAMES", "CLEAN_FRAMES"])]
     seen: Vec<String>,
+    /// Also print the recall of each chain of the rig (its bones between
+    /// forks and leaves, named after the joint each ends in), a line each
+    /// after the summary: which limb a skeleton misses.
+    #[arg(long)]
+    chains: bool,
 }
 
 #[derive(Debug, Args)]
@@ -761,16 +766,20 @@ fn cmd_eval(a: EvalArgs) -> Result<i32, Error> {
     let options = skelstream::lab::eval::EvalOptions { tau: a.tau, seen };
     let report = skelstream::lab::eval::evaluate_with(&gt, &events, a.stage, &options);
     let text = || serde_json::to_string_pretty(&report).map_err(|e| Error::format("report", e));
+    let mut summary = vec![report.summary_line()];
+    if a.chains {
+        summary.extend(report.chain_lines());
+    }
     match a.json.as_deref() {
         Some("-") => {
-            eprintln!("{}", report.summary_line());
+            summary.iter().for_each(|l| eprintln!("{l}"));
             println!("{}", text()?);
         }
         Some(path) => {
-            println!("{}", report.summary_line());
+            summary.iter().for_each(|l| println!("{l}"));
             std::fs::write(path, text()?).map_err(|e| Error::io(path, e))?;
         }
-        None => println!("{}", report.summary_line()),
+        None => summary.iter().for_each(|l| println!("{l}")),
     }
     Ok(0)
 }
