@@ -525,7 +525,8 @@ fn behind_seen_skeleton(
 }
 
 /// What the steps of a frame's every drawing share of its surface: the
-/// neighbour graph the centring cuts sections along, built once, and the
+/// neighbour graph the centring cuts sections along, built once before
+/// the drawings start (so that none waits inside another's build), and the
 /// level-set skeleton on the same graph, drawn once: by a task beside the
 /// solid's steps, or by the step that needs it if that comes first.
 struct FrameSurface<'a> {

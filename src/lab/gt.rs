@@ -103,6 +103,20 @@ impl GroundTruth {
         if let Some(&p) = self.parents.iter().find(|&&p| p < -1 || p >= n as i64) {
             return Err(format!("parent index {p} out of range"));
         }
+        // A parent chain longer than the rig has joints runs round a cycle.
+        if let Some(j) = (0..n).find(|&j| {
+            let mut at = j as i64;
+            (0..=n).all(|_| {
+                at = if at >= 0 {
+                    self.parents[at as usize]
+                } else {
+                    -1
+                };
+                at >= 0
+            })
+        }) {
+            return Err(format!("the parents of joint {j} run round a cycle"));
+        }
         if let Some(f) = self.frames.iter().position(|f| f.len() != n) {
             return Err(format!(
                 "frame {f} has {} joints, expected {n}",
@@ -245,8 +259,13 @@ impl GroundTruth {
             .bones()
             .into_iter()
             .map(|(_, mut c)| {
-                while let [only] = children[c][..] {
-                    c = only;
+                // At most n steps: `check` rejects a cycle, a rig built in
+                // code may not have been checked.
+                for _ in 0..n {
+                    match children[c][..] {
+                        [only] => c = only,
+                        _ => break,
+                    }
                 }
                 *index.entry(c).or_insert_with(|| {
                     names.push(self.joints[c].clone());
@@ -298,6 +317,15 @@ mod tests {
         let (names, chain) = gt.chains();
         assert_eq!(names, vec!["c", "e", "f"]);
         assert_eq!(chain, vec![0, 0, 1, 1, 2]);
+        assert!(gt.check().is_ok());
+        // Parents that run round a cycle are no rig.
+        let cycle = GroundTruth {
+            parents: vec![-1, 2, 1, -1, -1, -1],
+            ..gt
+        };
+        assert!(cycle.check().unwrap_err().contains("cycle"));
+        // Unchecked, its chains still end.
+        assert_eq!(cycle.chains().1.len(), 2);
     }
 
     #[test]
