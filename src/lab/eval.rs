@@ -195,7 +195,7 @@ pub struct ChainRecall {
     /// rig's length).
     pub share: f64,
     /// Share of its samples over all frames within `tau` of the skeleton
-    /// (a missing frame's count as missed).
+    /// (the samples of a frame without a skeleton count as missed).
     pub recall: f64,
 }
 
