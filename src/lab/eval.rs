@@ -300,6 +300,9 @@ pub struct FrameScore {
     pub seen: Option<f64>,
     /// Recall over the seen samples; `None` without a seen sample.
     pub recall_seen: Option<f64>,
+    /// Recall of each chain of the rig in this frame, in the order of
+    /// [`Report::chains`]; `None` for a chain without an active bone.
+    pub chains: Vec<Option<f64>>,
 }
 
 /// Scores one skeleton `s` against frame `t` of `gt` alone (a one-frame
@@ -971,6 +974,11 @@ impl Totals {
             length: d.length,
             seen: d.seen,
             recall_seen: d.recall_seen,
+            chains: d
+                .chain_hits
+                .iter()
+                .map(|&(hits, count)| (count > 0).then(|| hits as f64 / count as f64))
+                .collect(),
         }
     }
 
@@ -1233,6 +1241,8 @@ mod tests {
         assert_eq!(names, vec!["l0j2", "l1j2", "l2j2"]);
         assert!(r.chains[0].recall < 0.2, "{:?}", r.chains[0]);
         assert!(r.chains[1..].iter().all(|c| c.recall == 1.0));
+        let frame = &r.per_frame[2].chains;
+        assert!(frame[0].is_some_and(|x| x < 0.2) && frame[1] == Some(1.0));
         assert!(r.chains.iter().all(|c| (c.share - 1.0 / 3.0).abs() < 0.02));
         let total: f64 = r.chains.iter().map(|c| c.share * c.recall).sum();
         assert!((total - r.recall).abs() < 1e-9, "{total} vs {}", r.recall);
