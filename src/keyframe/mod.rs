@@ -684,7 +684,9 @@ pub fn level_set_skeleton(
 }
 
 /// [`level_set_skeleton`] of `points` with their tree and neighbour graph
-/// (`p.neighbours`, `p.link`).
+/// (`p.neighbours`, `p.link`): at least 4 points with extent, which its
+/// callers have checked ([`level_set_skeleton`], and a closed solid's
+/// [`FrameSurface`]).
 fn level_set_skeleton_on(
     points: &[Point],
     tree: &PointTree,
@@ -692,9 +694,6 @@ fn level_set_skeleton_on(
     p: &KeyframeParams,
     observe: &mut dyn FnMut(&str, &Skeleton),
 ) -> Skeleton {
-    if points.len() < 4 || crate::types::frame::diagonal(points) <= 0.0 {
-        return Skeleton::default();
-    }
     let surface = Surface::new(points, tree, graph, p);
     let raw = surface.level_set_graph(p);
     finish_level_sets(&raw, &surface, p, observe)
