@@ -229,7 +229,7 @@ fn thin_parts(
             continue;
         }
         // The run's reach from where the part joins the rest of the body.
-        let reached =
+        let from_root =
             crate::geometry::dijkstra::dijkstra(&root, f64::INFINITY, None, |u, visit| {
                 for &v in &adj[u] {
                     if in_run.contains(&v) {
@@ -237,7 +237,7 @@ fn thin_parts(
                     }
                 }
             });
-        let reach = reached.dist.values().copied().fold(0.0, f64::max);
+        let reach = from_root.dist.values().copied().fold(0.0, f64::max);
         let mut depths: Vec<f64> = run.iter().map(|&i| node_depth[i]).collect();
         depths.sort_by(f64::total_cmp);
         let depth = depths[depths.len() / 2];
