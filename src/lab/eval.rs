@@ -53,6 +53,11 @@
 //! - `id_kept`: for frames `t ≥ 1` with `t-1` and `t` present, the fraction
 //!   of frame `t`'s distinct ids also in frame `t-1`; the report gives the
 //!   mean over such frames, `None` when there is none.
+//! - `id_returns`, `id_return_part_changes`: the times an id is present in
+//!   a frame, absent from the present frame before it and present in an
+//!   earlier one (it came back), and the share of those whose node lies
+//!   nearest a bone neither the one it was nearest when last present nor
+//!   sharing a joint with it (it came back on another part).
 //! - `seen`, `recall_seen` (with [`EvalOptions::seen`], a single-view scan
 //!   and the clean frames of the same motion): a bone sample is *seen* in a
 //!   frame when some point of the scan frame lies within [`SEEN_FACTOR`]
@@ -166,6 +171,19 @@ pub struct Report {
     /// Mean number of frames an id is present in, over every id of the
     /// sequence. `None` without ids.
     pub id_lifetime: Option<f64>,
+    /// Times an id came back: present in a frame, absent from the present
+    /// frame before it, present in some frame before that. A part that a
+    /// key frame left out and a later one shows again takes its old ids
+    /// back; `id_drift` and `id_part_changes`, which compare consecutive
+    /// frames, do not see where they come back.
+    #[serde(default)]
+    pub id_returns: usize,
+    /// Share of [`Report::id_returns`] whose node lies nearest a bone that
+    /// is neither the one it was nearest when last present nor shares a
+    /// joint with it: an id that came back on another part of the body.
+    /// `None` when no id came back.
+    #[serde(default)]
+    pub id_return_part_changes: Option<f64>,
     /// With [`EvalOptions::seen`]: the mean over frames of the share of the
     /// rig's samples the scan sees. `None` otherwise.
     pub seen: Option<f64>,
@@ -351,6 +369,7 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
     let mut per_frame = Vec::with_capacity(n);
     let mut acc = Totals::default();
     let mut prev: Option<FrameData> = None;
+    let mut returns = Returns::default();
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
         let mut data: Vec<FrameData> = (start..end)
@@ -370,10 +389,16 @@ pub fn evaluate_with(gt: &GroundTruth, events: &[Event], stage: Stage, o: &EvalO
             .collect();
         for (i, (d, p)) in data.iter().zip(&pairs).enumerate() {
             per_frame.push(acc.add(start + i, d, p.as_ref(), gt.diag));
+            if d.skel.is_some() {
+                returns.add(&d.id_bones, &bones);
+            }
         }
         prev = data.pop();
     }
     let mut r = acc.report(stage, n, per_frame, o.tau);
+    r.id_returns = returns.count.0;
+    r.id_return_part_changes =
+        (returns.count.0 > 0).then(|| returns.count.1 as f64 / returns.count.0 as f64);
     let samples: usize = acc.chains.iter().map(|c| c.1).sum();
     r.chains = chains
         .0
@@ -494,7 +519,8 @@ impl Report {
         format!(
             "stage {stage}  frames {}  coverage {}  precision {}  {recall} {}  jitter {}  \
              connected {}  topo_flips {}  id_drift {}  id_part_changes {}  id_kept {kept}  \
-             loops {}  extra_ends {}  length {}  id_survival {}  id_lifetime {}{live}",
+             loops {}  extra_ends {}  length {}  id_survival {}  id_lifetime {}  id_returns {}  \
+             id_return_part_changes {}{live}",
             self.frames,
             pct(self.coverage, 1),
             pct(self.precision, 2),
@@ -509,6 +535,8 @@ impl Report {
             num(self.length, false),
             opt(self.id_survival, 3),
             opt(self.id_lifetime, 1),
+            self.id_returns,
+            pct(self.id_return_part_changes.unwrap_or(f64::NAN), 1),
         )
     }
 }
@@ -637,6 +665,8 @@ struct FrameData {
     /// Share of the samples the scan sees, and the recall over them.
     seen: Option<f64>,
     recall_seen: Option<f64>,
+    /// Each valid id's bone: the bone of the sample nearest its first node.
+    id_bones: Vec<(u64, usize)>,
 }
 
 /// Single-frame scores of frame `t`.
@@ -686,6 +716,7 @@ fn frame_data(
             length: None,
             recall_seen: mask.as_ref().filter(|m| m.contains(&true)).map(|_| 0.0),
             seen,
+            id_bones: Vec::new(),
         };
     };
 
@@ -725,6 +756,7 @@ fn frame_data(
             .then(|| seen.iter().filter(|o| o.norm() <= radius).count() as f64 / seen.len() as f64)
     });
     let chain_hits = chain_hits(&samples, &|i| offsets[i].norm() <= radius);
+    let id_bones = nearest_bones(&sk, &samples);
     let topo = sk.topology();
     let rig_length: f64 = gt.segments(t).iter().map(|[a, b]| (b - a).norm()).sum();
     FrameData {
@@ -740,6 +772,65 @@ fn frame_data(
         recall,
         chain_hits,
         topo,
+        id_bones,
+    }
+}
+
+/// The bone of the sample of `samples` nearest to the first node of every
+/// valid id of `s`, in node order (empty without samples).
+fn nearest_bones(s: &Skeleton, samples: &[BoneSample]) -> Vec<(u64, usize)> {
+    if samples.is_empty() {
+        return Vec::new();
+    }
+    let pts: Vec<[f64; 3]> = samples.iter().map(|x| [x.at.x, x.at.y, x.at.z]).collect();
+    let tree: ImmutableKdTree<f64, 3> =
+        ImmutableKdTree::new_from_slice(&pts).expect("sample count fits u32");
+    let mut seen = std::collections::HashSet::new();
+    s.ids
+        .iter()
+        .zip(&s.nodes)
+        .filter(|(&id, _)| id != NO_ID && seen.insert(id))
+        .map(|(&id, p)| {
+            let nn = tree
+                .query(&[p.x, p.y, p.z])
+                .nearest_one::<SquaredEuclidean<f64>>()
+                .execute();
+            (id, samples[nn.item as usize].bone)
+        })
+        .collect()
+}
+
+/// Whether bones `x` and `y` of `bones` are one or share a joint.
+fn joined(bones: &[(usize, usize)], x: usize, y: usize) -> bool {
+    let ((p, q), (u, v)) = (bones[x], bones[y]);
+    x == y || p == u || p == v || q == u || q == v
+}
+
+/// Ids that come back: per id, the bone it was nearest when last present;
+/// an id present in a frame but not in the present frame before it, that
+/// some earlier frame had, returns, and returns to another part when its
+/// bone is not joined to the remembered one ([`joined`]).
+#[derive(Default)]
+struct Returns {
+    last_bone: HashMap<u64, usize>,
+    before: std::collections::HashSet<u64>,
+    /// Returns, and those to another part.
+    count: (usize, usize),
+}
+
+impl Returns {
+    /// Takes in the next present frame's id bones.
+    fn add(&mut self, id_bones: &[(u64, usize)], bones: &[(usize, usize)]) {
+        for &(id, bone) in id_bones {
+            if let Some(&was) = self.last_bone.get(&id) {
+                if !self.before.contains(&id) {
+                    self.count.0 += 1;
+                    self.count.1 += usize::from(!joined(bones, was, bone));
+                }
+            }
+            self.last_bone.insert(id, bone);
+        }
+        self.before = id_bones.iter().map(|&(id, _)| id).collect();
     }
 }
 
@@ -838,10 +929,6 @@ fn pair_score(a: &FrameData, b: &FrameData, bones: &[(usize, usize)]) -> Option<
         let pts_b: Vec<[f64; 3]> = b.samples.iter().map(|s| [s.at.x, s.at.y, s.at.z]).collect();
         let tree_b: ImmutableKdTree<f64, 3> =
             ImmutableKdTree::new_from_slice(&pts_b).expect("sample count fits u32");
-        let joined = |x: usize, y: usize| {
-            let ((p, q), (u, v)) = (bones[x], bones[y]);
-            x == y || p == u || p == v || q == u || q == v
-        };
         for &(id, kb) in &order_b {
             let Some(&ka) = map_a.get(&id) else { continue };
             let node_a = sa.nodes[ka];
@@ -860,7 +947,7 @@ fn pair_score(a: &FrameData, b: &FrameData, bones: &[(usize, usize)]) -> Option<
                 .query(&[node_b.x, node_b.y, node_b.z])
                 .nearest_one::<SquaredEuclidean<f64>>()
                 .execute();
-            part_changes.0 += usize::from(!joined(s.bone, b.samples[nb.item as usize].bone));
+            part_changes.0 += usize::from(!joined(bones, s.bone, b.samples[nb.item as usize].bone));
             part_changes.1 += 1;
         }
     }
@@ -1003,6 +1090,8 @@ impl Totals {
             length: mean(self.length.0, self.length.1),
             id_survival: None,
             id_lifetime: None,
+            id_returns: 0,
+            id_return_part_changes: None,
             seen: (self.seen.1 > 0).then(|| mean(self.seen.0, self.seen.1)),
             recall_seen: (self.recall_seen.1 > 0)
                 .then(|| mean(self.recall_seen.0, self.recall_seen.1)),
@@ -1223,6 +1312,43 @@ mod tests {
             false,
             s,
         ))
+    }
+
+    #[test]
+    fn an_id_that_comes_back_is_counted_and_where() {
+        // Three limbs, exact skeletons; limb 0's tip (id 3, joint l0j2) is
+        // left out of frames 2 and 3.
+        let gt = star_gt(6, 3);
+        let sks = |back_on_limb_1: bool| -> Vec<Skeleton> {
+            (0..6)
+                .map(|t| {
+                    let mut s = on_bones(&gt, t, 4, Vector::zeros());
+                    let tip = s.ids.iter().position(|&i| i == 3).unwrap();
+                    if t == 2 || t == 3 {
+                        let keep: Vec<bool> = (0..s.len()).map(|i| i != tip).collect();
+                        s = crate::geometry::graph_ops::keep_nodes(&s, &keep);
+                    } else if t >= 4 && back_on_limb_1 {
+                        // Id 3 comes back on limb 1's tip; limb 0's tip
+                        // takes a new id.
+                        let other = s.ids.iter().position(|&i| i == 6).unwrap();
+                        s.ids[other] = 3;
+                        s.ids[tip] = 99;
+                    }
+                    s
+                })
+                .collect()
+        };
+        let r = evaluate(&gt, &final_events(&sks(false)), Stage::Final);
+        assert_eq!(r.id_returns, 1);
+        assert_eq!(r.id_return_part_changes, Some(0.0));
+        // Frame-to-frame measures do not see the gap.
+        assert!(r.id_part_changes.unwrap() < 1e-12);
+        let r = evaluate(&gt, &final_events(&sks(true)), Stage::Final);
+        assert_eq!(r.id_returns, 1);
+        assert_eq!(r.id_return_part_changes, Some(1.0));
+        // Without a gap nothing comes back.
+        let r = evaluate(&gt, &final_events(&exact(&gt, 4)), Stage::Final);
+        assert_eq!((r.id_returns, r.id_return_part_changes), (0, None));
     }
 
     #[test]
@@ -1641,7 +1767,8 @@ mod tests {
             "stage final  frames 5  coverage 100.0%  precision 0.00%  recall 100.0%  \
              jitter 0.00%  connected 100.0%  topo_flips 0.0%  id_drift 0.00%  \
              id_part_changes 0.00%  id_kept 1.000  loops 0.00  extra_ends +0.00  length 1.00  \
-             id_survival 1.000  id_lifetime 5.0  id_live_final -"
+             id_survival 1.000  id_lifetime 5.0  id_returns 0  id_return_part_changes -  \
+             id_live_final -"
         );
         // Events without ids: identity metrics are undefined.
         let events: Vec<Event> = exact(&gt, 4)
