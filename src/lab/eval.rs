@@ -665,7 +665,8 @@ struct FrameData {
     /// Share of the samples the scan sees, and the recall over them.
     seen: Option<f64>,
     recall_seen: Option<f64>,
-    /// Each valid id's bone: the bone of the sample nearest its first node.
+    /// Each valid id's bone: the bone of the sample nearest its first node,
+    /// in node order (the order of `pair_score`'s ids).
     id_bones: Vec<(u64, usize)>,
 }
 
@@ -925,11 +926,10 @@ fn pair_score(a: &FrameData, b: &FrameData, bones: &[(usize, usize)]) -> Option<
             .collect();
         let tree: ImmutableKdTree<f64, 3> =
             ImmutableKdTree::new_from_slice(&pts).expect("sample count fits u32");
-        // Every sample of `b`, for the bone an id's node ends nearest.
-        let pts_b: Vec<[f64; 3]> = b.samples.iter().map(|s| [s.at.x, s.at.y, s.at.z]).collect();
-        let tree_b: ImmutableKdTree<f64, 3> =
-            ImmutableKdTree::new_from_slice(&pts_b).expect("sample count fits u32");
-        for &(id, kb) in &order_b {
+        // `b.id_bones` is in the order of `order_b`: the bone of each id's
+        // node at `t+1`.
+        for (&(id, kb), &(id_b, bone_b)) in order_b.iter().zip(&b.id_bones) {
+            debug_assert_eq!(id, id_b);
             let Some(&ka) = map_a.get(&id) else { continue };
             let node_a = sa.nodes[ka];
             let q = [node_a.x, node_a.y, node_a.z];
@@ -942,12 +942,7 @@ fn pair_score(a: &FrameData, b: &FrameData, bones: &[(usize, usize)]) -> Option<
             let predicted = moved + (node_a - s.at);
             drift.0 += (sb.nodes[kb] - predicted).norm();
             drift.1 += 1;
-            let node_b = sb.nodes[kb];
-            let nb = tree_b
-                .query(&[node_b.x, node_b.y, node_b.z])
-                .nearest_one::<SquaredEuclidean<f64>>()
-                .execute();
-            part_changes.0 += usize::from(!joined(bones, s.bone, b.samples[nb.item as usize].bone));
+            part_changes.0 += usize::from(!joined(bones, s.bone, bone_b));
             part_changes.1 += 1;
         }
     }
