@@ -65,6 +65,7 @@ pub mod seen_solid;
 pub mod solid;
 pub mod teasar;
 pub mod thin_parts;
+pub mod zip;
 
 use crate::geometry::kdtree::PointTree;
 use crate::geometry::neighbour_graph::NeighbourGraph;
@@ -114,6 +115,11 @@ pub struct KeyframeParams {
     /// Junctions joined by a branch shorter than this many times their
     /// depth are merged (0 turns junction placement off).
     pub junction_merge: f64,
+    /// Whether branches that leave a junction side by side are zipped
+    /// ([`SolidStep::Zipped`]; default false: it makes the keys of a
+    /// thick-bodied lizard a spine with limbs, but the propagation does not
+    /// keep that shape, and its finals lose precision). Beyond the paper.
+    pub zip: bool,
     /// A part of the surface the solid's skeleton does not reach is grafted
     /// on from the level sets when it reaches at least `spur` from where
     /// it joins and is at least this many times as long as it lies deep
@@ -139,6 +145,7 @@ impl Default for KeyframeParams {
             recentre: 3,
             min_centred: 0.2,
             junction_merge: 1.5,
+            zip: false,
             thin_parts: 15.0,
             solid: solid::SolidParams::default(),
             teasar: teasar::TeasarParams::default(),
@@ -199,6 +206,11 @@ pub enum SolidStep {
     JunctionsMerged,
     /// Resampled to nodes `spacing` apart and smoothed.
     Smoothed,
+    /// Branches that leave a junction side by side inside one part zipped
+    /// into one, their fork moved to where they part ([`zip::zipped`],
+    /// [`KeyframeParams::zip`]): a thick torso's star of rays becomes a
+    /// spine with limbs.
+    Zipped,
     /// Chain nodes moved to the centres of the surface's cross-sections,
     /// `recentre` rounds (the voxels place them only to a voxel).
     Centred,
@@ -231,6 +243,7 @@ impl SolidStep {
             SolidStep::SpursPruned => "spurs_pruned",
             SolidStep::JunctionsMerged => "junctions_merged",
             SolidStep::Smoothed => "smoothed",
+            SolidStep::Zipped => "zipped",
             SolidStep::Centred => "centred",
             SolidStep::UncentredPruned => "uncentred_pruned",
             SolidStep::ThinPartsGrafted => "thin_parts_grafted",
@@ -240,12 +253,13 @@ impl SolidStep {
 }
 
 /// The solid's skeleton, step by step.
-pub const SOLID_STEPS: [SolidStep; 9] = [
+pub const SOLID_STEPS: [SolidStep; 10] = [
     SolidStep::Thinned,
     SolidStep::LoopsClosed,
     SolidStep::SpursPruned,
     SolidStep::JunctionsMerged,
     SolidStep::Smoothed,
+    SolidStep::Zipped,
     SolidStep::Centred,
     SolidStep::UncentredPruned,
     SolidStep::ThinPartsGrafted,
@@ -624,6 +638,8 @@ fn skeleton_of_solid(
                 s = crate::geometry::graph_ops::smooth(&s, SMOOTHING_LAMBDA, SMOOTHING_STEPS);
                 s.ids = (0..s.len() as u64).collect();
             }
+            SolidStep::Zipped if p.zip => s = zip::zipped(&s, &|x| tree.depth(x)),
+            SolidStep::Zipped => {}
             SolidStep::Centred => {
                 let Some(surface) = surface else { continue };
                 let sections = crate::keyframe::recentre::CrossSections {
