@@ -483,17 +483,26 @@ pub const RETIRED_KEYS: usize = 4;
 
 /// A retired id is looked for within this many times the inherit distance
 /// (`propagate.inherit`) of its place: that place is a guess, an offset
-/// from an anchor node that does not turn with the part.
+/// from an anchor node turned as the skeleton turned at the anchor.
 pub const REVIVE_REACH: f64 = 2.0;
+
+/// Hops along the surviving skeleton from a retired id's anchor to the
+/// node that gives the skeleton's direction there (a few node spacings:
+/// one hop's direction is as noisy as a node's place).
+pub const DIRECTION_HOPS: usize = 4;
 
 /// Ids a key frame retired, looked for at the [`RETIRED_KEYS`] key frames
 /// after it, so
 /// that a part one key skeleton lacks and a later one shows again (an ear,
 /// a tail the extractor finds in every other key) takes its old ids back
 /// instead of new ones. Each is remembered by the id of the nearest node
-/// that lived on (its anchor) and its offset from it, which is where it
-/// is looked for again. Skeleton-sized: at most the ids of
-/// [`RETIRED_KEYS`] key frames.
+/// that lived on (its anchor), its offset from it, and the id of a
+/// surviving node [`DIRECTION_HOPS`] from the anchor: it is looked for
+/// again at the anchor's new place plus the offset turned by the
+/// rotation that takes the old direction from the anchor to that node
+/// onto the new one (a part that swung at the anchor is looked for where
+/// it swung to). Skeleton-sized: at most the ids of [`RETIRED_KEYS`] key
+/// frames.
 #[derive(Debug, Clone, Default)]
 pub struct Retired {
     entries: Vec<RetiredId>,
@@ -504,7 +513,56 @@ struct RetiredId {
     id: u64,
     anchor: u64,
     offset: crate::types::Vector,
+    /// The node giving the direction at the anchor, and that direction
+    /// (unit) when the id was retired.
+    toward: Option<(u64, crate::types::Vector)>,
     keys_left: usize,
+}
+
+impl RetiredId {
+    /// Where the id is looked for, given the nodes of a skeleton by id.
+    fn place(&self, at: &std::collections::HashMap<u64, Point>) -> Option<Point> {
+        let anchor = at.get(&self.anchor)?;
+        let turned = self
+            .toward
+            .and_then(|(id, old)| {
+                let new = (at.get(&id)? - anchor).try_normalize(1e-12)?;
+                nalgebra::Rotation3::rotation_between(&old, &new)
+            })
+            .map_or(self.offset, |r| r * self.offset);
+        Some(anchor + turned)
+    }
+}
+
+/// The node of `s` among `alive` exactly `hops` hops from `from` along
+/// `s` through alive nodes (the lowest index at that depth), if any.
+fn hops_away(
+    s: &Skeleton,
+    adj: &[Vec<usize>],
+    alive: &[bool],
+    from: usize,
+    hops: usize,
+) -> Option<usize> {
+    let mut seen = vec![false; s.len()];
+    seen[from] = true;
+    let mut ring = vec![from];
+    for _ in 0..hops {
+        let mut next: Vec<usize> = ring
+            .iter()
+            .flat_map(|&u| adj[u].iter().copied())
+            .filter(|&v| alive[v] && !seen[v])
+            .collect();
+        next.sort_unstable();
+        next.dedup();
+        if next.is_empty() {
+            return None;
+        }
+        for &v in &next {
+            seen[v] = true;
+        }
+        ring = next;
+    }
+    ring.first().copied()
 }
 
 impl Retired {
@@ -541,7 +599,7 @@ impl Retired {
             .entries
             .iter()
             .enumerate()
-            .filter_map(|(e, r)| at.get(&r.anchor).map(|p| (e, p + r.offset)))
+            .filter_map(|(e, r)| r.place(&at).map(|p| (e, p)))
             .collect();
         if !places.is_empty() {
             let tree = PointTree::new(&places.iter().map(|(_, p)| *p).collect::<Vec<_>>());
@@ -575,16 +633,24 @@ impl Retired {
             return;
         }
         let tree = PointTree::new(&alive.iter().map(|&j| forward.nodes[j]).collect::<Vec<_>>());
+        let adj = forward.adjacency();
+        let is_alive: Vec<bool> = forward.ids.iter().map(|id| kept.contains(id)).collect();
         for (j, p) in forward.nodes.iter().enumerate() {
             if kept.contains(&forward.ids[j]) {
                 continue;
             }
             if let Some((a, _)) = tree.nearest(p) {
                 let anchor = alive[a];
+                let toward =
+                    hops_away(forward, &adj, &is_alive, anchor, DIRECTION_HOPS).and_then(|t| {
+                        let u = (forward.nodes[t] - forward.nodes[anchor]).try_normalize(1e-12)?;
+                        Some((forward.ids[t], u))
+                    });
                 self.entries.push(RetiredId {
                     id: forward.ids[j],
                     anchor: forward.ids[anchor],
                     offset: p - forward.nodes[anchor],
+                    toward,
                     keys_left: RETIRED_KEYS,
                 });
             }
@@ -903,5 +969,39 @@ mod tests {
             gone.revive_and_retire(&mut same, &key1, 0.03, 100);
         }
         assert!(gone.is_empty());
+    }
+
+    #[test]
+    fn a_retired_part_is_looked_for_where_the_skeleton_turned_it() {
+        // A limb along x whose outer six nodes key 1 lacks; by key 2 the
+        // limb has swung 90° about the origin and shows them again, with
+        // new ids: they take the old ones back at the swung place (the
+        // unturned offset would look for them 0.07–0.42 away).
+        let mut forward = line(21, 0.0);
+        for k in 1..=6 {
+            forward
+                .nodes
+                .push(Point::new(1.0 + 0.05 * k as f64, 0.0, 0.0));
+            let n = forward.nodes.len() - 1;
+            forward.edges.push([n - 1, n]);
+        }
+        forward.ids = (0..forward.len() as u64).collect();
+        let outer: std::collections::HashSet<u64> = (21..27).collect();
+        let mut retired = Retired::default();
+        let mut key1 = line(21, 0.0);
+        retired.revive_and_retire(&mut key1, &forward, 0.03, 100);
+        assert_eq!(retired.len(), 6);
+        let turned = |s: &Skeleton| {
+            let mut t = s.clone();
+            for p in &mut t.nodes {
+                *p = Point::new(-p.y, p.x, p.z);
+            }
+            t
+        };
+        let mut key2 = turned(&forward);
+        key2.ids = (0..21).chain(200..206).collect();
+        retired.revive_and_retire(&mut key2, &turned(&key1), 0.03, 200);
+        assert!(outer.is_subset(&ids_of(&key2)), "{:?}", key2.ids);
+        assert_eq!(&key2.ids[21..], &[21, 22, 23, 24, 25, 26]);
     }
 }
