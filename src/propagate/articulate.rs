@@ -36,6 +36,11 @@ pub struct ArticulateParams {
     /// points ([`crate::geometry::icp::strided`]: at least as many as asked,
     /// fewer than twice as many).
     pub icp: IcpParams,
+    /// [`forks_carried`] moves each junction with the points of the
+    /// earlier frame within this many times its depth (plus `slack`): the
+    /// thick part its branches meet in (default 3; 0 leaves the
+    /// junctions where the tracking put them). Beyond the paper.
+    pub fork_reach: f64,
 }
 
 impl Default for ArticulateParams {
@@ -51,6 +56,7 @@ impl Default for ArticulateParams {
                 keep: 0.8,
                 tolerance: 1e-4,
             },
+            fork_reach: 3.0,
         }
     }
 }
@@ -137,6 +143,56 @@ pub fn branches_followed(
     out
 }
 
+/// `tracked` (the tracking of `before`, same graph and ids; `before` on
+/// the earlier frame `from`, moved into the later frame's coordinates by
+/// the frames' rigid motion `t`) with every junction put where the surface
+/// round it moved: the points of `from` (moved by `t` too) within
+/// `p.fork_reach` times the junction's depth (plus `p.slack`) of its place
+/// in `before`, aligned onto `to` by ICP ([`ArticulateParams::icp`]),
+/// carry that place, unless they would move it farther than
+/// `p.max_move` (or are fewer than `p.min_points`: the tracked place
+/// stays). A fork sits in the thick part its branches meet in, where a
+/// plane across a branch cuts the part, not the branch, and the sections'
+/// pull carries a fork through the part frame after frame (a lizard's
+/// into its head). `diag` scales the lengths.
+#[allow(clippy::too_many_arguments)]
+pub fn forks_carried(
+    before: &Skeleton,
+    tracked: &Skeleton,
+    from: &Cloud,
+    t: &Rigid,
+    to: &Cloud,
+    diag: f64,
+    p: &ArticulateParams,
+) -> Skeleton {
+    let reach = p.fork_reach;
+    if before.ids != tracked.ids || from.points.is_empty() || to.points.len() < 16 {
+        return tracked.clone();
+    }
+    let back = t.inverse();
+    let deg = before.degrees();
+    let max_move = p.max_move * diag;
+    let mut out = tracked.clone();
+    for j in (0..before.len()).filter(|&j| deg[j] >= 3) {
+        let x = before.nodes[j];
+        let x0 = back.apply(&x);
+        let r = reach * from.depth(&x0) + p.slack * diag;
+        let mut patch = Vec::new();
+        from.tree.within(&x0, r, |k, _| patch.push(k));
+        patch.sort_unstable();
+        if patch.len() < p.min_points {
+            continue;
+        }
+        let pts: Vec<Point> = patch.iter().map(|&k| t.apply(&from.points[k])).collect();
+        let a = align(&pts, &to.tree, &to.points, Rigid::identity(), diag, &p.icp);
+        let y = a.transform.apply(&x);
+        if (y - x).norm() <= max_move {
+            out.nodes[j] = y;
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -208,5 +264,72 @@ mod tests {
         };
         let out = branches_followed(&s, &from, &Rigid::identity(), &to, 2.5, &tight);
         assert_eq!(out.nodes[20..], s.nodes[20..]);
+    }
+
+    /// A fork in the middle of a thick box that the tracking pulled 0.04
+    /// aside: carried by the box's surface, it lands where the box moved
+    /// its old place (the box shifted by 0.01); the chains keep the
+    /// tracked places.
+    #[test]
+    fn a_fork_moves_with_the_surface_round_it() {
+        // 1000 points on each face of a box 0.8 × 0.6 × 0.5 round the
+        // origin (an R2 sequence over each face).
+        let blob = |shift: Vector| -> Vec<Point> {
+            let half = [0.4, 0.3, 0.25];
+            let mut pts = Vec::new();
+            for axis in 0..3 {
+                for side in [-1.0, 1.0] {
+                    for i in 0..1000 {
+                        let u = (0.5 + i as f64 * 0.754_877_666_246_692_7).fract() * 2.0 - 1.0;
+                        let v = (0.5 + i as f64 * 0.569_840_290_998_053_2).fract() * 2.0 - 1.0;
+                        let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+                        let mut q = [0.0; 3];
+                        q[axis] = side * half[axis];
+                        q[a] = u * half[a];
+                        q[b] = v * half[b];
+                        pts.push(Point::new(q[0], q[1], q[2]) + shift);
+                    }
+                }
+            }
+            pts
+        };
+        let shift = Vector::new(0.01, -0.005, 0.0);
+        let from = Cloud::new(&blob(Vector::zeros()), &TrackParams::default());
+        let to = Cloud::new(&blob(shift), &TrackParams::default());
+        let mut nodes = vec![Point::origin()];
+        let mut edges = Vec::new();
+        for d in [Vector::x(), Vector::y(), -Vector::x()] {
+            for k in 1..=5 {
+                nodes.push(Point::origin() + d * (0.05 * k as f64));
+                edges.push([if k == 1 { 0 } else { nodes.len() - 2 }, nodes.len() - 1]);
+            }
+        }
+        let before = Skeleton::new(nodes, edges);
+        let mut tracked = before.clone();
+        tracked.nodes[0] += Vector::new(0.04, 0.0, 0.0);
+        let p = ArticulateParams::default();
+        let out = forks_carried(&before, &tracked, &from, &Rigid::identity(), &to, 1.0, &p);
+        assert!(
+            (out.nodes[0] - (Point::origin() + shift)).norm() < 2e-3,
+            "{:?}",
+            out.nodes[0]
+        );
+        assert_eq!(&out.nodes[1..], &tracked.nodes[1..]);
+        // Without points round it (no reach beyond the slack) it stays.
+        let none = ArticulateParams {
+            fork_reach: 0.0,
+            slack: 0.0,
+            ..p
+        };
+        let kept = forks_carried(
+            &before,
+            &tracked,
+            &from,
+            &Rigid::identity(),
+            &to,
+            1.0,
+            &none,
+        );
+        assert_eq!(kept.nodes, tracked.nodes);
     }
 }

@@ -2,7 +2,7 @@
 //! next (forward) or the previous one (backward).
 
 use crate::geometry::icp::Rigid;
-use crate::propagate::articulate::branches_followed;
+use crate::propagate::articulate::{branches_followed, forks_carried};
 use crate::propagate::radius::{better_fitting, drawn_in};
 use crate::propagate::segment::{LiveFrame, SegmentParams};
 use crate::propagate::track::{track, Cloud};
@@ -32,6 +32,10 @@ pub enum Step {
     /// ([`track`]; [`crate::propagate::track::TrackParams`], the backward
     /// pass with its own rounds).
     Tracked,
+    /// Each junction put where the surface round it moved, not where the
+    /// tracking's sections took it ([`forks_carried`];
+    /// [`crate::propagate::articulate::ArticulateParams::fork_reach`]).
+    ForksCarried,
     /// Nodes left off their body part drawn back onto it
     /// ([`drawn_in`]; [`crate::propagate::segment::PropagateParams::off_body`]).
     DrawnIn,
@@ -46,18 +50,20 @@ impl Step {
             Step::Registered => "registered",
             Step::RadiiKept => "radii kept",
             Step::Tracked => "tracked",
+            Step::ForksCarried => "forks carried",
             Step::DrawnIn => "drawn in",
         }
     }
 }
 
 /// One propagation step, in order.
-pub const PROPAGATION_STEPS: [Step; 6] = [
+pub const PROPAGATION_STEPS: [Step; 7] = [
     Step::MovedRigidly,
     Step::BranchesFollowed,
     Step::Registered,
     Step::RadiiKept,
     Step::Tracked,
+    Step::ForksCarried,
     Step::DrawnIn,
 ];
 
@@ -83,6 +89,9 @@ pub fn step_from(
     // The placement before the registration, which the radii check
     // compares the registered one with.
     let mut unregistered = None;
+    // And the placement before the tracking, whose forks the surface
+    // carries.
+    let mut untracked = None;
     for step in PROPAGATION_STEPS {
         s = match step {
             Step::MovedRigidly => match t {
@@ -117,8 +126,16 @@ pub fn step_from(
                 if backward {
                     p.rounds = p.backward_rounds;
                 }
-                track(&s, &f.cloud, f.diag, &p)
+                let tracked = track(&s, &f.cloud, f.diag, &p);
+                untracked = Some(s);
+                tracked
             }
+            Step::ForksCarried => match (cloud, &mp.propagate.articulate, &untracked) {
+                (Some(c), Some(ap), Some(before)) if ap.fork_reach > 0.0 => {
+                    forks_carried(before, &s, c, &t.unwrap_or_default(), &f.cloud, f.diag, ap)
+                }
+                _ => s,
+            },
             Step::DrawnIn if mp.propagate.off_body > 0.0 => drawn_in(
                 &s,
                 radii,

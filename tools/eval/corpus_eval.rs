@@ -169,7 +169,15 @@ fn main() {
     let out_dir = keep.clone().unwrap_or_else(|| scratch.path().to_path_buf());
     std::fs::create_dir_all(&out_dir).expect("KEEP dir");
     let bin = common::skelstream_binary();
-    let floors: &[Floor] = if scan { &SCAN_FLOORS } else { &CLEAN_FLOORS };
+    // `id_live_final` is a measure of the final skeletons.
+    let floors: Vec<&Floor> = if scan {
+        &SCAN_FLOORS[..]
+    } else {
+        &CLEAN_FLOORS[..]
+    }
+    .iter()
+    .filter(|f| stage == "final" || f.key != "id_live_final")
+    .collect();
 
     let mut columns: Vec<(&str, &str)> = SHOWN.to_vec();
     columns.extend(floors.iter().map(|f| (f.key, f.label)));
