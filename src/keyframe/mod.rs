@@ -116,9 +116,7 @@ pub struct KeyframeParams {
     /// depth are merged (0 turns junction placement off).
     pub junction_merge: f64,
     /// Whether branches that leave a junction side by side are zipped
-    /// ([`SolidStep::Zipped`]; default false: it makes the keys of a
-    /// thick-bodied lizard a spine with limbs, but the propagation does not
-    /// keep that shape, and its finals lose precision). Beyond the paper.
+    /// ([`SolidStep::Zipped`]; default true). Beyond the paper.
     pub zip: bool,
     /// A part of the surface the solid's skeleton does not reach is grafted
     /// on from the level sets when it reaches at least `spur` from where
@@ -145,7 +143,7 @@ impl Default for KeyframeParams {
             recentre: 3,
             min_centred: 0.2,
             junction_merge: 1.5,
-            zip: false,
+            zip: true,
             thin_parts: 15.0,
             solid: solid::SolidParams::default(),
             teasar: teasar::TeasarParams::default(),
