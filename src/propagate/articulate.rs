@@ -16,6 +16,10 @@ use crate::propagate::track::Cloud;
 use crate::types::{Point, Skeleton};
 use rayon::prelude::*;
 
+/// Fewest points of a frame's cloud that branches or forks are aligned
+/// onto; fewer are no surface to follow.
+const MIN_CLOUD_POINTS: usize = 16;
+
 /// Parameters of [`branches_followed`]; lengths are fractions of the
 /// bounding-box diagonal.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -74,7 +78,7 @@ pub fn branches_followed(
     diag: f64,
     p: &ArticulateParams,
 ) -> Skeleton {
-    if s.is_empty() || from.points.is_empty() || to.points.len() < 16 {
+    if s.is_empty() || from.points.is_empty() || to.points.len() < MIN_CLOUD_POINTS {
         return s.clone();
     }
     let deg = s.degrees();
@@ -166,7 +170,7 @@ pub fn forks_carried(
     p: &ArticulateParams,
 ) -> Skeleton {
     let reach = p.fork_reach;
-    if before.ids != tracked.ids || from.points.is_empty() || to.points.len() < 16 {
+    if before.ids != tracked.ids || from.points.is_empty() || to.points.len() < MIN_CLOUD_POINTS {
         return tracked.clone();
     }
     let back = t.inverse();

@@ -45,27 +45,34 @@ struct Floor {
     max: f64,
 }
 
+/// The rigs are trees (both issues' floor).
+const LOOPS: Floor = Floor {
+    key: "loops",
+    label: "loops",
+    min: f64::NEG_INFINITY,
+    max: 0.1,
+};
+
+/// Short rig leaves (ears) may be missed, one more end than the rig's
+/// leaves is allowed (both issues' floor).
+const EXTRA_ENDS: Floor = Floor {
+    key: "extra_ends",
+    label: "ends",
+    min: f64::NEG_INFINITY,
+    max: 1.0,
+};
+
 /// The floors of the clean real bodies (final stage): structure (issue
 /// 21) and lasting ids (issue 25).
 const CLEAN_FLOORS: [Floor; 7] = [
-    Floor {
-        key: "loops",
-        label: "loops",
-        min: f64::NEG_INFINITY,
-        max: 0.1,
-    },
+    LOOPS,
     Floor {
         key: "connected",
         label: "conn",
         min: 1.0,
         max: f64::INFINITY,
     },
-    Floor {
-        key: "extra_ends",
-        label: "ends",
-        min: f64::NEG_INFINITY,
-        max: 1.0,
-    },
+    EXTRA_ENDS,
     Floor {
         key: "length",
         label: "length",
@@ -94,18 +101,8 @@ const CLEAN_FLOORS: [Floor; 7] = [
 
 /// The floors of the single-view scans (issues 22 and 25).
 const SCAN_FLOORS: [Floor; 6] = [
-    Floor {
-        key: "loops",
-        label: "loops",
-        min: f64::NEG_INFINITY,
-        max: 0.1,
-    },
-    Floor {
-        key: "extra_ends",
-        label: "ends",
-        min: f64::NEG_INFINITY,
-        max: 1.0,
-    },
+    LOOPS,
+    EXTRA_ENDS,
     Floor {
         key: "length",
         label: "length",
