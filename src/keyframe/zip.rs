@@ -129,7 +129,14 @@ pub fn zipped(s: &Skeleton, depth: &dyn Fn(&Point) -> f64) -> Skeleton {
             keep[z.b[i]] = false;
         }
         let (fork, rest) = (z.a[z.shared], z.b[z.shared + 1]);
-        s.edges.push([fork.min(rest), fork.max(rest)]);
+        let edge = [fork.min(rest), fork.max(rest)];
+        if !s
+            .edges
+            .iter()
+            .any(|e| [e[0].min(e[1]), e[0].max(e[1])] == edge)
+        {
+            s.edges.push(edge);
+        }
         s = crate::geometry::graph_ops::keep_nodes(&s, &keep);
     }
     s.ids = (0..s.len() as u64).collect();
