@@ -26,28 +26,8 @@ pub const SIDE_BY_SIDE_DEPTHS: f64 = 0.5;
 /// (0.5 / (2 sin 5°) ≈ 2.9).
 pub const MIN_STRETCH_DEPTHS: f64 = 3.0;
 
-/// The chain from junction `j` through its neighbour `first`, up to the
-/// next node that is not a chain node (degree 2), both ends included.
-fn chain(adj: &[Vec<usize>], j: usize, first: usize) -> Vec<usize> {
-    let mut path = vec![j, first];
-    while adj[*path.last().unwrap()].len() == 2 && path.len() <= adj.len() {
-        let at = *path.last().unwrap();
-        let before = path[path.len() - 2];
-        let next = if adj[at][0] != before {
-            adj[at][0]
-        } else {
-            adj[at][1]
-        };
-        if next == j {
-            break;
-        }
-        path.push(next);
-    }
-    path
-}
-
-/// One zip: the junction, the two chains and how many inner nodes of each
-/// (from the junction) they share.
+/// One zip: the two chains from their junction and how many inner nodes
+/// of each (from the junction) they share, and how long that stretch is.
 struct Zip {
     a: Vec<usize>,
     b: Vec<usize>,
@@ -55,21 +35,28 @@ struct Zip {
     stretch: f64,
 }
 
-/// The longest zip `s` allows, if any (ties to the lowest junction and
-/// neighbour indices: deterministic).
+/// The longest zip `s` allows, if any (ties to the first found, junctions
+/// in index order: deterministic).
 fn longest_zip(s: &Skeleton, depth: &dyn Fn(&Point) -> f64) -> Option<Zip> {
-    let adj = s.adjacency();
+    let branches = s.branches();
+    let deg = s.degrees();
     let mut best: Option<Zip> = None;
-    for (j, nb) in adj.iter().enumerate() {
-        if nb.len() < 3 {
-            continue;
+    for j in (0..s.len()).filter(|&j| deg[j] >= 3) {
+        // Every branch at `j`, from `j` out (a loop at `j` both ways).
+        let mut chains: Vec<Vec<usize>> = Vec::new();
+        for b in &branches {
+            if b[0] == j {
+                chains.push(b.clone());
+            }
+            if b.last() == Some(&j) {
+                chains.push(b.iter().rev().copied().collect());
+            }
         }
-        let chains: Vec<Vec<usize>> = nb.iter().map(|&n| chain(&adj, j, n)).collect();
         for x in 0..chains.len() {
             for y in x + 1..chains.len() {
                 let (a, b) = (&chains[x], &chains[y]);
-                // Two chains that close a cycle between the same two nodes
-                // are a loop, not a pair of limbs.
+                // Two chains that end at the same node (a loop, or one
+                // branch taken both ways) are not a pair of limbs.
                 if a.last() == b.last() {
                     continue;
                 }
