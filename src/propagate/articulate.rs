@@ -181,9 +181,7 @@ pub fn forks_carried(
         let x = before.nodes[j];
         let x0 = back.apply(&x);
         let r = reach * from.depth(&x0) + p.slack * diag;
-        let mut patch = Vec::new();
-        from.tree.within(&x0, r, |k, _| patch.push(k));
-        patch.sort_unstable();
+        let patch = from.tree.within_sorted(&x0, r);
         if patch.len() < p.min_points {
             continue;
         }

@@ -41,10 +41,24 @@ pub fn write_events(path: &str, events: &[skelstream::Event]) {
 /// (`"path=value;path=value"`, as `skelstream run --set` takes them);
 /// panics on a setting that does not apply, naming it.
 pub fn config_from_env(mut base: skelstream::Config) -> skelstream::Config {
-    if let Ok(set) = std::env::var("SET") {
-        let settings = set.split(';').map(str::trim).filter(|s| !s.is_empty());
-        base.set_all(settings)
+    let settings = settings_from_env();
+    if !settings.is_empty() {
+        base.set_all(settings.iter().map(String::as_str))
             .unwrap_or_else(|e| panic!("SET: {e}"));
     }
     base
+}
+
+/// The settings of the environment variable `SET` (`"path=value;path=value"`),
+/// one `path=value` each; none when it is unset.
+pub fn settings_from_env() -> Vec<String> {
+    std::env::var("SET")
+        .map(|set| {
+            set.split(';')
+                .map(str::trim)
+                .filter(|s| !s.is_empty())
+                .map(String::from)
+                .collect()
+        })
+        .unwrap_or_default()
 }

@@ -152,15 +152,7 @@ fn main() {
         .collect();
     assert!(!seeds.is_empty(), "SEEDS: no seed");
     let data = PathBuf::from(std::env::var("DATA").unwrap_or_else(|_| "../shared/data".into()));
-    let sets: Vec<String> = std::env::var("SET")
-        .map(|s| {
-            s.split(';')
-                .map(str::trim)
-                .filter(|s| !s.is_empty())
-                .map(String::from)
-                .collect()
-        })
-        .unwrap_or_default();
+    let sets = common::settings_from_env();
     let keep = std::env::var("KEEP").ok().map(PathBuf::from);
     let scratch = tempfile::tempdir().expect("temp dir");
     let out_dir = keep.clone().unwrap_or_else(|| scratch.path().to_path_buf());
